@@ -1,0 +1,46 @@
+# Two commands on a fresh machine: `make demo` and `make test`.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+DEV_STAMP := $(VENV)/.installed-dev
+BENCH_STAMP := $(VENV)/.installed-bench
+
+.PHONY: demo demo-quick test test-fast bench docs clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+
+$(STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/pip install --quiet -e .
+	touch $@
+
+$(DEV_STAMP): pyproject.toml $(STAMP)
+	$(BIN)/pip install --quiet -e '.[dev]'
+	touch $@
+
+$(BENCH_STAMP): pyproject.toml $(STAMP)
+	$(BIN)/pip install --quiet -e '.[bench]'
+	touch $@
+
+demo: $(STAMP)
+	$(BIN)/mindmeld-lfd demo --out runs/demo
+
+demo-quick: $(STAMP)
+	$(BIN)/mindmeld-lfd demo --quick --out runs/demo
+
+test: $(DEV_STAMP)
+	$(BIN)/python -m pytest -q
+
+test-fast: $(DEV_STAMP)
+	$(BIN)/python -m pytest -q -m 'not slow'
+
+bench: $(BENCH_STAMP)
+	$(BIN)/python -m bench.all
+
+docs: $(STAMP)
+	$(BIN)/mindmeld-lfd scene render calibration_1 --out docs/scene.png
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache

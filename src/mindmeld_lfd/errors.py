@@ -1,0 +1,35 @@
+"""The one small error hierarchy of mindmeld-lfd.
+
+Every error a user can cause (a bad file, an unknown scene, an option out of
+range) is a :class:`MindMeldError`. Its message says what was wrong and what
+would be right; the command line prints it on one line and exits with status 2.
+"""
+
+from __future__ import annotations
+
+
+class MindMeldError(Exception):
+    """Root of every error a user of mindmeld-lfd can cause."""
+
+
+class ConfigError(MindMeldError, ValueError):
+    """An option or configuration value is out of range or unknown."""
+
+
+class UnknownSceneError(ConfigError, KeyError):
+    """A scene name that is not one of the named scenes."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
+
+
+class DatasetError(MindMeldError, ValueError):
+    """A dataset file does not follow the exchange format (names file, row, column)."""
+
+
+class PlanningError(MindMeldError, RuntimeError):
+    """The planner or controller failed (no path found, infeasible MPC solve)."""
+
+
+class ModelError(MindMeldError, ValueError):
+    """A model and the data given to it do not fit (k mismatch, unknown participant)."""

@@ -1,0 +1,325 @@
+"""Scenes: a walled arena, obstacles (circles and axis-aligned boxes), the goal ball, a start pose.
+
+Geometry is vectorized over poses / points. Collision uses the car's exact
+body rectangle against circles (closest point), boxes (separating axes) and
+walls (corners inside the arena). ``signed_distance`` gives the clearance of
+points, the field a planner inflates by the car's footprint.
+
+Named scenes: four calibration scenes (``calibration_1`` .. ``calibration_4``)
+and one harder test scene (``test_1``). :func:`generate_scene` makes seeded
+procedural scenes whose difficulty is a knob in [0, 1]; it only returns scenes
+that a grid search proves solvable with a safety clearance around the car.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from mindmeld_lfd.errors import ConfigError, UnknownSceneError
+from mindmeld_lfd.sim.car import CarConfig, footprint_centers, footprint_corners
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A planar pose: position in m, heading in radians counter-clockwise from +x."""
+
+    x: float
+    y: float
+    heading: float
+
+    def as_array(self) -> np.ndarray:
+        return np.array([self.x, self.y, self.heading], dtype=float)
+
+
+@dataclass(frozen=True)
+class CircleObstacle:
+    x: float
+    y: float
+    radius: float
+
+
+@dataclass(frozen=True)
+class BoxObstacle:
+    """Axis-aligned box ``[x_min, x_max] x [y_min, y_max]``."""
+
+    x_min: float
+    y_min: float
+    x_max: float
+    y_max: float
+
+
+@dataclass(frozen=True)
+class Goal:
+    """The large orange ball. Reached when the car's body comes within ``reach_margin`` of it."""
+
+    x: float
+    y: float
+    radius: float = 1.5
+    reach_margin: float = 0.5
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A walled arena ``[0, width] x [0, height]`` with obstacles, a goal and a start pose."""
+
+    name: str
+    width: float
+    height: float
+    start: Pose
+    goal: Goal
+    circles: tuple[CircleObstacle, ...] = ()
+    boxes: tuple[BoxObstacle, ...] = ()
+    time_limit: float = 30.0
+    """Seconds before an episode is truncated."""
+    description: str = ""
+
+    # Packed arrays for the vectorized geometry (derived, not part of equality).
+    _circle_array: np.ndarray = field(init=False, repr=False, compare=False)
+    _box_array: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_circle_array",
+                           np.array([[c.x, c.y, c.radius] for c in self.circles], dtype=float).reshape(-1, 3))
+        object.__setattr__(self, "_box_array",
+                           np.array([[b.x_min, b.y_min, b.x_max, b.y_max] for b in self.boxes],
+                                    dtype=float).reshape(-1, 4))
+
+    @property
+    def circle_array(self) -> np.ndarray:
+        """``(m, 3)`` rows ``[x, y, radius]``."""
+        return self._circle_array
+
+    @property
+    def box_array(self) -> np.ndarray:
+        """``(m, 4)`` rows ``[x_min, y_min, x_max, y_max]``."""
+        return self._box_array
+
+    # ---------------------------------------------------------------- geometry
+    def signed_distance(self, points) -> np.ndarray:
+        """Clearance of points ``(..., 2)`` to the nearest obstacle or wall (negative inside)."""
+        p = np.asarray(points, dtype=float)
+        px, py = p[..., 0], p[..., 1]
+        best = np.minimum(np.minimum(px, self.width - px), np.minimum(py, self.height - py))
+        if len(self._circle_array):
+            c = self._circle_array
+            d = np.hypot(px[..., None] - c[:, 0], py[..., None] - c[:, 1]) - c[:, 2]
+            best = np.minimum(best, d.min(axis=-1))
+        if len(self._box_array):
+            b = self._box_array
+            cx, cy = (b[:, 0] + b[:, 2]) / 2, (b[:, 1] + b[:, 3]) / 2
+            hx, hy = (b[:, 2] - b[:, 0]) / 2, (b[:, 3] - b[:, 1]) / 2
+            qx = np.abs(px[..., None] - cx) - hx
+            qy = np.abs(py[..., None] - cy) - hy
+            outside = np.hypot(np.maximum(qx, 0), np.maximum(qy, 0))
+            inside = np.minimum(np.maximum(qx, qy), 0)
+            best = np.minimum(best, (outside + inside).min(axis=-1))
+        return best
+
+    def collides(self, poses, car: CarConfig = CarConfig()) -> np.ndarray:
+        """Whether the car body at each pose ``(n, 3)`` touches an obstacle or leaves the arena."""
+        poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        corners = footprint_corners(poses, car)  # (n, 4, 2)
+        hit = ((corners[..., 0] < 0) | (corners[..., 0] > self.width)
+               | (corners[..., 1] < 0) | (corners[..., 1] > self.height)).any(axis=1)
+        if len(self._circle_array):
+            c = self._circle_array
+            hit |= _rectangle_circle_overlap(poses, c[:, :2], c[:, 2], car).any(axis=1)
+        if len(self._box_array):
+            hit |= _rectangle_box_overlap(corners, poses, self._box_array, car).any(axis=1)
+        return hit
+
+    def goal_reached(self, poses, car: CarConfig = CarConfig()) -> np.ndarray:
+        """Whether the car body at each pose is within ``reach_margin`` of the ball."""
+        poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        g = self.goal
+        return _rectangle_circle_overlap(poses, np.array([[g.x, g.y]]),
+                                         np.array([g.radius + g.reach_margin]), car)[:, 0]
+
+    def distance_to_goal(self, poses, car: CarConfig = CarConfig()) -> np.ndarray:
+        """Distance in m from the centre of the car body to the surface of the ball (>= 0)."""
+        centers = footprint_centers(poses, car)
+        d = np.hypot(centers[:, 0] - self.goal.x, centers[:, 1] - self.goal.y) - self.goal.radius
+        return np.maximum(d, 0.0)
+
+    # ---------------------------------------------------------- serialization
+    def to_dict(self) -> dict:
+        """Plain JSON-able description; :meth:`from_dict` inverts it exactly."""
+        return {
+            "name": self.name, "width": self.width, "height": self.height,
+            "start": asdict(self.start), "goal": asdict(self.goal),
+            "circles": [asdict(c) for c in self.circles], "boxes": [asdict(b) for b in self.boxes],
+            "time_limit": self.time_limit, "description": self.description,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Scene":
+        try:
+            return cls(name=data["name"], width=float(data["width"]), height=float(data["height"]),
+                       start=Pose(**data["start"]), goal=Goal(**data["goal"]),
+                       circles=tuple(CircleObstacle(**c) for c in data.get("circles", ())),
+                       boxes=tuple(BoxObstacle(**b) for b in data.get("boxes", ())),
+                       time_limit=float(data.get("time_limit", 30.0)),
+                       description=data.get("description", ""))
+        except (KeyError, TypeError) as exc:
+            raise ConfigError(f"scene description is missing or has a bad field: {exc}") from exc
+
+
+def _rectangle_circle_overlap(poses, centers, radii, car: CarConfig) -> np.ndarray:
+    """``(n, m)``: body rectangle at each pose overlaps circle j (closest point test)."""
+    body = footprint_centers(poses, car)
+    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+    dx = centers[None, :, 0] - body[:, None, 0]
+    dy = centers[None, :, 1] - body[:, None, 1]
+    u, v = dx * c + dy * s, -dx * s + dy * c  # circle centre in the car frame
+    hl, hw = car.length / 2.0, car.width / 2.0
+    nu, nv = u - np.clip(u, -hl, hl), v - np.clip(v, -hw, hw)
+    return nu * nu + nv * nv <= radii[None, :] ** 2
+
+
+def _rectangle_box_overlap(corners, poses, boxes, car: CarConfig) -> np.ndarray:
+    """``(n, m)``: body rectangle overlaps axis-aligned box j (separating axis theorem)."""
+    cx, cy = corners[..., 0], corners[..., 1]  # (n, 4)
+    sep_x = (cx.min(axis=1)[:, None] > boxes[None, :, 2]) | (cx.max(axis=1)[:, None] < boxes[None, :, 0])
+    sep_y = (cy.min(axis=1)[:, None] > boxes[None, :, 3]) | (cy.max(axis=1)[:, None] < boxes[None, :, 1])
+    body = footprint_centers(poses, car)
+    box_corners = np.stack([boxes[:, [0, 1]], boxes[:, [2, 1]], boxes[:, [2, 3]], boxes[:, [0, 3]]],
+                           axis=1)  # (m, 4, 2)
+    separated = sep_x | sep_y
+    for axis_angle, half in ((poses[:, 2], car.length / 2.0), (poses[:, 2] + np.pi / 2, car.width / 2.0)):
+        ax, ay = np.cos(axis_angle), np.sin(axis_angle)  # (n,)
+        proj = ((box_corners[None, :, :, 0] - body[:, None, None, 0]) * ax[:, None, None]
+                + (box_corners[None, :, :, 1] - body[:, None, None, 1]) * ay[:, None, None])  # (n, m, 4)
+        separated |= (proj.min(axis=2) > half) | (proj.max(axis=2) < -half)
+    return ~separated
+
+
+# --------------------------------------------------------------- named scenes
+def _named_scenes() -> dict[str, Scene]:
+    arena = dict(width=40.0, height=40.0)
+    scenes = [
+        Scene("calibration_1", **arena, start=Pose(4.0, 20.0, 0.0), goal=Goal(35.0, 21.0),
+              circles=(CircleObstacle(19.0, 19.0, 3.5),), time_limit=20.0,
+              description="swerve around one pillar to a ball straight ahead"),
+        Scene("calibration_2", **arena, start=Pose(6.0, 4.0, np.pi / 2), goal=Goal(33.0, 33.0),
+              circles=(CircleObstacle(10.0, 30.0, 3.0),), boxes=(BoxObstacle(17.0, 4.0, 26.0, 16.0),),
+              time_limit=22.0, description="drive north, then turn right toward the ball"),
+        Scene("calibration_3", **arena, start=Pose(35.0, 6.0, np.pi), goal=Goal(7.0, 32.0),
+              circles=(CircleObstacle(20.0, 10.0, 3.0), CircleObstacle(16.0, 25.0, 3.0)),
+              time_limit=22.0, description="drive west, then turn right between two pillars"),
+        Scene("calibration_4", **arena, start=Pose(20.0, 4.0, np.pi / 2), goal=Goal(21.0, 35.0),
+              circles=(CircleObstacle(31.0, 27.0, 2.5),), boxes=(BoxObstacle(14.0, 15.0, 24.0, 21.0),),
+              time_limit=22.0, description="go around a wall straight ahead"),
+        Scene("test_1", **arena, start=Pose(4.0, 5.0, 0.0), goal=Goal(35.0, 35.0),
+              circles=(CircleObstacle(20.0, 31.0, 2.0), CircleObstacle(33.0, 12.0, 2.5),
+                       CircleObstacle(6.0, 34.0, 2.0), CircleObstacle(19.0, 8.0, 2.0)),
+              boxes=(BoxObstacle(10.0, 0.0, 13.0, 21.0), BoxObstacle(26.0, 19.0, 29.0, 40.0)),
+              time_limit=45.0, description="harder: an S through two walls and four pillars"),
+    ]
+    return {s.name: s for s in scenes}
+
+
+NAMED_SCENES: dict[str, Scene] = _named_scenes()
+CALIBRATION_SCENES: tuple[str, ...] = ("calibration_1", "calibration_2", "calibration_3", "calibration_4")
+TEST_SCENES: tuple[str, ...] = ("test_1",)
+
+
+def get_scene(name: str) -> Scene:
+    """A named scene; unknown names raise :class:`UnknownSceneError` listing the known ones."""
+    try:
+        return NAMED_SCENES[name]
+    except KeyError:
+        raise UnknownSceneError(
+            f"unknown scene {name!r}; known scenes: {', '.join(NAMED_SCENES)}") from None
+
+
+# ----------------------------------------------------------- solvability
+def grid_path_exists(scene: Scene, clearance: float, resolution: float = 0.5) -> bool:
+    """Whether a 4-connected grid path with the given clearance joins start and goal."""
+    return grid_shortest_path(scene, clearance, resolution) is not None
+
+
+def grid_shortest_path(scene: Scene, clearance: float, resolution: float = 0.5):
+    """Breadth-first 8-connected grid path (``(k, 2)`` points) from start to the goal region, or None.
+
+    Cells are free when their clearance is at least ``clearance``. The goal region is
+    every free cell within ``goal.radius + clearance`` of the ball centre.
+    """
+    nx, ny = int(np.ceil(scene.width / resolution)), int(np.ceil(scene.height / resolution))
+    xs = (np.arange(nx) + 0.5) * resolution
+    ys = (np.arange(ny) + 0.5) * resolution
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    points = np.stack([gx, gy], axis=-1)
+    free = scene.signed_distance(points) >= clearance
+    goal_zone = np.hypot(gx - scene.goal.x, gy - scene.goal.y) <= scene.goal.radius + clearance + resolution
+    si = min(max(int(scene.start.x / resolution), 0), nx - 1)
+    sj = min(max(int(scene.start.y / resolution), 0), ny - 1)
+    free[si, sj] = True
+    goal_zone &= free | (np.hypot(gx - scene.goal.x, gy - scene.goal.y) <= scene.goal.radius + resolution)
+    free |= goal_zone
+    parent = -np.ones((nx, ny), dtype=np.int64)
+    parent[si, sj] = si * ny + sj
+    queue = deque([(si, sj)])
+    steps = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)]
+    while queue:
+        i, j = queue.popleft()
+        if goal_zone[i, j]:
+            path = [(i, j)]
+            while parent[path[-1]] != path[-1][0] * ny + path[-1][1]:
+                k = parent[path[-1]]
+                path.append((int(k // ny), int(k % ny)))
+            cells = np.array(path[::-1])
+            return (cells + 0.5) * resolution
+        for di, dj in steps:
+            a, b = i + di, j + dj
+            if 0 <= a < nx and 0 <= b < ny and free[a, b] and parent[a, b] < 0:
+                parent[a, b] = i * ny + j
+                queue.append((a, b))
+    return None
+
+
+def generate_scene(seed: int, difficulty: float = 0.5, car: CarConfig = CarConfig(),
+                   width: float = 40.0, height: float = 40.0, max_tries: int = 200) -> Scene:
+    """A seeded procedural scene the car can solve.
+
+    ``difficulty`` in [0, 1] sets the number of obstacles (2 at 0, 12 at 1), their
+    size, and how far off the straight line the goal lies. A candidate is kept
+    only if a grid path with clearance ``car.width / 2 + 1.3`` m joins start and
+    goal (room for the body plus a margin for turning), the start has free road
+    ahead, and the goal ball is clear of obstacles. The same seed gives the same scene.
+    """
+    if not 0.0 <= difficulty <= 1.0:
+        raise ConfigError(f"difficulty must be in [0, 1], got {difficulty!r}")
+    rng = np.random.default_rng(seed)
+    clearance = car.width / 2.0 + 1.3
+    for _ in range(max_tries):
+        start = Pose(float(rng.uniform(3.0, 7.0)), float(rng.uniform(6.0, height - 6.0)),
+                     float(rng.uniform(-0.5, 0.5)))
+        goal = Goal(float(rng.uniform(width - 9.0, width - 5.0)), float(rng.uniform(6.0, height - 6.0)))
+        n_obstacles = int(round(2 + 10 * difficulty))
+        circles, boxes = [], []
+        for _ in range(n_obstacles):
+            cx, cy = rng.uniform(10.0, width - 10.0), rng.uniform(3.0, height - 3.0)
+            if rng.random() < 0.6:
+                circles.append(CircleObstacle(float(cx), float(cy),
+                                              float(rng.uniform(1.2, 2.0 + 1.5 * difficulty))))
+            else:
+                hx, hy = rng.uniform(0.8, 1.5 + 2.5 * difficulty, size=2)
+                boxes.append(BoxObstacle(float(cx - hx), float(cy - hy), float(cx + hx), float(cy + hy)))
+        scene = Scene(f"generated_{seed}_{difficulty:g}", width, height, start, goal,
+                      tuple(circles), tuple(boxes), time_limit=30.0,
+                      description=f"procedural scene, seed {seed}, difficulty {difficulty:g}")
+        ahead = start.as_array()[:2] + np.outer(np.linspace(0, 6.0, 7),
+                                                [np.cos(start.heading), np.sin(start.heading)])
+        if (scene.signed_distance(ahead) < clearance).any():
+            continue
+        if scene.signed_distance(np.array([goal.x, goal.y])) < goal.radius + clearance:
+            continue
+        if scene.collides(start.as_array(), car)[0]:
+            continue
+        if grid_path_exists(scene, clearance):
+            return scene
+    raise ConfigError(f"could not generate a solvable scene for seed {seed} at difficulty {difficulty}"
+                      f" in {max_tries} tries; lower the difficulty")
