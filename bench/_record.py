@@ -1,0 +1,40 @@
+"""Write one benchmark's figures into its own section of BENCHMARKS.md.
+
+Each benchmark owns a section between ``<!-- bench:NAME -->`` and
+``<!-- /bench:NAME -->``; re-running it replaces only that section, under a file
+lock so benchmarks run side by side do not clobber each other.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import fcntl
+import os
+import platform
+import re
+from pathlib import Path
+
+BENCHMARKS = Path(__file__).resolve().parent.parent / "BENCHMARKS.md"
+HEADER = ("# Benchmarks\n\nEvery figure below was written by the command shown above it; re-run that "
+          "command to regenerate its section. Machines here are shared and noisy: compare the ratios "
+          "measured side by side in one run, not absolute figures across runs.\n")
+
+
+def machine_line() -> str:
+    return (f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+            f"{_dt.date.today().isoformat()}")
+
+
+def record(name: str, title: str, command: str, body: str) -> None:
+    """Replace (or append) section ``name`` of BENCHMARKS.md."""
+    section = (f"<!-- bench:{name} -->\n## {title}\n\n`{command}`  \n_{machine_line()}_\n\n"
+               f"{body.strip()}\n<!-- /bench:{name} -->")
+    BENCHMARKS.touch(exist_ok=True)
+    with open(BENCHMARKS, "r+", encoding="utf-8") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        text = handle.read() or HEADER
+        pattern = re.compile(rf"<!-- bench:{re.escape(name)} -->.*?<!-- /bench:{re.escape(name)} -->", re.S)
+        text = pattern.sub(lambda _: section, text) if pattern.search(text) else text.rstrip() + "\n\n" + section
+        handle.seek(0)
+        handle.write(text.rstrip() + "\n")
+        handle.truncate()

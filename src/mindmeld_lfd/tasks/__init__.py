@@ -1,0 +1,1 @@
+"""Calibration tasks, test tasks, and the calibration dataset exchange format."""

@@ -1,0 +1,277 @@
+"""The calibration dataset exchange format: the one reader and writer every layer uses.
+
+A long-form table, one row per (participant, task, step), stored as Parquet
+(``.parquet``) or CSV (``.csv``):
+
+============  ======  =========================================================
+column        type    meaning
+============  ======  =========================================================
+participant   str     who gave the labels
+task          str     which calibration rollout
+step          int     index of the control step, strictly increasing in a task
+time          float   seconds, strictly increasing in a task
+label_0..     float   the teacher's labels ``a_t`` (k columns, k >= 1)
+truth_0..     float   optimal labels ``o_t`` (k columns or none; may be empty
+                      (NaN) for a whole participant-task without ground truth)
+state_*       float   optional state features
+============  ======  =========================================================
+
+Validation errors name the file, the data row (1-based, header excluded) and
+the column, and say what was expected. Writing then reading gives back the same
+table (same columns, dtypes and values).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+import pandas as pd
+
+from mindmeld_lfd.errors import DatasetError
+
+KEY_COLUMNS = ("participant", "task", "step", "time")
+_LABEL = re.compile(r"^label_(\d+)$")
+_TRUTH = re.compile(r"^truth_(\d+)$")
+_CORRECTED = re.compile(r"^corrected_(\d+)$")
+
+
+def label_columns(k: int) -> list[str]:
+    return [f"label_{i}" for i in range(k)]
+
+
+def truth_columns(k: int) -> list[str]:
+    return [f"truth_{i}" for i in range(k)]
+
+
+@dataclass(frozen=True)
+class Sequence:
+    """One participant's labels on one task, as arrays (``labels``/``truth`` are ``(T, k)``)."""
+
+    participant: str
+    task: str
+    step: np.ndarray
+    time: np.ndarray
+    labels: np.ndarray
+    truth: np.ndarray | None
+    states: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class CalibrationDataset:
+    """A validated exchange-format table, sorted by participant, task and step.
+
+    Build one with :func:`read_dataset` or :func:`from_frame`; never mutate ``table``.
+    """
+
+    table: pd.DataFrame
+    k: int
+    source: str = "<memory>"
+
+    @property
+    def label_columns(self) -> list[str]:
+        return label_columns(self.k)
+
+    @property
+    def truth_columns(self) -> list[str]:
+        return [c for c in truth_columns(self.k) if c in self.table.columns]
+
+    @property
+    def state_columns(self) -> list[str]:
+        return [c for c in self.table.columns if c.startswith("state_")]
+
+    @property
+    def has_truth(self) -> bool:
+        """Whether every row has optimal labels (needed for training and evaluation)."""
+        cols = self.truth_columns
+        return bool(cols) and not self.table[cols].isna().any().any()
+
+    @property
+    def participants(self) -> list[str]:
+        return sorted(self.table["participant"].unique().tolist())
+
+    def tasks(self, participant: str | None = None) -> list[str]:
+        """Task names in sorted order (of one participant, or of all)."""
+        table = self.table if participant is None else self.table[self.table["participant"] == participant]
+        return sorted(table["task"].unique().tolist())
+
+    def participant_has_truth(self, participant: str) -> bool:
+        cols = self.truth_columns
+        if not cols:
+            return False
+        rows = self.table[self.table["participant"] == participant]
+        return bool(len(rows)) and not rows[cols].isna().any().any()
+
+    def sequences(self) -> Iterator[Sequence]:
+        """Every (participant, task) as a :class:`Sequence`, in sorted order."""
+        truth_cols, state_cols = self.truth_columns, self.state_columns
+        for (participant, task), rows in self.table.groupby(["participant", "task"], sort=True):
+            truth = rows[truth_cols].to_numpy(float) if truth_cols else None
+            if truth is not None and np.isnan(truth).all():
+                truth = None
+            yield Sequence(str(participant), str(task), rows["step"].to_numpy(np.int64),
+                           rows["time"].to_numpy(float), rows[self.label_columns].to_numpy(float),
+                           truth, rows[state_cols].to_numpy(float) if state_cols else None)
+
+    def subset(self, participants=None, tasks=None) -> "CalibrationDataset":
+        """Rows of the given participants and/or tasks (unknown names raise DatasetError)."""
+        mask = np.ones(len(self.table), dtype=bool)
+        if participants is not None:
+            participants = [str(p) for p in participants]
+            unknown = sorted(set(participants) - set(self.participants))
+            if unknown:
+                raise DatasetError(f"{self.source}: unknown participant(s) {', '.join(unknown)}; "
+                                   f"known: {', '.join(self.participants[:10])}"
+                                   f"{' ...' if len(self.participants) > 10 else ''}")
+            mask &= self.table["participant"].isin(participants).to_numpy()
+        if tasks is not None:
+            tasks = [str(t) for t in tasks]
+            unknown = sorted(set(tasks) - set(self.tasks()))
+            if unknown:
+                raise DatasetError(f"{self.source}: unknown task(s) {', '.join(unknown)}; "
+                                   f"known: {', '.join(self.tasks())}")
+            mask &= self.table["task"].isin(tasks).to_numpy()
+        return CalibrationDataset(self.table[mask].reset_index(drop=True), self.k, self.source)
+
+
+def _numbered(columns, pattern) -> list[tuple[int, str]]:
+    return sorted((int(m.group(1)), c) for c in columns if (m := pattern.match(c)))
+
+
+def _check_contiguous(found, prefix, source) -> int:
+    indices = [i for i, _ in found]
+    if indices != list(range(len(indices))):
+        missing = sorted(set(range(max(indices) + 1)) - set(indices))
+        raise DatasetError(f"{source}: column {prefix}_{missing[0]} is missing; {prefix} columns must be "
+                           f"{prefix}_0 .. {prefix}_{{k-1}} without gaps (found {[c for _, c in found]})")
+    return len(indices)
+
+
+def from_frame(frame: pd.DataFrame, source: str = "<memory>") -> CalibrationDataset:
+    """Validate a table in the exchange format and return it as a :class:`CalibrationDataset`.
+
+    Rows are reported 1-based in the order given (for a file: the data row, header excluded).
+    """
+    missing = [c for c in KEY_COLUMNS if c not in frame.columns]
+    if missing:
+        raise DatasetError(f"{source}: missing column {missing[0]!r}; the exchange format needs columns "
+                           f"{', '.join(KEY_COLUMNS)}, label_0..label_{{k-1}}")
+    labels = _numbered(frame.columns, _LABEL)
+    if not labels:
+        raise DatasetError(f"{source}: missing column 'label_0'; teacher labels go in label_0..label_{{k-1}}")
+    k = _check_contiguous(labels, "label", source)
+    truths = _numbered(frame.columns, _TRUTH)
+    if truths:
+        kt = _check_contiguous(truths, "truth", source)
+        if kt != k:
+            raise DatasetError(f"{source}: mixed k: {k} label columns but {kt} truth columns; "
+                               f"each label_i needs a truth_i (or no truth columns at all)")
+    frame = frame.reset_index(drop=True)
+    value_columns = ["step", "time", *label_columns(k)]
+    for column in ["participant", "task"]:
+        bad = frame[column].isna().to_numpy()
+        if bad.any():
+            raise DatasetError(f"{source}: row {int(np.argmax(bad)) + 1}, column {column!r}: empty; "
+                               f"every row needs a {column}")
+    out = pd.DataFrame({"participant": frame["participant"].astype(str),
+                        "task": frame["task"].astype(str)})
+    for column in value_columns + [c for _, c in truths] + [c for c in frame.columns if c.startswith("state_")]:
+        values = pd.to_numeric(frame[column], errors="coerce")
+        bad = values.isna().to_numpy() & ~frame[column].isna().to_numpy()
+        if bad.any():
+            row = int(np.argmax(bad))
+            raise DatasetError(f"{source}: row {row + 1}, column {column!r}: {frame[column].iloc[row]!r} "
+                               f"is not a number")
+        if column in value_columns or column.startswith("state_"):
+            nan = values.isna().to_numpy() | ~np.isfinite(values.to_numpy(float))
+            if nan.any():
+                row = int(np.argmax(nan))
+                raise DatasetError(f"{source}: row {row + 1}, column {column!r}: NaN or infinite; "
+                                   f"expected a finite number")
+        out[column] = values.astype(float)
+    step = out["step"].to_numpy()
+    if not np.all(step == np.round(step)):
+        row = int(np.argmax(step != np.round(step)))
+        raise DatasetError(f"{source}: row {row + 1}, column 'step': {step[row]!r} is not an integer")
+    out["step"] = out["step"].astype(np.int64)
+    extra = [c for c in frame.columns if c not in out.columns and not _CORRECTED.match(c)]
+    if extra:
+        raise DatasetError(f"{source}: unknown column {extra[0]!r}; allowed are {', '.join(KEY_COLUMNS)}, "
+                           f"label_*, truth_*, corrected_* and state_* columns")
+    for column in (c for c in frame.columns if _CORRECTED.match(c)):
+        out[column] = pd.to_numeric(frame[column], errors="coerce").astype(float)
+
+    duplicated = out.duplicated(["participant", "task", "step"]).to_numpy()
+    if duplicated.any():
+        row = int(np.argmax(duplicated))
+        r = out.iloc[row]
+        raise DatasetError(f"{source}: row {row + 1}: duplicate row for participant {r.participant!r}, "
+                           f"task {r.task!r}, step {r.step}; each (participant, task, step) must appear once")
+    group = out["participant"] + "\x00" + out["task"]
+    same = (group.to_numpy()[1:] == group.to_numpy()[:-1])
+    for column in ("step", "time"):
+        values = out[column].to_numpy()
+        bad = same & (np.diff(values) <= 0)
+        if bad.any():
+            row = int(np.argmax(bad)) + 1
+            raise DatasetError(f"{source}: row {row + 1}, column {column!r}: {values[row]!r} does not increase "
+                               f"(previous row has {values[row - 1]!r}) within participant "
+                               f"{out['participant'].iloc[row]!r}, task {out['task'].iloc[row]!r}; "
+                               f"{column} must strictly increase within a task")
+    if truths:
+        tcols = truth_columns(k)
+        nan = out[tcols].isna().any(axis=1)
+        partial = nan.groupby(group).transform(lambda s: s.any() and not s.all()).to_numpy()
+        if partial.any():
+            row = int(np.argmax(partial & nan.to_numpy()))
+            col = next(c for c in tcols if np.isnan(out[c].iloc[row]))
+            raise DatasetError(f"{source}: row {row + 1}, column {col!r}: NaN in a task that has truth "
+                               f"elsewhere; truth must be given at every step of a task or left empty for all")
+    order = np.lexsort((out["step"].to_numpy(), out["task"].to_numpy(), out["participant"].to_numpy()))
+    table = out.iloc[order].reset_index(drop=True)
+    return CalibrationDataset(table, k, source)
+
+
+def read_dataset(path) -> CalibrationDataset:
+    """Read and validate a ``.parquet`` or ``.csv`` file in the exchange format."""
+    path = Path(path)
+    if not path.exists():
+        raise DatasetError(f"{path}: no such file; give a .parquet or .csv file in the exchange format")
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".parquet":
+            frame = pd.read_parquet(path)
+        elif suffix == ".csv":
+            frame = pd.read_csv(path, dtype={"participant": str, "task": str}, keep_default_na=True)
+        else:
+            raise DatasetError(f"{path}: unknown file type {suffix!r}; expected .parquet or .csv")
+    except DatasetError:
+        raise
+    except Exception as exc:  # a corrupt or non-table file
+        raise DatasetError(f"{path}: could not be read as {suffix[1:]}: {exc}") from exc
+    return from_frame(frame, str(path))
+
+
+def write_dataset(dataset, path) -> Path:
+    """Write a dataset (or a frame that validates as one) to ``.parquet`` or ``.csv``.
+
+    The file is written to a temporary name and moved into place, so an
+    interrupted write never leaves a half-written dataset behind.
+    """
+    path = Path(path)
+    if isinstance(dataset, pd.DataFrame):
+        dataset = from_frame(dataset)
+    suffix = path.suffix.lower()
+    if suffix not in (".parquet", ".csv"):
+        raise DatasetError(f"{path}: unknown file type {suffix!r}; expected .parquet or .csv")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    if suffix == ".parquet":
+        dataset.table.to_parquet(tmp, index=False)
+    else:
+        dataset.table.to_csv(tmp, index=False, float_format="%.17g")
+    tmp.replace(path)
+    return path
