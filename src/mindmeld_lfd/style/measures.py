@@ -1,0 +1,262 @@
+"""Over/under-correction and delay/anticipation of a teacher, measured by DTW against the optimal labels.
+
+MIND MELD (Sec. V-D, "stylistic tendencies") and Reciprocal MIND MELD (Sec. III-A)
+measure how a person departs from optimal along two dimensions by dynamic time
+warping between the person's labels ``a`` and the optimal labels ``o`` of a
+calibration rollout. This module makes those two numbers precise.
+
+Model behind the measures
+-------------------------
+A teacher whose labels are ``a_t ~= g * o(t - tau)`` has gain ``g`` (over-
+correcting when ``g > 1``) and time shift ``tau`` (delayed when ``tau > 0``). The
+measures estimate ``log g`` and ``tau`` without assuming anything else about how
+the teacher produces labels.
+
+Per rollout (:func:`measure_task`), with ``T`` steps of length ``dt``:
+
+1. **Warp on shape, not amplitude.** Both series are divided by their
+   root-mean-square about zero, ``x = a / rms(a)``, ``y = o / rms(o)``, before
+   warping. A pure-gain teacher then gives ``x == y`` and the diagonal path; had
+   we warped the raw series, DTW would bend the path to pair an over-corrector's
+   large values with whatever optimal values are closest in *size*, confusing
+   amplitude with timing. Zero (wheel straight) is kept as the origin because it
+   is physically meaningful; the mean is not removed.
+2. **Exact DTW** (:func:`mindmeld_lfd.style.dtw.warping_path`) of ``x`` against
+   ``y`` with a Sakoe-Chiba window of ``window_s`` seconds (default 2 s, wider
+   than any human reaction shift, narrow enough to forbid absurd alignments).
+3. **Trim the forced ends.** A DTW path must start at ``(0, 0)`` and end at
+   ``(T-1, T-1)``; for a shifted teacher that forces a vertical or horizontal
+   run along the first/last row or column that says nothing about the shift.
+   Pairs with ``i`` or ``j`` on the first or last index are dropped.
+4. **Delay** is the weighted mean index offset along the path times ``dt``:
+
+       delay = dt * sum_k w_k (i_k - j_k) / sum_k w_k,
+       w_k = |x'(i_k)| * |y'(j_k)|
+
+   (``'`` = central difference). Timing is identified only where the signals
+   change: on a flat stretch any offset aligns equally well and DTW's choice is
+   arbitrary, so it gets (almost) no weight. Using both slopes also discounts
+   pairs where the person is flat while the optimal moves (a lapse, a dead-band)
+   and the alignment is forced rather than informative. Positive = the person's
+   sample ``i`` matches an *earlier* optimal sample ``j``, i.e. delayed.
+5. **Over/under** is the log of the least-squares gain of the person's raw
+   labels on the optimal labels over the aligned pairs:
+
+       g_hat = sum_k a_{i_k} o_{j_k} / sum_k o_{j_k}^2,     over_under = log g_hat.
+
+   The optimal label is the noise-free regressor, so ordinary least squares
+   through the origin is the right estimator; it weights pairs by ``o^2``, so
+   flat stretches near zero (and a dead-band around them) barely count. Pairs
+   where the person's wheel is at its lock (``|a| >= 0.98 * 540``) are censored
+   observations of the gain and are left out. ``log`` makes the measure
+   symmetric: halving and doubling are equally far from 0.
+
+Per person (:func:`aggregate_tasks`): the weighted median over rollouts of each
+measure, with weight ``sum_k o_{j_k}^2`` (signal energy) for over/under and
+``sum_k w_k`` (timing information) for delay. The median keeps one rollout
+where the alignment failed (a long lapse, a rollout with almost no steering)
+from moving the person's value; the weights keep near-flat rollouts from
+counting like informative ones. Rollouts whose optimal labels have an rms
+below ``min_signal`` degrees carry no information and are skipped.
+
+For ``k > 1`` action dimensions each dimension is measured on its own and the
+per-rollout measures are the weight-averaged dimensions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from mindmeld_lfd.errors import ConfigError, DatasetError
+from mindmeld_lfd.sim.car import WHEEL_LIMIT_DEG
+from mindmeld_lfd.style.dtw import warping_path
+
+
+@dataclass(frozen=True)
+class StyleMeasureConfig:
+    """Options of the DTW style measures (defaults are the package's measures)."""
+
+    window_s: float | None = 2.0
+    """Sakoe-Chiba window in seconds (None: unconstrained DTW)."""
+    min_signal: float = 5.0
+    """Rollouts whose optimal labels have an rms below this (degrees) are skipped."""
+    saturation: float = 0.98 * WHEEL_LIMIT_DEG
+    """Person's labels at or beyond this magnitude are censored out of the gain fit."""
+    refinements: int = 2
+    """Times the warp is redone with the person's series divided by the gain estimated so far."""
+
+    def __post_init__(self) -> None:
+        if self.window_s is not None and not self.window_s > 0:
+            raise ConfigError(f"StyleMeasureConfig.window_s must be > 0 seconds or None, got {self.window_s!r}")
+        if not self.min_signal >= 0:
+            raise ConfigError(f"StyleMeasureConfig.min_signal must be >= 0, got {self.min_signal!r}")
+        if not self.saturation > 0:
+            raise ConfigError(f"StyleMeasureConfig.saturation must be > 0, got {self.saturation!r}")
+        if not (isinstance(self.refinements, int) and self.refinements >= 0):
+            raise ConfigError(f"StyleMeasureConfig.refinements must be an integer >= 0, got {self.refinements!r}")
+
+
+@dataclass(frozen=True)
+class TaskStyle:
+    """Style measured on one rollout: ``over_under = log g_hat``, ``delay`` in seconds, and their weights."""
+
+    over_under: float
+    delay: float
+    gain_weight: float
+    delay_weight: float
+    pairs: int
+
+    @property
+    def informative(self) -> bool:
+        return self.gain_weight > 0 and np.isfinite(self.over_under)
+
+
+@dataclass(frozen=True)
+class ParticipantStyle:
+    """Style of one person over their rollouts."""
+
+    participant: str
+    over_under: float
+    delay: float
+    tasks: int
+
+
+_UNINFORMATIVE = TaskStyle(float("nan"), float("nan"), 0.0, 0.0, 0)
+
+
+def _rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(values ** 2)))
+
+
+def _aligned_pairs(x: np.ndarray, y: np.ndarray, window, n: int):
+    """DTW of the amplitude-normalised series, forced end runs trimmed (steps 2-3)."""
+    path = warping_path(x, y, window)
+    i, j = path.x_index, path.y_index
+    inside = (i > 0) & (j > 0) & (i < n - 1) & (j < n - 1)
+    if inside.sum() < 3:
+        return None
+    return i[inside], j[inside], x
+
+
+def measure_task(labels, optimal_labels, dt: float, config: StyleMeasureConfig = StyleMeasureConfig()) -> TaskStyle:
+    """Over/under and delay of one rollout (1-d series of equal length; see the module docstring)."""
+    person = np.asarray(labels, dtype=float)
+    optimal = np.asarray(optimal_labels, dtype=float)
+    if person.ndim != 1 or person.shape != optimal.shape:
+        raise ConfigError(f"labels and optimal labels must be 1-d series of the same length, got shapes "
+                          f"{person.shape} and {optimal.shape}")
+    if not dt > 0:
+        raise ConfigError(f"dt must be > 0 seconds, got {dt!r}")
+    if not (np.all(np.isfinite(person)) and np.all(np.isfinite(optimal))):
+        raise ConfigError("labels and optimal labels must be finite (no NaN)")
+    n = person.shape[0]
+    optimal_scale, person_scale = _rms(optimal), _rms(person)
+    if n < 5 or optimal_scale < max(config.min_signal, 1e-9) or person_scale < 1e-9:
+        return _UNINFORMATIVE
+    window = None if config.window_s is None else max(1, int(round(config.window_s / dt)))
+    y = optimal / optimal_scale
+    gain = person_scale / optimal_scale
+    for _ in range(1 + config.refinements):
+        pairs = _aligned_pairs(person / (gain * optimal_scale), y, window, n)
+        if pairs is None:
+            return _UNINFORMATIVE
+        i, j, x = pairs
+        a, o = person[i], optimal[j]
+        free = np.abs(a) < config.saturation
+        if free.sum() < 3:  # everything at the lock: fall back to all pairs rather than nothing
+            free = np.ones_like(free)
+        energy = float(np.sum(o[free] ** 2))
+        estimate = float(np.sum(a[free] * o[free]) / energy) if energy > 0 else float("nan")
+        if not (np.isfinite(estimate) and estimate > 0):
+            gain = estimate
+            break
+        gain = estimate
+
+    slope = np.abs(np.gradient(x))[i] * np.abs(np.gradient(y))[j]
+    timing_weight = float(slope.sum())
+    delay = float(dt * np.sum(slope * (i - j)) / timing_weight) if timing_weight > 0 else float("nan")
+    # A gain <= 0 (the person steers against the optimal) has no log; floor it at a tiny positive
+    # gain so it reads as extreme under-correction instead of vanishing from the aggregate.
+    over_under = float(np.log(max(gain, 1e-3))) if np.isfinite(gain) else float("nan")
+    return TaskStyle(over_under, delay, energy, timing_weight, int(i.shape[0]))
+
+
+def measure_task_multi(labels, optimal_labels, dt: float,
+                       config: StyleMeasureConfig = StyleMeasureConfig()) -> TaskStyle:
+    """:func:`measure_task` for ``(T, k)`` labels: each dimension alone, then weight-averaged."""
+    labels = np.asarray(labels, dtype=float)
+    optimal = np.asarray(optimal_labels, dtype=float)
+    if labels.ndim == 1:
+        return measure_task(labels, optimal, dt, config)
+    parts = [measure_task(labels[:, d], optimal[:, d], dt, config) for d in range(labels.shape[1])]
+    return _combine(parts)
+
+
+def _combine(parts: list[TaskStyle]) -> TaskStyle:
+    gain = [p for p in parts if p.gain_weight > 0 and np.isfinite(p.over_under)]
+    timing = [p for p in parts if p.delay_weight > 0 and np.isfinite(p.delay)]
+    if not gain:
+        return _UNINFORMATIVE
+    gw = np.array([p.gain_weight for p in gain])
+    over_under = float(np.sum(gw * [p.over_under for p in gain]) / gw.sum())
+    if timing:
+        tw = np.array([p.delay_weight for p in timing])
+        delay, timing_weight = float(np.sum(tw * [p.delay for p in timing]) / tw.sum()), float(tw.sum())
+    else:
+        delay, timing_weight = float("nan"), 0.0
+    return TaskStyle(over_under, delay, float(gw.sum()), timing_weight, int(sum(p.pairs for p in parts)))
+
+
+def weighted_median(values, weights) -> float:
+    """The value at which the cumulative weight first reaches half (midpoint on an exact tie)."""
+    values, weights = np.asarray(values, dtype=float), np.asarray(weights, dtype=float)
+    keep = np.isfinite(values) & (weights > 0)
+    values, weights = values[keep], weights[keep]
+    if values.size == 0:
+        return float("nan")
+    order = np.argsort(values, kind="stable")
+    values, cumulative = values[order], np.cumsum(weights[order])
+    half = cumulative[-1] / 2.0
+    k = int(np.searchsorted(cumulative, half))
+    if np.isclose(cumulative[k], half) and k + 1 < values.size:
+        return float(0.5 * (values[k] + values[k + 1]))
+    return float(values[k])
+
+
+def aggregate_tasks(participant: str, task_styles: list[TaskStyle]) -> ParticipantStyle:
+    """A person's style: weighted medians over their rollouts (module docstring)."""
+    over_under = weighted_median([t.over_under for t in task_styles], [t.gain_weight for t in task_styles])
+    delay = weighted_median([t.delay for t in task_styles], [t.delay_weight for t in task_styles])
+    return ParticipantStyle(participant, over_under, delay, sum(t.informative for t in task_styles))
+
+
+def measure_dataset(dataset, config: StyleMeasureConfig = StyleMeasureConfig()) -> pd.DataFrame:
+    """One row per participant (``participant``, ``over_under``, ``delay``, ``tasks``) of an exchange-format dataset.
+
+    ``dataset`` is a :class:`mindmeld_lfd.tasks.dataset.CalibrationDataset`; every
+    participant needs truth columns. ``dt`` of each rollout is the median
+    difference of its ``time`` column.
+    """
+    if not dataset.truth_columns:
+        raise DatasetError(f"{dataset.source}: no truth columns (truth_0..truth_{{k-1}}); style measures "
+                           f"compare labels with the optimal labels, so the dataset needs them")
+    by_person: dict[str, list[TaskStyle]] = {}
+    missing: list[str] = []
+    for sequence in dataset.sequences():
+        if sequence.truth is None:
+            missing.append(sequence.participant)
+            continue
+        dt = float(np.median(np.diff(sequence.time))) if sequence.time.shape[0] > 1 else 1.0
+        by_person.setdefault(sequence.participant, []).append(
+            measure_task_multi(sequence.labels, sequence.truth, dt, config))
+    if not by_person:
+        raise DatasetError(f"{dataset.source}: truth columns are empty for every participant; style measures "
+                           f"need the optimal labels")
+    rows = [aggregate_tasks(p, tasks) for p, tasks in sorted(by_person.items())]
+    return pd.DataFrame({"participant": [r.participant for r in rows],
+                         "over_under": [r.over_under for r in rows],
+                         "delay": [r.delay for r in rows],
+                         "tasks": [r.tasks for r in rows]})
