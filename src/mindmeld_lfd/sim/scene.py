@@ -212,7 +212,7 @@ def _named_scenes() -> dict[str, Scene]:
         Scene("calibration_4", **arena, start=Pose(20.0, 4.0, np.pi / 2), goal=Goal(21.0, 35.0),
               circles=(CircleObstacle(31.0, 27.0, 2.5),), boxes=(BoxObstacle(14.0, 15.0, 24.0, 21.0),),
               time_limit=22.0, description="go around a wall straight ahead"),
-        Scene("test_1", **arena, start=Pose(4.0, 5.0, 0.0), goal=Goal(35.0, 35.0),
+        Scene("test_1", **arena, start=Pose(3.0, 5.0, 0.0), goal=Goal(35.0, 35.0),
               circles=(CircleObstacle(20.0, 31.0, 2.0), CircleObstacle(33.0, 12.0, 2.5),
                        CircleObstacle(6.0, 34.0, 2.0), CircleObstacle(19.0, 8.0, 2.0)),
               boxes=(BoxObstacle(10.0, 0.0, 13.0, 21.0), BoxObstacle(26.0, 19.0, 29.0, 40.0)),

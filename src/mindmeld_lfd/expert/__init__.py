@@ -1,0 +1,15 @@
+"""Ground truth: the goal-rooted RRT* planner, the MPC tracker and the cached label oracle.
+
+The optimal label ``o_t`` of MIND MELD (Sec. V-B) at any car state is
+:meth:`LabelOracle.label`; :func:`check_oracle` drives the car with it to verify that
+it reaches the goal without collision.
+"""
+
+from mindmeld_lfd.expert.closed_loop import ClosedLoopResult, check_oracle, drive
+from mindmeld_lfd.expert.mpc import MPCConfig, MPCSolution, MPCTracker
+from mindmeld_lfd.expert.oracle import LabelOracle, OracleConfig, OracleLabel, cache_key, default_cache_dir
+from mindmeld_lfd.expert.rrt_star import RRTStarConfig, RRTStarTree, connect_pose, plan_rrt_star
+
+__all__ = ["ClosedLoopResult", "LabelOracle", "MPCConfig", "MPCSolution", "MPCTracker", "OracleConfig",
+           "OracleLabel", "RRTStarConfig", "RRTStarTree", "cache_key", "check_oracle", "connect_pose",
+           "default_cache_dir", "drive", "plan_rrt_star"]

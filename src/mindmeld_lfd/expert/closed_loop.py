@@ -1,0 +1,100 @@
+"""Closed-loop check of the oracle: drive the car with its labels and see whether it reaches the ball.
+
+The car (:func:`mindmeld_lfd.sim.car.step`, cruising speed) starts at the scene's start
+pose with a centred wheel; at every control step it is commanded the oracle's label at
+its current state. An episode ends when the body is within reach of the ball
+(success), touches an obstacle or wall (collision), or the scene's time limit passes
+(timeout). Nothing is random: the result depends only on the scene and the oracle config.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from mindmeld_lfd.errors import PlanningError
+from mindmeld_lfd.sim.car import footprint_corners, initial_state, step
+from mindmeld_lfd.sim.scene import Scene
+
+
+@dataclass(frozen=True)
+class ClosedLoopResult:
+    """Outcome of one oracle-driven episode."""
+
+    scene: str
+    reached: bool
+    collided: bool
+    time: float
+    """Seconds driven until the episode ended."""
+    min_clearance: float
+    """Smallest clearance of the body corners to obstacles and walls over the episode (m)."""
+    error: str = ""
+    """Set when the planner or the MPC failed (the episode counts as a failure)."""
+
+    @property
+    def outcome(self) -> str:
+        return "reached" if self.reached else "collision" if self.collided else "failed" if self.error else "timeout"
+
+    def to_dict(self) -> dict:
+        return {**asdict(self), "outcome": self.outcome}
+
+
+def drive(oracle, max_time: float | None = None, use_wheel: bool = False) -> tuple[ClosedLoopResult, np.ndarray]:
+    """Drive ``oracle.scene`` from its start with the oracle's labels; returns the result and the
+    ``(T, 5)`` trajectory ``[x, y, heading, wheel, label]``. ``use_wheel`` passes the current wheel
+    position to the oracle (rate-limited first move); by default labels are asked as other layers ask them."""
+    scene: Scene = oracle.scene
+    car = oracle.config.car
+    limit = scene.time_limit if max_time is None else max_time
+    state = initial_state(scene.start.as_array(), config=car)
+    rows = []
+    min_clearance = np.inf
+    error = ""
+    reached = collided = False
+    steps = int(round(limit / car.dt))
+    t = 0
+    for t in range(steps):
+        pose = state.pose()[0]
+        try:
+            command = oracle.label(pose, float(state.speed[0]), float(state.wheel[0]) if use_wheel else None)
+        except PlanningError as exc:
+            error = str(exc)
+            break
+        rows.append([*pose, state.wheel[0], command])
+        state = step(state, command, config=car)
+        poses = state.pose()
+        min_clearance = min(min_clearance, float(scene.signed_distance(footprint_corners(poses, car)).min()))
+        if scene.collides(poses, car)[0]:
+            collided = True
+            break
+        if scene.goal_reached(poses, car)[0]:
+            reached = True
+            break
+    oracle.flush()
+    result = ClosedLoopResult(scene.name, reached, collided, round((t + 1) * car.dt, 6), min_clearance, error)
+    return result, np.array(rows).reshape(-1, 5)
+
+
+def check_oracle(scenes, config=None, cache_dir=None, progress: bool = False, persist: bool = True) -> dict:
+    """Closed-loop success over ``scenes``: ``{"success_rate", "collision_rate", "scenes": [...]}``."""
+    from mindmeld_lfd.expert.oracle import LabelOracle, OracleConfig
+
+    config = OracleConfig() if config is None else config
+    scenes = list(scenes)
+    iterator = scenes
+    if progress:
+        from tqdm import tqdm
+        iterator = tqdm(scenes, desc="expert check", unit="scene", leave=False)
+    results = []
+    for scene in iterator:
+        try:
+            oracle = LabelOracle(scene, config, cache_dir=cache_dir, persist=persist)
+            result, _ = drive(oracle)
+        except PlanningError as exc:
+            result = ClosedLoopResult(scene.name, False, False, 0.0, float("nan"), str(exc))
+        results.append(result.to_dict())
+    n = max(len(results), 1)
+    return {"success_rate": sum(r["reached"] for r in results) / n,
+            "collision_rate": sum(r["collided"] for r in results) / n,
+            "scenes": results}
