@@ -23,7 +23,8 @@ the label oracle's disk cache; files are written by :mod:`mindmeld_lfd.tasks.io`
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import functools
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -258,10 +259,17 @@ def task_name(index: int) -> str:
 def reference_path(scene: Scene, clearance: float, spacing: float = 0.25) -> np.ndarray:
     """The path the robot follows: the grid shortest path, smoothed and resampled, ``(m, 2)``.
 
+    Cached per (scene, clearance, spacing): four tasks share each scene.
+
     The 8-connected grid path zig-zags; a moving average (about 4 m wide) removes the
     zig-zag and resampling at ``spacing`` makes arc length proportional to the index.
     The path starts at the scene's start and ends at the ball's centre.
     """
+    return _reference_path(scene, float(clearance), float(spacing)).copy()
+
+
+@functools.lru_cache(maxsize=32)
+def _reference_path(scene: Scene, clearance: float, spacing: float) -> np.ndarray:
     grid = grid_shortest_path(scene, clearance)
     if grid is None:
         raise PlanningError(f"scene {scene.name!r}: no grid path with clearance {clearance} m; "
