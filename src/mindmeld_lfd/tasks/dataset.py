@@ -37,6 +37,7 @@ KEY_COLUMNS = ("participant", "task", "step", "time")
 _LABEL = re.compile(r"^label_(\d+)$")
 _TRUTH = re.compile(r"^truth_(\d+)$")
 _CORRECTED = re.compile(r"^corrected_(\d+)$")
+_CSV_MISSING = frozenset({"", "NA", "N/A", "NaN", "nan", "-NaN", "-nan", "NULL", "null", "None", "#N/A", "<NA>"})
 
 
 def label_columns(k: int) -> list[str]:
@@ -217,8 +218,8 @@ def from_frame(frame: pd.DataFrame, source: str = "<memory>") -> CalibrationData
         bad = same & (np.diff(values) <= 0)
         if bad.any():
             row = int(np.argmax(bad)) + 1
-            raise DatasetError(f"{source}: row {row + 1}, column {column!r}: {values[row]!r} does not increase "
-                               f"(previous row has {values[row - 1]!r}) within participant "
+            raise DatasetError(f"{source}: row {row + 1}, column {column!r}: {values[row].item()!r} does not "
+                               f"increase (previous row has {values[row - 1].item()!r}) within participant "
                                f"{out['participant'].iloc[row]!r}, task {out['task'].iloc[row]!r}; "
                                f"{column} must strictly increase within a task")
     if truths:
@@ -245,7 +246,15 @@ def read_dataset(path) -> CalibrationDataset:
         if suffix == ".parquet":
             frame = pd.read_parquet(path)
         elif suffix == ".csv":
-            frame = pd.read_csv(path, dtype={"participant": str, "task": str}, keep_default_na=True)
+            # Names are text as written ("NA" is a participant, not a missing value); only
+            # the numeric columns read pandas' usual missing-value markers as NaN.
+            header = pd.read_csv(path, nrows=0).columns
+            missing_markers = {c: sorted(_CSV_MISSING) for c in header if c not in ("participant", "task")}
+            frame = pd.read_csv(path, dtype={"participant": str, "task": str}, keep_default_na=False,
+                                na_values=missing_markers)
+            for column in ("participant", "task"):
+                if column in frame.columns:  # an empty name is still missing
+                    frame[column] = frame[column].replace("", np.nan)
         else:
             raise DatasetError(f"{path}: unknown file type {suffix!r}; expected .parquet or .csv")
     except DatasetError:
