@@ -50,7 +50,8 @@ class WarpingPath:
 
 
 def _as_series(values, name: str) -> np.ndarray:
-    series = np.ascontiguousarray(np.asarray(values, dtype=np.float64))
+    # The C extension needs a writeable buffer; arrays read from Parquet can be read-only views.
+    series = np.require(np.asarray(values, dtype=np.float64), requirements=["C", "W"])
     if series.ndim != 1 or series.shape[0] < 1:
         raise ConfigError(f"{name} must be a non-empty 1-d series, got shape {series.shape}")
     if not np.all(np.isfinite(series)):
@@ -74,3 +75,13 @@ def warping_path(x, y, window: int | None = None) -> WarpingPath:
     index = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     cost = float(np.sum((x[index[:, 0]] - y[index[:, 1]]) ** 2))
     return WarpingPath(index[:, 0].copy(), index[:, 1].copy(), cost)
+
+
+def warping_cost(x, y, window: int | None = None) -> float:
+    """The DTW objective alone (summed squared difference along the optimal path), without the path."""
+    x, y = _as_series(x, "x"), _as_series(y, "y")
+    if window is not None:
+        window = int(window)
+        if window < 1:
+            raise ConfigError(f"DTW window must be >= 1 step (1 = diagonal only) or None, got {window}")
+    return float(_dtw.distance_fast(x, y, window=window, use_pruning=False) ** 2)

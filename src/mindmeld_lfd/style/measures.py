@@ -14,16 +14,23 @@ the teacher produces labels.
 
 Per rollout (:func:`measure_task`), with ``T`` steps of length ``dt``:
 
-1. **Warp on shape, not amplitude.** Both series are divided by their
-   root-mean-square about zero, ``x = a / rms(a)``, ``y = o / rms(o)``, before
-   warping. A pure-gain teacher then gives ``x == y`` and the diagonal path; had
-   we warped the raw series, DTW would bend the path to pair an over-corrector's
-   large values with whatever optimal values are closest in *size*, confusing
-   amplitude with timing. Zero (wheel straight) is kept as the origin because it
-   is physically meaningful; the mean is not removed.
-2. **Exact DTW** (:func:`mindmeld_lfd.style.dtw.warping_path`) of ``x`` against
-   ``y`` with a Sakoe-Chiba window of ``window_s`` seconds (default 2 s, wider
-   than any human reaction shift, narrow enough to forbid absurd alignments).
+1. **Warp on shape, not amplitude.** DTW pairs samples of similar *value*; had
+   we warped the raw series, an over-corrector's large values would be paired
+   with whatever optimal values are closest in size, and amplitude would leak
+   into timing (and back into the gain). So the person's labels ``a`` are
+   warped against the labels a teacher of gain ``g`` would give,
+   ``e_g = sat(g * o)`` (``sat`` clips at the wheel's lock, ``label_limit``, as
+   the person's own wheel is clipped), both divided by ``rms(o)``. The gain of
+   the warp is the one that makes the two most alike:
+   ``g_w = argmin_g DTW(a, e_g)`` (a log-spaced grid over ``gain_range``, then a
+   golden-section search). A pure-gain teacher has ``DTW(a, e_g) = 0`` exactly at
+   its gain and gives the diagonal path. Saturation matters in this domain: the
+   optimal labels sit at the lock for long stretches, so an over-corrector's
+   wheel is clipped much of the time and any fit that ignores this reads them
+   as nearly neutral.
+2. **Exact DTW** (:func:`mindmeld_lfd.style.dtw.warping_path`) with a
+   Sakoe-Chiba window of ``window_s`` seconds (default 2 s, wider than any
+   human reaction shift, narrow enough to forbid absurd alignments).
 3. **Trim the forced ends.** A DTW path must start at ``(0, 0)`` and end at
    ``(T-1, T-1)``; for a shifted teacher that forces a vertical or horizontal
    run along the first/last row or column that says nothing about the shift.
@@ -40,16 +47,20 @@ Per rollout (:func:`measure_task`), with ``T`` steps of length ``dt``:
    and the alignment is forced rather than informative. Positive = the person's
    sample ``i`` matches an *earlier* optimal sample ``j``, i.e. delayed.
 5. **Over/under** is the log of the least-squares gain of the person's raw
-   labels on the optimal labels over the aligned pairs:
+   labels on the optimal labels over the aligned pairs ``k`` of the final warp:
 
-       g_hat = sum_k a_{i_k} o_{j_k} / sum_k o_{j_k}^2,     over_under = log g_hat.
+       g_hat = sum_k a_{i_k} o_{j_k} / sum_k o_{j_k}^2,     over_under = log g_hat,
 
-   The optimal label is the noise-free regressor, so ordinary least squares
-   through the origin is the right estimator; it weights pairs by ``o^2``, so
-   flat stretches near zero (and a dead-band around them) barely count. Pairs
-   where the person's wheel is at its lock (``|a| >= 0.98 * 540``) are censored
-   observations of the gain and are left out. ``log`` makes the measure
-   symmetric: halving and doubling are equally far from 0.
+   over the pairs where neither ``|a_{i_k}|`` nor ``|g_w o_{j_k}|`` is within
+   ``saturation_fraction`` of the limit (a clipped pair only says "at least
+   this much"; it is a censored observation of the gain). The optimal label is
+   the noise-free regressor, so ordinary least squares through the origin is
+   the right estimator (zero, wheel straight, is physically meaningful); it
+   weights pairs by ``o^2``, so flat stretches near zero (and a dead-band
+   around them) barely count. If fewer than ``min_free_fraction`` of the pairs
+   are free, ``log g_w`` (which the unclipped transitions determine) is used.
+   ``log`` makes the measure symmetric: halving and doubling are equally far
+   from 0.
 
 Per person (:func:`aggregate_tasks`): the weighted median over rollouts of each
 measure, with weight ``sum_k o_{j_k}^2`` (signal energy) for over/under and
@@ -72,7 +83,7 @@ import pandas as pd
 
 from mindmeld_lfd.errors import ConfigError, DatasetError
 from mindmeld_lfd.sim.car import WHEEL_LIMIT_DEG
-from mindmeld_lfd.style.dtw import warping_path
+from mindmeld_lfd.style.dtw import warping_cost, warping_path
 
 
 @dataclass(frozen=True)
@@ -83,20 +94,35 @@ class StyleMeasureConfig:
     """Sakoe-Chiba window in seconds (None: unconstrained DTW)."""
     min_signal: float = 5.0
     """Rollouts whose optimal labels have an rms below this (degrees) are skipped."""
-    saturation: float = 0.98 * WHEEL_LIMIT_DEG
-    """Person's labels at or beyond this magnitude are censored out of the gain fit."""
-    refinements: int = 2
-    """Times the warp is redone with the person's series divided by the gain estimated so far."""
+    label_limit: float | None = WHEEL_LIMIT_DEG
+    """Where labels saturate (the wheel's lock, degrees); None: they do not."""
+    saturation_fraction: float = 0.98
+    """Pairs within this fraction of the limit count as saturated and stay out of the gain fit."""
+    min_free_fraction: float = 0.1
+    """Below this fraction of unsaturated pairs the warp's gain is used instead of the fit."""
+    gain_range: tuple[float, float] = (0.05, 20.0)
+    """Gains searched for the warp."""
+    gain_grid: int = 9
+    """Coarse grid points over ``gain_range`` (log-spaced) before the golden-section search."""
+    gain_iterations: int = 14
+    """Golden-section iterations (the bracket shrinks by 0.618 each)."""
 
     def __post_init__(self) -> None:
         if self.window_s is not None and not self.window_s > 0:
             raise ConfigError(f"StyleMeasureConfig.window_s must be > 0 seconds or None, got {self.window_s!r}")
         if not self.min_signal >= 0:
             raise ConfigError(f"StyleMeasureConfig.min_signal must be >= 0, got {self.min_signal!r}")
-        if not self.saturation > 0:
-            raise ConfigError(f"StyleMeasureConfig.saturation must be > 0, got {self.saturation!r}")
-        if not (isinstance(self.refinements, int) and self.refinements >= 0):
-            raise ConfigError(f"StyleMeasureConfig.refinements must be an integer >= 0, got {self.refinements!r}")
+        if self.label_limit is not None and not self.label_limit > 0:
+            raise ConfigError(f"StyleMeasureConfig.label_limit must be > 0 or None, got {self.label_limit!r}")
+        if not 0 < self.saturation_fraction <= 1:
+            raise ConfigError(f"StyleMeasureConfig.saturation_fraction must be in (0, 1], "
+                              f"got {self.saturation_fraction!r}")
+        low, high = self.gain_range
+        if not 0 < low < 1 < high:
+            raise ConfigError(f"StyleMeasureConfig.gain_range must satisfy 0 < low < 1 < high, got {self.gain_range!r}")
+        if self.gain_grid < 3 or self.gain_iterations < 1:
+            raise ConfigError(f"StyleMeasureConfig needs gain_grid >= 3 and gain_iterations >= 1, got "
+                              f"{self.gain_grid!r}, {self.gain_iterations!r}")
 
 
 @dataclass(frozen=True)
@@ -131,14 +157,33 @@ def _rms(values: np.ndarray) -> float:
     return float(np.sqrt(np.mean(values ** 2)))
 
 
-def _aligned_pairs(x: np.ndarray, y: np.ndarray, window, n: int):
-    """DTW of the amplitude-normalised series, forced end runs trimmed (steps 2-3)."""
-    path = warping_path(x, y, window)
+def _saturate(values: np.ndarray, limit: float | None) -> np.ndarray:
+    return values if limit is None else np.clip(values, -limit, limit)
+
+
+def _inside(path, n: int):
+    """Index pairs of a path without the forced runs along the first/last row and column (step 3)."""
     i, j = path.x_index, path.y_index
-    inside = (i > 0) & (j > 0) & (i < n - 1) & (j < n - 1)
-    if inside.sum() < 3:
-        return None
-    return i[inside], j[inside], x
+    keep = (i > 0) & (j > 0) & (i < n - 1) & (j < n - 1)
+    return i[keep], j[keep]
+
+
+def _golden_minimum(cost, low: float, high: float, iterations: int) -> float:
+    """Golden-section search for the minimum of ``cost`` on ``[low, high]``."""
+    ratio = (np.sqrt(5.0) - 1.0) / 2.0
+    a, b = low, high
+    c, d = b - ratio * (b - a), a + ratio * (b - a)
+    fc, fd = cost(c), cost(d)
+    for _ in range(iterations):
+        if fc <= fd:
+            b, d, fd = d, c, fc
+            c = b - ratio * (b - a)
+            fc = cost(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + ratio * (b - a)
+            fd = cost(d)
+    return 0.5 * (a + b)
 
 
 def measure_task(labels, optimal_labels, dt: float, config: StyleMeasureConfig = StyleMeasureConfig()) -> TaskStyle:
@@ -153,34 +198,53 @@ def measure_task(labels, optimal_labels, dt: float, config: StyleMeasureConfig =
     if not (np.all(np.isfinite(person)) and np.all(np.isfinite(optimal))):
         raise ConfigError("labels and optimal labels must be finite (no NaN)")
     n = person.shape[0]
-    optimal_scale, person_scale = _rms(optimal), _rms(person)
-    if n < 5 or optimal_scale < max(config.min_signal, 1e-9) or person_scale < 1e-9:
+    scale = _rms(optimal)
+    if n < 5 or scale < max(config.min_signal, 1e-9) or _rms(person) < 1e-9:
         return _UNINFORMATIVE
     window = None if config.window_s is None else max(1, int(round(config.window_s / dt)))
-    y = optimal / optimal_scale
-    gain = person_scale / optimal_scale
-    for _ in range(1 + config.refinements):
-        pairs = _aligned_pairs(person / (gain * optimal_scale), y, window, n)
-        if pairs is None:
-            return _UNINFORMATIVE
-        i, j, x = pairs
-        a, o = person[i], optimal[j]
-        free = np.abs(a) < config.saturation
-        if free.sum() < 3:  # everything at the lock: fall back to all pairs rather than nothing
-            free = np.ones_like(free)
-        energy = float(np.sum(o[free] ** 2))
-        estimate = float(np.sum(a[free] * o[free]) / energy) if energy > 0 else float("nan")
-        if not (np.isfinite(estimate) and estimate > 0):
-            gain = estimate
-            break
-        gain = estimate
+    limit = config.label_limit
+    x = person / scale
+
+    def expected(log_gain: float) -> np.ndarray:
+        # What a teacher of this gain would give, in units of rms(o): g * o, saturated at the limit.
+        return _saturate(np.exp(log_gain) * optimal, limit) / scale
+
+    def warp_cost(log_gain: float) -> float:
+        return warping_cost(x, expected(log_gain), window)
+
+    # Step 1: the gain that makes the person's and the expected series most alike under warping;
+    # a coarse grid first, so that the golden-section search starts in the right bracket.
+    grid = np.linspace(np.log(config.gain_range[0]), np.log(config.gain_range[1]), config.gain_grid)
+    best = int(np.argmin([warp_cost(g) for g in grid]))
+    low, high = grid[max(best - 1, 0)], grid[min(best + 1, len(grid) - 1)]
+    log_gain = _golden_minimum(warp_cost, low, high, config.gain_iterations)
+
+    y = expected(log_gain)
+    i, j = _inside(warping_path(x, y, window), n)
+    if i.shape[0] < 3:
+        return _UNINFORMATIVE
 
     slope = np.abs(np.gradient(x))[i] * np.abs(np.gradient(y))[j]
     timing_weight = float(slope.sum())
     delay = float(dt * np.sum(slope * (i - j)) / timing_weight) if timing_weight > 0 else float("nan")
-    # A gain <= 0 (the person steers against the optimal) has no log; floor it at a tiny positive
-    # gain so it reads as extreme under-correction instead of vanishing from the aggregate.
-    over_under = float(np.log(max(gain, 1e-3))) if np.isfinite(gain) else float("nan")
+
+    # Step 5: least-squares gain on the aligned pairs where neither the person nor the expected
+    # label is at the limit (a saturated pair only says "at least this much").
+    a, o = person[i], optimal[j]
+    if limit is None:
+        free = np.ones(i.shape[0], dtype=bool)
+    else:
+        free = (np.abs(a) < config.saturation_fraction * limit) & \
+               (np.abs(np.exp(log_gain) * o) < config.saturation_fraction * limit)
+    energy = float(np.sum(o[free] ** 2))
+    if free.sum() >= max(3, config.min_free_fraction * i.shape[0]) and energy > 0:
+        gain = float(np.sum(a[free] * o[free]) / energy)
+        # A gain <= 0 (the person steers against the optimal) has no log; floor it at a tiny positive
+        # gain so it reads as extreme under-correction instead of vanishing from the aggregate.
+        over_under = float(np.log(max(gain, config.gain_range[0])))
+    else:  # nearly everything saturated: the warp's gain (from the transitions) is all we have
+        over_under = float(log_gain)
+        energy = float(np.sum(o ** 2)) * 0.25
     return TaskStyle(over_under, delay, energy, timing_weight, int(i.shape[0]))
 
 
