@@ -66,6 +66,43 @@ def main(argv: list[str] | None = None) -> int:
 
 
 @command_group
+def _add_expert_commands(sub) -> None:
+    p = sub.add_parser("expert", help="the ground-truth label oracle (RRT* + MPC): check it in closed loop")
+    expert = p.add_subparsers(dest="expert_command", metavar="EXPERT_COMMAND", parser_class=_Parser, required=True)
+    check = expert.add_parser("check", help="drive every named scene and N generated scenes with the oracle")
+    check.add_argument("--scenes", type=int, default=20,
+                       help="how many generated scenes (difficulty 0.5) besides the named ones (default: 20)")
+    check.add_argument("--seed", type=int, default=0, help="seed of the first generated scene (default: 0)")
+    check.add_argument("--json", action="store_true", help="print the full result as JSON")
+    check.add_argument("--cache-dir", default=None,
+                       help="label-oracle cache (default: $MINDMELD_LFD_CACHE/oracle or ~/.cache/mindmeld-lfd/oracle)")
+    check.set_defaults(handler=_expert_check)
+
+
+def _expert_check(args) -> int:
+    import json
+
+    from mindmeld_lfd.errors import ConfigError
+    from mindmeld_lfd.expert.closed_loop import check_oracle
+    from mindmeld_lfd.sim.scene import NAMED_SCENES, generate_scene
+
+    if args.scenes < 0:
+        raise ConfigError(f"--scenes must be >= 0, got {args.scenes}")
+    scenes = list(NAMED_SCENES.values()) + [generate_scene(args.seed + i, 0.5) for i in range(args.scenes)]
+    result = check_oracle(scenes, cache_dir=args.cache_dir, progress=True)
+    result = {"seed": args.seed, "generated_scenes": args.scenes, **result}
+    if args.json:
+        print(json.dumps(result, indent=1))
+    else:
+        for r in result["scenes"]:
+            print(f"{r['scene']:<24} {r['outcome']:<9} {r['time']:6.1f} s  clearance {r['min_clearance']:5.2f} m"
+                  + (f"  {r['error']}" if r["error"] else ""))
+        print(f"success rate {result['success_rate']:.1%}, collision rate {result['collision_rate']:.1%} "
+              f"over {len(result['scenes'])} scenes")
+    return 0
+
+
+@command_group
 def _add_tasks_commands(sub) -> None:
     p = sub.add_parser("tasks", help="the calibration task set: build, show, render")
     tasks = p.add_subparsers(dest="tasks_command", metavar="TASKS_COMMAND", parser_class=_Parser, required=True)
@@ -140,6 +177,149 @@ def _tasks_render(args) -> int:
     if out.suffix.lower() != ".png":
         raise ConfigError(f"--out {out}: the contact sheet is a PNG; give a file name ending in .png")
     print(f"wrote {render_contact_sheet(task_set, out)}")
+    return 0
+
+
+@command_group
+def _add_meld_commands(sub) -> None:
+    train = sub.add_parser("train", help="MIND MELD: meta-train the networks and embeddings on calibration data")
+    train.add_argument("data", help="exchange-format dataset (.parquet/.csv) with truth for every participant")
+    train.add_argument("--out", required=True, help="model folder to write (config.json + weights.pt)")
+    train.add_argument("--seed", type=int, default=0, help="seed of initialisation and batching (default: 0)")
+    train.add_argument("--epochs", type=int, default=None, help="maximum epochs (default: the config's)")
+    train.add_argument("--label-scale", type=float, default=None,
+                       help="divide labels by this inside the network (default: their std; 540 for wheel degrees)")
+    train.add_argument("--quiet", action="store_true", help="no progress bar")
+    train.set_defaults(handler=_meld_train)
+
+    embed = sub.add_parser("embed", help="MIND MELD: infer each participant's embedding w from their labels")
+    embed.add_argument("model", help="model folder written by `mindmeld-lfd train`")
+    embed.add_argument("data", help="exchange-format dataset with truth (the participants' calibration tasks)")
+    embed.add_argument("--participants", default=None, help="comma-separated participants (default: all)")
+    embed.add_argument("--amortized", action="store_true", help="use q_phi alone (no gradient steps)")
+    embed.add_argument("--json", action="store_true", help="print JSON: participant -> {w, uncertainty, ...}")
+    embed.set_defaults(handler=_meld_embed)
+
+    correct = sub.add_parser("correct", help="MIND MELD: add corrected_* labels (a + d_hat) to a dataset")
+    correct.add_argument("model", help="model folder written by `mindmeld-lfd train`")
+    correct.add_argument("data", help="exchange-format dataset to correct")
+    correct.add_argument("--out", required=True, help="dataset file to write (.parquet or .csv)")
+    correct.add_argument("--embeddings", default=None,
+                         help="JSON from `mindmeld-lfd embed --json` (default: training embeddings, or inferred "
+                              "from the participant's own truth)")
+    correct.add_argument("--participants", default=None, help="comma-separated participants (default: all)")
+    correct.set_defaults(handler=_meld_correct)
+
+    evaluate = sub.add_parser("evaluate", help="MIND MELD: label improvement per participant and pooled")
+    evaluate.add_argument("model", help="model folder written by `mindmeld-lfd train`")
+    evaluate.add_argument("data", help="exchange-format dataset with truth")
+    evaluate.add_argument("--embed-tasks", default="half",
+                          help="tasks of a NEW participant used to infer w; the rest are scored: 'half' (first "
+                               "half in sorted order, default), a count N, or comma-separated task names")
+    evaluate.add_argument("--participants", default=None, help="comma-separated participants (default: all)")
+    evaluate.add_argument("--exclude-edges", type=int, default=0,
+                          help="leave this many steps at each end of a task out of the score (default: 0)")
+    evaluate.add_argument("--json", action="store_true",
+                          help="print JSON with improvement_mae, improvement_mse and participants")
+    evaluate.set_defaults(handler=_meld_evaluate)
+
+
+def _meld_train(args) -> int:
+    from mindmeld_lfd.errors import ConfigError
+    from mindmeld_lfd.meld import MindMeld, MindMeldConfig
+    from mindmeld_lfd.tasks.dataset import read_dataset
+
+    dataset = read_dataset(args.data)
+    changes = {"seed": args.seed, "progress": not args.quiet}
+    if args.epochs is not None:
+        if args.epochs < 1:
+            raise ConfigError(f"--epochs must be >= 1, got {args.epochs}")
+        changes["max_epochs"] = args.epochs
+        changes["min_epochs"] = min(MindMeldConfig().min_epochs, args.epochs)
+    if args.label_scale is not None:
+        changes["label_scale"] = (args.label_scale,)
+    model = MindMeld(MindMeldConfig().replace(**changes)).fit(dataset)
+    model.save(args.out)
+    h = model.history_
+    print(f"trained on {len(model.participants_)} participants (k = {model.k_}) for {h.epochs} epochs "
+          f"(best {h.best_epoch}, held-out L2 {min(h.validation_correction):.4g}) in {h.seconds:.1f} s; "
+          f"wrote {args.out}")
+    return 0
+
+
+def _meld_embed(args) -> int:
+    import json
+
+    from mindmeld_lfd.meld import MindMeld
+    from mindmeld_lfd.meld.evaluate import embed_participants
+    from mindmeld_lfd.tasks.dataset import read_dataset
+
+    model = MindMeld.load(args.model)
+    dataset = read_dataset(args.data)
+    result = embed_participants(model, dataset, args.participants, "amortized" if args.amortized else "gradient")
+    if args.json:
+        print(json.dumps({p: {"w": e.w.tolist(), "uncertainty": e.uncertainty.tolist(), "loss": e.loss,
+                              "n_windows": e.n_windows, "method": e.method} for p, e in result.items()}, indent=1))
+    else:
+        for p, e in result.items():
+            w = " ".join(f"{v:+.4f}" for v in e.w)
+            u = " ".join(f"{v:.4f}" for v in e.uncertainty)
+            print(f"{p:<16} w = [{w}]  ± [{u}]  L2 {e.loss:.4g}  ({e.n_windows} windows, {e.method})")
+    return 0
+
+
+def _meld_correct(args) -> int:
+    import json
+    from pathlib import Path
+
+    from mindmeld_lfd.errors import ConfigError
+    from mindmeld_lfd.meld import MindMeld
+    from mindmeld_lfd.meld.evaluate import correct_dataset
+    from mindmeld_lfd.tasks.dataset import read_dataset, write_dataset
+
+    model = MindMeld.load(args.model)
+    dataset = read_dataset(args.data)
+    embeddings = None
+    if args.embeddings:
+        try:
+            raw = json.loads(Path(args.embeddings).read_text())
+            embeddings = {str(p): (v["w"] if isinstance(v, dict) else v) for p, v in raw.items()}
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+            raise ConfigError(f"--embeddings {args.embeddings}: not a JSON object participant -> {{\"w\": [...]}} "
+                              f"as written by `mindmeld-lfd embed --json` ({exc})") from exc
+    corrected = correct_dataset(model, dataset, embeddings, args.participants)
+    write_dataset(corrected, args.out)
+    print(f"wrote {len(corrected.table)} corrected rows ({len(corrected.participants)} participants) to {args.out}")
+    return 0
+
+
+def _meld_evaluate(args) -> int:
+    import json
+
+    from mindmeld_lfd.errors import ConfigError
+    from mindmeld_lfd.meld import MindMeld
+    from mindmeld_lfd.meld.evaluate import evaluate
+    from mindmeld_lfd.tasks.dataset import read_dataset
+
+    if args.exclude_edges < 0:
+        raise ConfigError(f"--exclude-edges must be >= 0, got {args.exclude_edges}")
+    model = MindMeld.load(args.model)
+    dataset = read_dataset(args.data)
+    result = evaluate(model, dataset, args.embed_tasks, args.participants,
+                      (args.exclude_edges, args.exclude_edges))
+    if args.json:
+        print(json.dumps(result.to_dict(), indent=1))
+        return 0
+    print(f"{'participant':<16} {'sample':<9} {'scored':>6} {'MAE a':>9} {'MAE corr':>9} {'impr MAE':>8} "
+          f"{'impr MSE':>8}")
+    for r in result.participants.itertuples():
+        print(f"{r.participant:<16} {'in' if r.in_sample else 'held-out':<9} {r.n_scored:>6} {r.mae_before:>9.4g} "
+              f"{r.mae_after:>9.4g} {r.improvement_mae:>8.1%} {r.improvement_mse:>8.1%}")
+    for name, part in (("in-sample", result.in_sample), ("held-out", result.held_out)):
+        if part is not None:
+            print(f"{name}: MAE improvement {part.improvement_mae:.1%}, MSE improvement "
+                  f"{part.improvement_mse:.1%} over {part.n} steps")
+    print(f"pooled: MAE improvement {result.improvement_mae:.1%}, MSE improvement {result.improvement_mse:.1%}")
     return 0
 
 

@@ -1,0 +1,307 @@
+"""How much MIND MELD improves labels, and how well its embedding space reflects style.
+
+* Label improvement (MIND MELD Sec. VI, Hypothesis 1):
+  ``1 - MAE(corrected, o) / MAE(a, o)`` and the same with MSE, per participant
+  and pooled over all scored steps. A participant the model was trained on is
+  corrected with the embedding learned in ``fit``; a new participant gets an
+  embedding inferred from one part of their tasks (``embed_tasks``, default the
+  first half in sorted order) and is scored on the other part only, so nothing
+  used to infer ``w`` is scored.
+* Embedding semantics: the best linear projection of ``w`` onto each true style
+  parameter (or DTW style measure), fitted with k-fold cross-validation over
+  participants, and the Spearman correlation of the cross-validated prediction
+  with the truth.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from mindmeld_lfd.errors import DatasetError, ModelError
+from mindmeld_lfd.meld.model import Embedding, MindMeld
+from mindmeld_lfd.meld.windows import make_windows
+from mindmeld_lfd.tasks.dataset import CalibrationDataset, from_frame
+
+
+# ------------------------------------------------------------------ pure metrics
+@dataclass(frozen=True)
+class Improvement:
+    """Label improvement of corrected labels over the teacher's own, against the optimal labels."""
+
+    mae_before: float
+    mae_after: float
+    mse_before: float
+    mse_after: float
+    n: int
+
+    @property
+    def improvement_mae(self) -> float:
+        """``1 - MAE(corrected, o) / MAE(a, o)``."""
+        return 1.0 - self.mae_after / self.mae_before if self.mae_before > 0 else float("nan")
+
+    @property
+    def improvement_mse(self) -> float:
+        return 1.0 - self.mse_after / self.mse_before if self.mse_before > 0 else float("nan")
+
+
+def label_improvement(labels: np.ndarray, corrected: np.ndarray, truth: np.ndarray) -> Improvement:
+    """Improvement over arrays ``(N, k)`` (or ``(N,)``) of labels ``a``, corrected labels and truth ``o``."""
+    before = np.asarray(labels, float) - np.asarray(truth, float)
+    after = np.asarray(corrected, float) - np.asarray(truth, float)
+    return Improvement(float(np.abs(before).mean()) if before.size else float("nan"),
+                       float(np.abs(after).mean()) if after.size else float("nan"),
+                       float((before ** 2).mean()) if before.size else float("nan"),
+                       float((after ** 2).mean()) if after.size else float("nan"), int(before.shape[0]))
+
+
+def percent_better(labels: np.ndarray, corrected: np.ndarray, truth: np.ndarray) -> float:
+    """The MIND MELD authors' toy metric ``mean_i (|d_i| - |a_i + d_hat_i - o_i|) / |d_i|`` (steps with d = 0 skipped)."""
+    d = np.abs(np.asarray(truth, float) - np.asarray(labels, float)).ravel()
+    after = np.abs(np.asarray(corrected, float) - np.asarray(truth, float)).ravel()
+    keep = d > 0
+    return float(np.mean((d[keep] - after[keep]) / d[keep]))
+
+
+def cross_validated_projection(embeddings: np.ndarray, target: np.ndarray, folds: int = 5,
+                               seed: int = 0) -> np.ndarray:
+    """Predictions of ``target`` from the best linear projection of ``embeddings`` ``(n, d)``, each made by a
+    least-squares fit (with intercept) on the other folds."""
+    embeddings = np.asarray(embeddings, float)
+    target = np.asarray(target, float)
+    n = len(target)
+    folds = max(2, min(folds, n))
+    order = np.random.default_rng(seed).permutation(n)
+    predicted = np.empty(n)
+    design = np.column_stack([embeddings, np.ones(n)])
+    for fold in range(folds):
+        test = order[fold::folds]
+        train = np.setdiff1d(order, test)
+        coef, *_ = np.linalg.lstsq(design[train], target[train], rcond=None)
+        predicted[test] = design[test] @ coef
+    return predicted
+
+
+def style_correlation(embeddings: dict[str, np.ndarray], styles: pd.DataFrame, columns=None, folds: int = 5,
+                      seed: int = 0) -> pd.DataFrame:
+    """Spearman (and Pearson) correlation between each style parameter and its cross-validated linear
+    projection of the embedding; one row per style column (tidy frame)."""
+    from scipy.stats import pearsonr, spearmanr
+
+    if "participant" in styles.columns:
+        styles = styles.set_index("participant")
+    styles = styles.copy()
+    styles.index = styles.index.astype(str)
+    if "log_gain" not in styles.columns and "gain" in styles.columns:
+        styles["log_gain"] = np.log(styles["gain"].clip(lower=1e-12))
+    names = [p for p in embeddings if p in styles.index]
+    if columns is None:
+        columns = [c for c in styles.columns if pd.api.types.is_numeric_dtype(styles[c])]
+    rows = []
+    if len(names) < 4:
+        return pd.DataFrame(columns=["style", "spearman", "spearman_p", "pearson", "n"])
+    w = np.stack([np.asarray(embeddings[p], float) for p in names])
+    for column in columns:
+        target = styles.loc[names, column].to_numpy(float)
+        if np.nanstd(target) == 0 or np.isnan(target).any():
+            continue
+        predicted = cross_validated_projection(w, target, folds, seed)
+        rho, p_value = spearmanr(predicted, target)
+        rows.append({"style": column, "spearman": float(rho), "spearman_p": float(p_value),
+                     "pearson": float(pearsonr(predicted, target)[0]), "n": len(names)})
+    return pd.DataFrame(rows, columns=["style", "spearman", "spearman_p", "pearson", "n"])
+
+
+def find_styles(data_path) -> pd.DataFrame | None:
+    """The ground-truth styles kept beside a dataset: ``styles.parquet`` in its folder, else the one
+    ``*styles.parquet`` there; None if there is none."""
+    folder = Path(data_path).parent
+    candidates = [folder / "styles.parquet"] if (folder / "styles.parquet").exists() \
+        else sorted(folder.glob("*styles.parquet"))
+    if len(candidates) != 1:
+        return None
+    return pd.read_parquet(candidates[0])
+
+
+# ------------------------------------------------------------------ embedding and splitting
+def split_tasks(tasks: list[str], embed_tasks=None) -> tuple[list[str], list[str]]:
+    """Split one participant's sorted tasks into (embed, score) parts.
+
+    ``embed_tasks``: None or ``"half"`` = the first half (at least one task, and at
+    least one left to score); an int N = the first N; a list (or comma-separated
+    string) of task names = those tasks.
+    """
+    tasks = sorted(tasks)
+    if isinstance(embed_tasks, str) and embed_tasks not in ("half", ""):
+        embed_tasks = int(embed_tasks) if embed_tasks.strip().isdigit() else \
+            [t.strip() for t in embed_tasks.split(",") if t.strip()]
+    if embed_tasks is None or embed_tasks in ("half", ""):
+        n = max(1, len(tasks) // 2)
+        chosen = tasks[:n]
+    elif isinstance(embed_tasks, (int, np.integer)):
+        if not 1 <= embed_tasks < len(tasks):
+            raise ModelError(f"embed_tasks = {embed_tasks}: need at least 1 task to embed and 1 to score, "
+                             f"but the participant has {len(tasks)} task(s)")
+        chosen = tasks[:int(embed_tasks)]
+    else:
+        chosen = [str(t) for t in embed_tasks]
+        unknown = sorted(set(chosen) - set(tasks))
+        if unknown:
+            raise ModelError(f"embed_tasks: unknown task(s) {', '.join(unknown)}; known: {', '.join(tasks)}")
+    scored = [t for t in tasks if t not in set(chosen)]
+    if not scored:
+        raise ModelError(f"a new participant needs at least 2 tasks (one to infer the embedding, one to "
+                         f"score), got {len(tasks)}: {', '.join(tasks)}")
+    return chosen, scored
+
+
+def _select_participants(dataset: CalibrationDataset, participants) -> CalibrationDataset:
+    if participants is None:
+        return dataset
+    if isinstance(participants, str):
+        participants = [p.strip() for p in participants.split(",") if p.strip()]
+    return dataset.subset(participants=participants)
+
+
+def embed_participants(model: MindMeld, dataset: CalibrationDataset, participants=None,
+                       method: str = "gradient") -> dict[str, Embedding]:
+    """Infer one embedding per participant of ``dataset`` from all their tasks (``method`` 'gradient' =
+    Alg. 1 lines 5-7, 'amortized' = q_phi alone)."""
+    if method not in ("gradient", "amortized"):
+        raise ModelError(f"method {method!r}: expected 'gradient' or 'amortized'")
+    dataset = _select_participants(dataset, participants)
+    infer = model.embed if method == "gradient" else model.embed_amortized
+    return {p: infer(dataset.subset(participants=[p])) for p in dataset.participants}
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Result of :func:`evaluate`: pooled improvements, a per-participant table and the embeddings used."""
+
+    improvement_mae: float
+    improvement_mse: float
+    participants: pd.DataFrame
+    embeddings: dict[str, Embedding] = field(repr=False)
+    in_sample: Improvement | None = None
+    held_out: Improvement | None = None
+
+    def to_dict(self) -> dict:
+        def clean(v):
+            if isinstance(v, (np.floating, float)):
+                return None if np.isnan(v) else float(v)
+            if isinstance(v, (np.integer,)):
+                return int(v)
+            if isinstance(v, (np.bool_,)):
+                return bool(v)
+            if isinstance(v, np.ndarray):
+                return [clean(x) for x in v]
+            if isinstance(v, list):
+                return [clean(x) for x in v]
+            return v
+        out = {"improvement_mae": clean(self.improvement_mae), "improvement_mse": clean(self.improvement_mse),
+               "participants": [{k: clean(v) for k, v in row.items()} for row in
+                                self.participants.to_dict(orient="records")]}
+        for name, part in (("in_sample", self.in_sample), ("held_out", self.held_out)):
+            if part is not None:
+                out[name] = {"improvement_mae": clean(part.improvement_mae),
+                             "improvement_mse": clean(part.improvement_mse), "n": part.n}
+        return out
+
+
+def evaluate(model: MindMeld, dataset: CalibrationDataset, embed_tasks=None, participants=None,
+             exclude_edges: tuple[int, int] = (0, 0), method: str = "gradient") -> Evaluation:
+    """Label improvement of ``model`` on ``dataset`` (which needs truth), per participant and pooled.
+
+    Participants the model was trained on keep their learned embedding and are
+    scored on all their tasks here; new participants are embedded from
+    ``embed_tasks`` (see :func:`split_tasks`) with ``method`` and scored on the rest.
+    ``exclude_edges = (first, last)`` leaves that many steps at the start and end
+    of each task out of the score (the MIND MELD authors scored window centres only).
+    """
+    model._check_fitted()
+    dataset = _select_participants(dataset, participants)
+    model._check_dataset(dataset, need_truth=True, what="evaluate")
+    if method not in ("gradient", "amortized"):
+        raise ModelError(f"method {method!r}: expected 'gradient' or 'amortized'")
+    windows = make_windows(dataset, model.config.half_width, model.state_columns_)
+    trained = set(model.participants_)
+    w_rows = np.zeros((len(windows), model.config.embedding_dim))
+    scored = np.zeros(len(windows), dtype=bool)
+    embeddings, info = {}, {}
+    for person in dataset.participants:
+        rows = windows.participant == person
+        if person in trained:
+            embedding = model.training_embedding(person)
+            score_tasks = dataset.tasks(person)
+            used = []
+        else:
+            used, score_tasks = split_tasks(dataset.tasks(person), embed_tasks)
+            part = dataset.subset(participants=[person], tasks=used)
+            embedding = model.embed(part) if method == "gradient" else model.embed_amortized(part)
+        embeddings[person] = embedding
+        w_rows[rows] = embedding.w
+        scored |= rows & np.isin(windows.task, score_tasks)
+        info[person] = (person in trained, used, score_tasks)
+    first, last = exclude_edges
+    scored &= (windows.position >= first) & (windows.position <= windows.length - 1 - last)
+    corrected = model.correct_windows(windows, w_rows)
+
+    records = []
+    for person in dataset.participants:
+        rows = scored & (windows.participant == person)
+        result = label_improvement(windows.centre[rows], corrected[rows], windows.truth[rows])
+        in_sample, used, score_tasks = info[person]
+        record = {"participant": person, "in_sample": in_sample, "n_scored": result.n,
+                  "mae_before": result.mae_before, "mae_after": result.mae_after,
+                  "mse_before": result.mse_before, "mse_after": result.mse_after,
+                  "improvement_mae": result.improvement_mae, "improvement_mse": result.improvement_mse,
+                  "embed_tasks": ",".join(used), "scored_tasks": ",".join(score_tasks)}
+        for i, value in enumerate(embeddings[person].w):
+            record[f"w_{i}"] = float(value)
+        records.append(record)
+    table = pd.DataFrame(records)
+    pooled = label_improvement(windows.centre[scored], corrected[scored], windows.truth[scored])
+
+    def part(mask):
+        rows = scored & mask
+        return label_improvement(windows.centre[rows], corrected[rows], windows.truth[rows]) if rows.any() else None
+
+    in_train = np.isin(windows.participant, list(trained))
+    return Evaluation(pooled.improvement_mae, pooled.improvement_mse, table, embeddings,
+                      part(in_train), part(~in_train))
+
+
+def correct_dataset(model: MindMeld, dataset: CalibrationDataset, embeddings: dict | None = None,
+                    participants=None) -> CalibrationDataset:
+    """``dataset`` with ``corrected_0..corrected_{k-1}`` columns (``a + d_hat``, clipped).
+
+    Each participant is corrected with, in order of preference: the embedding
+    given in ``embeddings`` (participant -> w or :class:`Embedding`), their learned
+    training embedding, or one inferred from their own rows (which then need truth).
+    """
+    model._check_fitted()
+    dataset = _select_participants(dataset, participants)
+    model._check_dataset(dataset, need_truth=False, what="correct")
+    embeddings = dict(embeddings or {})
+    windows = make_windows(dataset, model.config.half_width, model.state_columns_)
+    w_rows = np.zeros((len(windows), model.config.embedding_dim))
+    for person in dataset.participants:
+        if person in embeddings:
+            w = embeddings[person]
+            w = w.w if isinstance(w, Embedding) else np.asarray(w, float)
+        elif person in model.participants_:
+            w = model.embeddings_[person]
+        elif dataset.participant_has_truth(person):
+            w = model.embed(dataset.subset(participants=[person])).w
+        else:
+            raise ModelError(f"participant {person!r} is neither in the model's training data nor has truth "
+                             f"to infer an embedding from; give their embedding (mindmeld-lfd embed ... --json)")
+        w_rows[windows.participant == person] = np.asarray(w, float).reshape(-1)
+    corrected = model.correct_windows(windows, w_rows)
+    table = dataset.table.copy()
+    for i in range(dataset.k):
+        table[f"corrected_{i}"] = corrected[:, i]
+    return from_frame(table, dataset.source)

@@ -1,0 +1,69 @@
+"""Figures of the MIND MELD embedding space (like MIND MELD Fig. 2): one dot per person,
+colour = delay (positive = acts late), size = gain (over/under-correction)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+
+def _plane(w: np.ndarray) -> tuple[np.ndarray, str, str]:
+    """The embedding itself if 2-D; else its first two principal components (1-D: against zero)."""
+    if w.shape[1] == 2:
+        return w, "w_0", "w_1"
+    if w.shape[1] == 1:
+        return np.column_stack([w[:, 0], np.zeros(len(w))]), "w_0", ""
+    centred = w - w.mean(0)
+    _, _, vt = np.linalg.svd(centred, full_matrices=False)
+    return centred @ vt[:2].T, "PC 1 of w", "PC 2 of w"
+
+
+def plot_embedding_space(embeddings: dict, path, styles: pd.DataFrame | None = None,
+                         delay_column: str = "tau", gain_column: str = "gain",
+                         title: str = "MIND MELD embedding space", highlight: set | None = None) -> Path:
+    """Scatter the embeddings (participant -> w or Embedding) into ``path`` (PNG).
+
+    With ``styles`` (a frame with ``participant`` and the style columns), dots are
+    coloured by ``delay_column`` and sized by ``gain_column`` (``log_gain`` is
+    exponentiated if there is no ``gain``). ``highlight`` participants (e.g. held-out
+    ones) get a black edge.
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(embeddings)
+    w = np.stack([np.asarray(getattr(embeddings[p], "w", embeddings[p]), float).reshape(-1) for p in names])
+    xy, xlabel, ylabel = _plane(w)
+    colour, size = None, np.full(len(names), 40.0)
+    if styles is not None:
+        styles = styles.set_index("participant") if "participant" in styles.columns else styles
+        styles.index = styles.index.astype(str)
+        styles = styles.reindex(names)
+        if gain_column not in styles.columns and "log_gain" in styles.columns:
+            styles = styles.assign(gain=np.exp(styles["log_gain"]))
+            gain_column = "gain"
+        if delay_column in styles.columns:
+            colour = styles[delay_column].to_numpy(float)
+        if gain_column in styles.columns:
+            gain = styles[gain_column].to_numpy(float)
+            size = 15 + 160 * (gain - np.nanmin(gain)) / max(np.nanmax(gain) - np.nanmin(gain), 1e-9)
+    fig, ax = plt.subplots(figsize=(6, 5), dpi=120)
+    edge = ["black" if highlight and p in highlight else "none" for p in names]
+    points = ax.scatter(xy[:, 0], xy[:, 1], c=colour if colour is not None else "tab:blue", s=size,
+                        cmap="coolwarm", edgecolors=edge, linewidths=1.0, alpha=0.85)
+    if colour is not None:
+        fig.colorbar(points, ax=ax, label=f"{delay_column} (delay, s; > 0 = late)")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    subtitle = f"size = {gain_column}" if styles is not None and gain_column in styles.columns else ""
+    ax.set_title(f"{title}\n{subtitle}" if subtitle else title, fontsize=10)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path

@@ -1,0 +1,162 @@
+"""The MIND MELD network: encoder E_phi', prediction subnetwork f_theta, recreation subnetwork q_phi.
+
+MIND MELD Sec. III-A (and Reciprocal MIND MELD, Appendix III):
+
+* ``E_phi'``: a bidirectional LSTM over the window ``a_{t-Δ..t+Δ}`` of one
+  person's labels gives the encoding ``z``;
+* ``f_theta(z, w) -> d_hat_t``, the predicted correction ``o_t - a_t`` (k-dim);
+* ``q_phi(z, d_hat_t)`` -> a Gaussian posterior over the embedding ``w``
+  (mean, log-variance); ``w_hat`` is drawn from it by reparameterisation.
+
+The loss is ``L = L1 + λ L2`` (Eq. 2) with ``L1 = MSE(w_hat, w)`` (Eq. 3) and
+``L2 = MSE(d_hat, d)`` (Eq. 4). Everything here works in normalized units
+(labels divided by a per-dimension scale that the model stores).
+
+Rollout edges: a window reaching past its task's start or end is padded. The
+padded slots are zeroed and a mask channel is fed beside the labels, and the
+masked mean over the LSTM outputs runs only over real steps, so whatever sits in
+a padded slot cannot change ``z``; edge steps are kept and the encoder knows
+where the edge is.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+LOG_VARIANCE_RANGE = (-10.0, 4.0)
+
+
+@dataclass(frozen=True)
+class NetworkShape:
+    """Sizes of the three subnetworks (all part of the saved config)."""
+
+    k: int
+    half_width: int
+    embedding_dim: int
+    hidden_size: int
+    head_size: int
+    state_dim: int = 0
+    window_skip: bool = True
+    interaction_rank: int = 8
+
+
+def _mlp(inputs: int, hidden: int, outputs: int) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(inputs, hidden), nn.GELU(), nn.Linear(hidden, hidden), nn.GELU(),
+                         nn.Linear(hidden, outputs))
+
+
+class WindowEncoder(nn.Module):
+    """E_phi': window of labels ``(B, 2Δ+1, k)`` and mask ``(B, 2Δ+1)`` -> encoding ``z``.
+
+    ``z`` is the bidirectional LSTM output at the centre step (forward half:
+    ``a_{t-Δ..t}``, backward half: ``a_{t..t+Δ}``), the masked mean of its outputs
+    over the real steps of the window, and, with ``window_skip``, the masked
+    window itself (a linear path that lets ``f_theta`` reproduce gains and shifts
+    of the labels exactly instead of through the LSTM's saturating units).
+    Optional state features at ``t`` are appended (off by default).
+    """
+
+    def __init__(self, shape: NetworkShape):
+        super().__init__()
+        self.shape = shape
+        self.lstm = nn.LSTM(shape.k + 1, shape.hidden_size, batch_first=True, bidirectional=True)
+
+    @property
+    def size(self) -> int:
+        s = self.shape
+        return 4 * s.hidden_size + (s.k * (2 * s.half_width + 1) + (2 * s.half_width + 1) if s.window_skip else 0) \
+            + s.state_dim
+
+    def forward(self, window: torch.Tensor, mask: torch.Tensor, states: torch.Tensor | None = None) -> torch.Tensor:
+        real = mask.to(window.dtype).unsqueeze(-1)
+        x = torch.cat([window * real, real], dim=-1)  # padded slots never reach the LSTM
+        out, _ = self.lstm(x)
+        centre = out[:, self.shape.half_width]
+        mean = (out * real).sum(1) / real.sum(1).clamp_min(1.0)
+        parts = [centre, mean]
+        if self.shape.window_skip:
+            parts += [x.flatten(1)]
+        if self.shape.state_dim:
+            parts.append(states)
+        return torch.cat(parts, dim=-1)
+
+
+class PredictionNetwork(nn.Module):
+    """f_theta(z, w) -> d_hat_t, the predicted ``o_t - a_t`` (normalized units).
+
+    An MLP over ``[z, w]`` plus, with ``interaction_rank`` r > 0, a low-rank
+    bilinear term ``sum_r B_r(z) C_r(w)`` (B linear in ``z``, C an MLP of ``w``):
+    a person's style then scales a basis of corrections read linearly off the
+    window, which is how gains and time shifts act on labels; an MLP alone
+    approximates such products only coarsely.
+    """
+
+    def __init__(self, z_size: int, shape: NetworkShape):
+        super().__init__()
+        self.k, self.rank = shape.k, shape.interaction_rank
+        self.net = _mlp(z_size + shape.embedding_dim, shape.head_size, shape.k)
+        if self.rank:
+            self.basis = nn.Linear(z_size, self.rank * shape.k)
+            self.style = nn.Sequential(nn.Linear(shape.embedding_dim, shape.head_size), nn.GELU(),
+                                       nn.Linear(shape.head_size, self.rank * shape.k))
+
+    def forward(self, z: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+        if w.dim() == 1:
+            w = w.expand(z.shape[0], -1)
+        out = self.net(torch.cat([z, w], dim=-1))
+        if self.rank:
+            product = self.basis(z) * self.style(w)
+            out = out + product.view(-1, self.k, self.rank).sum(-1)
+        return out
+
+
+class RecreationNetwork(nn.Module):
+    """q_phi(z, d_hat) -> posterior N(mean, exp(log_variance)) over ``w``."""
+
+    def __init__(self, z_size: int, shape: NetworkShape):
+        super().__init__()
+        self.net = _mlp(z_size + shape.k, shape.head_size, 2 * shape.embedding_dim)
+
+    def forward(self, z: torch.Tensor, d_hat: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        mean, log_variance = self.net(torch.cat([z, d_hat], dim=-1)).chunk(2, dim=-1)
+        return mean, log_variance.clamp(*LOG_VARIANCE_RANGE)
+
+
+class MeldNetwork(nn.Module):
+    """The three subnetworks plus one learnable embedding per training person (init N(0, 1))."""
+
+    def __init__(self, shape: NetworkShape, n_participants: int, generator: torch.Generator | None = None):
+        super().__init__()
+        self.shape = shape
+        self.encoder = WindowEncoder(shape)
+        self.prediction = PredictionNetwork(self.encoder.size, shape)
+        self.recreation = RecreationNetwork(self.encoder.size, shape)
+        self.embeddings = nn.Parameter(torch.randn(n_participants, shape.embedding_dim, generator=generator))
+
+    def forward(self, window, mask, w, states=None):
+        """``(d_hat, posterior mean, posterior log-variance)`` for windows and embeddings ``w``."""
+        z = self.encoder(window, mask, states)
+        d_hat = self.prediction(z, w)
+        mean, log_variance = self.recreation(z, d_hat)
+        return d_hat, mean, log_variance
+
+
+@dataclass(frozen=True)
+class LossTerms:
+    total: torch.Tensor
+    embedding: torch.Tensor   # L1, Eq. 3
+    correction: torch.Tensor  # L2, Eq. 4
+
+
+def meld_loss(d_hat, d, w, mean, log_variance, correction_weight: float,
+              generator: torch.Generator | None = None) -> LossTerms:
+    """``L = L1 + λ L2`` (Eq. 2): ``L1 = MSE(w_hat, w)`` with ``w_hat ~ q_phi`` by reparameterisation (Eq. 3),
+    ``L2 = MSE(d_hat, d)`` (Eq. 4)."""
+    noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype)
+    w_hat = mean + noise * torch.exp(0.5 * log_variance)
+    l1 = ((w_hat - w) ** 2).mean()
+    l2 = ((d_hat - d) ** 2).mean()
+    return LossTerms(l1 + correction_weight * l2, l1, l2)
