@@ -24,8 +24,10 @@ Quadratic program over ``u_0..u_{N-1}`` (horizon ``N = horizon / dt``):
          |u_k - u_{k-1}| <= rate dt / 540          (CarConfig.max_wheel_rate_deg)
 
 solved by OSQP. One OSQP problem is set up per tracker and only its values are
-updated between solves. Warm starting is off (OSQP is then a deterministic function of its input), so that the
-same input always gives the same label. A solve that OSQP does not report as solved
+updated between solves. Warm starting and data scaling are off and rho is reset before
+every solve (OSQP's scaling of updated data depends on earlier solves), so that a solve
+is a function of its input alone: the same input always gives the same label. The
+problem is already normalized (u in [-1, 1]). A solve that OSQP does not report as solved
 raises :class:`PlanningError`; nothing is silently replaced.
 """
 
@@ -62,9 +64,11 @@ class MPCConfig:
     """Speeds below this are planned as this (m/s), so that the reference keeps moving."""
     eps: float = 1e-6
     """OSQP absolute and relative tolerances."""
+    max_iterations: int = 20000
+    """OSQP iteration limit; a solve that hits it is a failure (PlanningError)."""
 
     def __post_init__(self) -> None:
-        for name in ("horizon", "min_speed", "eps", "terminal_weight"):
+        for name in ("horizon", "min_speed", "eps", "terminal_weight", "max_iterations"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"MPCConfig.{name} must be > 0, got {getattr(self, name)!r}")
         for name in ("cross_track_weight", "heading_weight", "steering_weight", "steering_rate_weight"):
@@ -145,10 +149,12 @@ class MPCTracker:
                                     shape=(n, n))
         pattern.sort_indices()
         constraint = sparse.vstack([sparse.eye(n), self._difference], format="csc")
+        self._initial_rho = 0.1
         self._solver = osqp.OSQP()
         self._solver.setup(P=pattern, q=np.zeros(n), A=constraint, l=-np.ones(2 * n), u=np.ones(2 * n),
                            verbose=False, warm_starting=False, polishing=False, eps_abs=config.eps,
-                           eps_rel=config.eps, max_iter=20000)
+                           eps_rel=config.eps, max_iter=config.max_iterations, rho=self._initial_rho,
+                           scaling=0)  # OSQP's scaling of updated data depends on earlier solves
 
     def _gain(self, u_ref: np.ndarray) -> np.ndarray:
         """b = d kappa / d u at the feed-forward controls."""
@@ -204,10 +210,12 @@ class MPCTracker:
             linear = linear.copy()
             linear[0] -= cfg.steering_rate_weight * previous
             lower[n], upper[n] = previous - self.rate_limit, previous + self.rate_limit
+        # OSQP adapts rho during a solve and keeps it: reset it so each solve starts from the same state.
+        self._solver.update_settings(rho=self._initial_rho)
         self._solver.update(Px=2.0 * hessian[self._triu_rows, self._triu_cols], q=2.0 * linear, l=lower, u=upper)
         result = self._solver.solve(raise_error=False)
         status = str(result.info.status)
-        if result.info.status_val not in (1, 2) or result.x is None or not np.all(np.isfinite(result.x)):
+        if result.info.status_val != 1 or result.x is None or not np.all(np.isfinite(result.x)):
             raise PlanningError(f"MPC solve failed with OSQP status {status!r} at pose {pose.tolist()}, "
                                 f"speed {speed}")
         controls = np.clip(result.x, -1.0, 1.0)  # OSQP meets bounds only to its tolerance
