@@ -1,0 +1,342 @@
+"""The calibration task set: 16 seeded rollouts, their optimal labels, the folder format and the CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mindmeld_lfd.cli import main
+from mindmeld_lfd.errors import ConfigError, DatasetError
+from mindmeld_lfd.expert.oracle import LabelOracle
+from mindmeld_lfd.sim.car import CarConfig
+from mindmeld_lfd.sim.scene import CALIBRATION_SCENES, TEST_SCENES, get_scene
+from mindmeld_lfd.tasks.calibration import (
+    BEHAVIOURS,
+    CalibrationConfig,
+    TaskPlan,
+    build_task_set,
+    generate_rollout,
+    pure_pursuit_command,
+    reference_path,
+    draw_parameters,
+    simulate_rollout,
+)
+from mindmeld_lfd.tasks.io import FORMAT_VERSION, ROLLOUT_COLUMNS, load_task_set, write_task_set
+
+ROLLOUT_ARRAYS = ("step", "time", "pose", "speed", "acceleration", "yaw_rate", "wheel", "command",
+                  "optimal_label", "final_pose")
+
+
+@pytest.fixture(scope="module")
+def cache_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("oracle_cache")
+
+
+@pytest.fixture(scope="module")
+def task_set(cache_dir):
+    return build_task_set(CalibrationConfig(seed=0), cache_dir=cache_dir)
+
+
+@pytest.fixture(scope="module")
+def task_dir(task_set, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("tasks")
+    write_task_set(task_set, folder)
+    return folder
+
+
+# ------------------------------------------------------------ the set
+def test_sixteen_tasks_four_practice_one_per_scene(task_set):
+    assert len(task_set.tasks) == 16
+    assert [t.name for t in task_set.tasks] == [f"task_{i:02d}" for i in range(1, 17)]
+    assert [t.practice for t in task_set.tasks] == [True] * 4 + [False] * 12
+    assert sorted(t.scene.name for t in task_set.practice_tasks) == sorted(CALIBRATION_SCENES)
+    assert len(task_set.training_tasks) == 12
+    for scene in CALIBRATION_SCENES:
+        assert sum(t.scene.name == scene for t in task_set.tasks) == 4
+    assert {t.behaviour for t in task_set.tasks} == set(BEHAVIOURS)
+
+
+def test_outcomes_are_mixed_and_true_to_the_physics(task_set):
+    outcomes = [t.outcome for t in task_set.tasks]
+    assert outcomes.count("goal") >= 5 and outcomes.count("collision") >= 5
+    car = task_set.config.car_config()
+    for t in task_set.tasks:
+        r, scene = t.rollout, t.scene
+        assert t.outcome == task_set.config.plan[t.index].outcome
+        # Every shown state is free; the state after the last command is what ended the rollout.
+        assert not scene.collides(r.pose, car).any(), t.name
+        assert not scene.goal_reached(r.pose, car).any(), t.name
+        assert bool(scene.collides(r.final_pose, car)[0]) is (t.outcome == "collision"), t.name
+        assert bool(scene.goal_reached(r.final_pose, car)[0]) is (t.outcome == "goal"), t.name
+
+
+def test_each_rollout_lasts_8_to_20_seconds_at_dt_01(task_set):
+    for t in task_set.tasks:
+        r = t.rollout
+        assert r.dt == pytest.approx(0.1)
+        assert 8.0 - 1e-9 <= r.duration <= 20.0 + 1e-9, (t.name, r.duration)
+        np.testing.assert_array_equal(r.step, np.arange(r.length))
+        np.testing.assert_allclose(r.time, 0.1 * np.arange(r.length), atol=1e-12)
+        np.testing.assert_allclose(r.speed, task_set.config.speed)
+        assert r.pose.shape == (r.length, 3) and r.optimal_label.shape == (r.length,)
+        assert np.all(np.abs(r.command) <= 540.0) and np.all(np.abs(r.optimal_label) <= 540.0)
+        np.testing.assert_array_equal(r.pose[0], t.scene.start.as_array())
+
+
+def test_wheel_follows_command_within_the_rate_limit(task_set):
+    limit = CarConfig().max_wheel_rate_deg * 0.1
+    for t in task_set.tasks:
+        r = t.rollout
+        assert np.all(np.abs(np.diff(r.wheel)) <= limit + 1e-9)
+        # The wheel moves toward the previous command each step.
+        moved = np.diff(r.wheel)
+        toward = np.sign(r.command[:-1] - r.wheel[:-1])
+        assert np.all(moved * toward >= -1e-9)
+
+
+def test_failures_look_like_their_behaviour(task_set):
+    by_name = {t.behaviour: [] for t in task_set.tasks}
+    for t in task_set.tasks:
+        by_name[t.behaviour].append(t)
+    for t in by_name["drifts_wide"]:
+        assert t.parameters["gain"] < 0.6
+    for t in by_name["wrong_way"]:
+        p, r = t.parameters, t.rollout
+        window = (r.time >= p["mirror_start"]) & (r.time < p["mirror_start"] + p["mirror_duration"])
+        assert window.sum() >= 10
+    for t in by_name["reaches_ball"]:
+        assert t.outcome == "goal" and 0.9 <= t.parameters["gain"] <= 1.1
+        assert t.parameters["mirror_duration"] == 0.0 and t.parameters["delay"] == 0.0
+    for t in by_name["turns_late"]:
+        assert 0.6 <= t.parameters["delay"] <= 2.0
+    for t in by_name["heads_for_obstacle"]:
+        assert t.outcome == "collision"
+
+
+def test_optimal_labels_are_the_oracles_labels(task_set, cache_dir):
+    for scene_name in CALIBRATION_SCENES:
+        oracle = LabelOracle(get_scene(scene_name), config=task_set.oracle_config, cache_dir=cache_dir)
+        for t in (t for t in task_set.tasks if t.scene.name == scene_name):
+            np.testing.assert_array_equal(t.rollout.optimal_label, oracle.labels(t.rollout.pose, t.rollout.speed))
+
+
+def test_optimal_labels_match_a_fresh_oracle_without_cache(task_set):
+    """Not only what the cache returns: a fresh in-memory oracle computes the same labels."""
+    task = task_set.tasks[0]
+    oracle = LabelOracle(task.scene, config=task_set.oracle_config, persist=False)
+    rows = np.arange(0, task.rollout.length, 9)
+    fresh = oracle.labels(task.rollout.pose[rows], task.rollout.speed[rows])
+    np.testing.assert_array_equal(task.rollout.optimal_label[rows], fresh)
+
+
+def test_same_seed_gives_bit_identical_rollouts(task_set, cache_dir):
+    again = build_task_set(CalibrationConfig(seed=0), cache_dir=cache_dir)
+    for a, b in zip(task_set.tasks, again.tasks):
+        assert a.parameters == b.parameters and a.outcome == b.outcome
+        for name in ROLLOUT_ARRAYS:
+            x, y = getattr(a.rollout, name), getattr(b.rollout, name)
+            assert x.dtype == y.dtype and x.tobytes() == y.tobytes(), (a.name, name)
+
+
+def test_another_seed_gives_other_rollouts_with_the_same_plan():
+    config = CalibrationConfig(seed=5)
+    rollout0, outcome0, params0 = generate_rollout(1, CalibrationConfig(seed=0))
+    rollout5, outcome5, params5 = generate_rollout(1, config)
+    assert outcome0 == outcome5 == config.plan[1].outcome
+    assert params0 != params5
+    assert rollout0.length != rollout5.length or not np.array_equal(rollout0.command, rollout5.command)
+
+
+# ------------------------------------------------------------ the scripted robot
+def test_pure_pursuit_steers_toward_the_target():
+    car = CarConfig()
+    pose = np.array([0.0, 0.0, 0.0])
+    assert pure_pursuit_command(pose, np.array([5.0, 2.0]), car) > 0  # target on the left -> left
+    assert pure_pursuit_command(pose, np.array([5.0, -2.0]), car) < 0
+    assert pure_pursuit_command(pose, np.array([5.0, 0.0]), car) == pytest.approx(0.0)
+    # delta = atan(2 L sin(alpha) / l_d), wheel = 15 delta
+    target = np.array([3.0, 4.0])
+    alpha, distance = np.arctan2(4.0, 3.0), 5.0
+    expected = np.degrees(np.arctan(2 * 2.5 * np.sin(alpha) / distance)) * 15.0
+    assert pure_pursuit_command(pose, target, car) == pytest.approx(expected)
+
+
+def test_reference_path_is_smooth_clear_and_joins_start_to_goal():
+    for name in CALIBRATION_SCENES:
+        scene = get_scene(name)
+        path = reference_path(scene, 2.6)
+        np.testing.assert_allclose(path[0], [scene.start.x, scene.start.y])
+        np.testing.assert_allclose(path[-1], [scene.goal.x, scene.goal.y])
+        steps = np.hypot(*np.diff(path, axis=0).T)
+        assert steps.max() <= 0.26
+        # Away from the ball the followed path keeps more than half the car's width from obstacles.
+        far = np.hypot(path[:, 0] - scene.goal.x, path[:, 1] - scene.goal.y) > 4.0
+        assert scene.signed_distance(path[far]).min() > 1.2
+
+
+def test_unperturbed_robot_stays_near_its_path():
+    config = CalibrationConfig()
+    scene = get_scene("calibration_2")
+    path = reference_path(scene, config.path_clearance)
+    params = draw_parameters("reaches_ball", np.random.default_rng(0), scene, config.lookahead)
+    params.update(gain=1.0, noise_deg=0.0)
+    rollout, outcome = simulate_rollout(scene, path, params, config)
+    assert outcome == "goal"
+    offsets = [np.hypot(*(path - p[:2]).T).min() for p in rollout.pose]
+    assert max(offsets) < 1.0
+
+
+def test_impossible_plan_raises_config_error_naming_the_task():
+    config = CalibrationConfig(plan=(TaskPlan("calibration_1", "heads_for_obstacle", "timeout"),),
+                               practice_tasks=1, max_attempts=3)
+    with pytest.raises(ConfigError, match=r"task_01 \(heads_for_obstacle in calibration_1\)"):
+        generate_rollout(0, config)
+
+
+@pytest.mark.parametrize("overrides, field", [
+    (dict(plan=(TaskPlan("calibration_1", "dance", "goal"),), practice_tasks=0), "behaviour"),
+    (dict(plan=(TaskPlan("calibration_1", "wrong_way", "lost"),), practice_tasks=0), "outcome"),
+    (dict(practice_tasks=17), "practice_tasks"),
+    (dict(min_duration=25.0), "min_duration"),
+    (dict(speed=0.0), "speed"),
+])
+def test_bad_config_names_the_field(overrides, field):
+    with pytest.raises(ConfigError, match=field):
+        CalibrationConfig(**overrides)
+
+
+def test_test_tasks_are_the_harder_scenes(task_set):
+    assert [t.scene_name for t in task_set.test_tasks] == list(TEST_SCENES)
+    for t in task_set.test_tasks:
+        assert t.start == get_scene(t.scene_name).start
+        assert t.time_limit == get_scene(t.scene_name).time_limit > 20.0
+
+
+# ------------------------------------------------------------ the folder
+def test_write_then_load_round_trip(task_set, task_dir):
+    back = load_task_set(task_dir)
+    assert back.config == task_set.config
+    assert back.oracle_config == task_set.oracle_config
+    assert back.test_tasks == task_set.test_tasks
+    for a, b in zip(task_set.tasks, back.tasks):
+        assert (a.name, a.index, a.behaviour, a.outcome, a.practice) == (b.name, b.index, b.behaviour, b.outcome,
+                                                                        b.practice)
+        assert a.scene == b.scene and a.parameters == b.parameters
+        for name in ROLLOUT_ARRAYS:
+            assert getattr(a.rollout, name).tobytes() == getattr(b.rollout, name).tobytes(), (a.name, name)
+
+
+def test_folder_layout(task_dir):
+    index = json.loads((task_dir / "tasks.json").read_text())
+    assert index["format_version"] == FORMAT_VERSION
+    assert index["config"]["seed"] == 0 and len(index["config"]["plan"]) == 16
+    assert index["car"]["cruise_speed"] == 3.0
+    assert {"rrt", "mpc", "car", "seed"} <= set(index["oracle_config"])
+    assert len(index["tasks"]) == 16 and index["tasks"][0]["scene"]["name"] == "calibration_1"
+    frame = pd.read_parquet(task_dir / "rollouts" / "task_01.parquet")
+    assert list(frame.columns) == list(ROLLOUT_COLUMNS)
+    assert len(frame) == index["tasks"][0]["steps"]
+
+
+def _copy(task_dir, tmp_path):
+    import shutil
+
+    target = tmp_path / "copy"
+    shutil.copytree(task_dir, target)
+    return target
+
+
+def test_load_refuses_missing_folder_and_index(tmp_path):
+    with pytest.raises(DatasetError, match="no such folder"):
+        load_task_set(tmp_path / "nothing")
+    with pytest.raises(DatasetError, match=r"tasks\.json: missing"):
+        load_task_set(tmp_path)
+
+
+def test_load_refuses_another_format_version(task_dir, tmp_path):
+    folder = _copy(task_dir, tmp_path)
+    index = json.loads((folder / "tasks.json").read_text())
+    index["format_version"] = 99
+    (folder / "tasks.json").write_text(json.dumps(index))
+    with pytest.raises(DatasetError, match=r"format version 99.*reads version 1"):
+        load_task_set(folder)
+
+
+def test_load_refuses_missing_rollout_table(task_dir, tmp_path):
+    folder = _copy(task_dir, tmp_path)
+    (folder / "rollouts" / "task_07.parquet").unlink()
+    with pytest.raises(DatasetError, match=r"task_07\.parquet: missing rollout table of task 'task_07'"):
+        load_task_set(folder)
+
+
+def test_load_refuses_missing_column_and_wrong_length(task_dir, tmp_path):
+    folder = _copy(task_dir, tmp_path)
+    path = folder / "rollouts" / "task_03.parquet"
+    frame = pd.read_parquet(path)
+    frame.drop(columns=["optimal_label"]).to_parquet(path, index=False)
+    with pytest.raises(DatasetError, match=r"task_03\.parquet: missing column 'optimal_label'"):
+        load_task_set(folder)
+    frame.iloc[:-1].to_parquet(path, index=False)
+    with pytest.raises(DatasetError, match=r"task_03\.parquet: \d+ rows, but .* has \d+ steps"):
+        load_task_set(folder)
+    bad = frame.copy()
+    bad.loc[5, "command"] = np.nan
+    bad.to_parquet(path, index=False)
+    with pytest.raises(DatasetError, match=r"row 6, column 'command'"):
+        load_task_set(folder)
+
+
+def test_interrupted_rebuild_is_refused(task_set, task_dir, tmp_path, monkeypatch):
+    folder = _copy(task_dir, tmp_path)
+    import mindmeld_lfd.tasks.io as io
+
+    def fail(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(io, "rollout_frame", fail)
+    with pytest.raises(OSError):
+        write_task_set(task_set, folder)
+    with pytest.raises(DatasetError, match="not a .*complete.* task set"):
+        load_task_set(folder)
+
+
+# ------------------------------------------------------------ the command line
+def test_cli_show_prints_every_task(task_dir, task_set, capsys):
+    assert main(["tasks", "show", str(task_dir)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].split() == ["task", "scene", "behaviour", "steps", "seconds", "outcome", "practice"]
+    rows = [line.split() for line in out[1:17]]
+    assert [r[0] for r in rows] == [t.name for t in task_set.tasks]
+    assert [int(r[3]) for r in rows] == [t.rollout.length for t in task_set.tasks]
+    assert [r[6] for r in rows] == ["yes"] * 4 + ["no"] * 12
+    assert "test_1" in out[17]
+
+
+def test_cli_errors_exit_2_with_one_line(tmp_path, capsys):
+    assert main(["tasks", "show", str(tmp_path / "none")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no such folder" in err[0]
+
+
+def test_cli_render_writes_a_contact_sheet(task_dir, tmp_path, capsys):
+    import matplotlib.image
+
+    out = tmp_path / "sheet.png"
+    assert main(["tasks", "render", str(task_dir), "--out", str(out)]) == 0
+    image = matplotlib.image.imread(out)
+    assert image.shape[0] > 2000 and image.shape[1] > 1500
+    # Not a blank page: the ball's orange appears.
+    orange = (image[..., 0] > 0.9) & (image[..., 1] > 0.4) & (image[..., 1] < 0.6) & (image[..., 2] < 0.2)
+    assert orange.sum() > 1000
+    assert main(["tasks", "render", str(task_dir), "--out", str(tmp_path / "sheet.jpg")]) == 2
+
+
+def test_cli_build_writes_a_loadable_folder(tmp_path, cache_dir, task_set, capsys):
+    out = tmp_path / "built"
+    assert main(["tasks", "build", "--out", str(out), "--seed", "0", "--cache-dir", str(cache_dir)]) == 0
+    assert "wrote 16 calibration tasks" in capsys.readouterr().out
+    back = load_task_set(out)
+    assert [t.rollout.command.tobytes() for t in back.tasks] == [t.rollout.command.tobytes() for t in task_set.tasks]
