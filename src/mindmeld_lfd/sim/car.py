@@ -178,28 +178,32 @@ def step(state: CarState, wheel_command, throttle=None, config: CarConfig = CarC
         accel = np.clip(np.broadcast_to(np.asarray(throttle, dtype=float), (n,)), -1.0, 1.0) \
             * config.max_acceleration
 
-    x, y, heading = state.x.copy(), state.y.copy(), state.heading.copy()
-    speed, wheel = state.speed.copy(), state.wheel.copy()
-    heading0, speed0 = state.heading, state.speed
-    total_turn = np.zeros(n)
+    # The wheel and speed recurrences are cheap and sequential; the arcs are then evaluated for
+    # all sub-steps at once ((substeps, n) arrays, accumulated in order so the result equals the
+    # sub-step loop exactly), which keeps a batch of one fast.
+    wheels, speeds = [], [state.speed]
+    wheel, speed = state.wheel, state.speed
     for _ in range(config.substeps):
-        wheel = wheel + np.clip(command - wheel, -max_wheel_change, max_wheel_change)
-        new_speed = np.clip(speed + accel * h, 0.0, config.max_speed)
-        distance = 0.5 * (speed + new_speed) * h
-        speed = new_speed
-        curvature = np.tan(front_wheel_angle(wheel, config)) / config.wheelbase
-        turn = curvature * distance
-        straight = np.abs(turn) < 1e-9
-        safe_curvature = np.where(straight, 1.0, curvature)
-        # Exact arc of constant curvature; the straight-line limit where it vanishes.
-        x = x + np.where(straight, distance * np.cos(heading),
-                         (np.sin(heading + turn) - np.sin(heading)) / safe_curvature)
-        y = y + np.where(straight, distance * np.sin(heading),
-                         (np.cos(heading) - np.cos(heading + turn)) / safe_curvature)
-        heading = heading + turn
-        total_turn = total_turn + turn
-    return CarState(x, y, wrap_angle(heading), speed, wheel,
-                    (speed - speed0) / config.dt, total_turn / config.dt)
+        wheel = wheel + np.minimum(np.maximum(command - wheel, -max_wheel_change), max_wheel_change)
+        speed = np.minimum(np.maximum(speed + accel * h, 0.0), config.max_speed)
+        wheels.append(wheel)
+        speeds.append(speed)
+    speeds = np.stack(speeds)
+    distance = 0.5 * (speeds[:-1] + speeds[1:]) * h  # (substeps, n)
+    curvature = np.tan(front_wheel_angle(np.stack(wheels), config)) / config.wheelbase
+    turn = curvature * distance
+    headings = np.cumsum(np.concatenate([state.heading[None], turn]), axis=0)  # heading before/after each
+    sin_h, cos_h = np.sin(headings), np.cos(headings)
+    straight = np.abs(turn) < 1e-9
+    safe_curvature = np.where(straight, 1.0, curvature)
+    # Exact arc of constant curvature; the straight-line limit where it vanishes.
+    dx = np.where(straight, distance * cos_h[:-1], (sin_h[1:] - sin_h[:-1]) / safe_curvature)
+    dy = np.where(straight, distance * sin_h[:-1], (cos_h[:-1] - cos_h[1:]) / safe_curvature)
+    x = np.cumsum(np.concatenate([state.x[None], dx]), axis=0)[-1]
+    y = np.cumsum(np.concatenate([state.y[None], dy]), axis=0)[-1]
+    total_turn = np.cumsum(np.concatenate([np.zeros((1, n)), turn]), axis=0)[-1]
+    return CarState(x, y, wrap_angle(headings[-1]), speed, wheel,
+                    (speed - state.speed) / config.dt, total_turn / config.dt)
 
 
 def footprint_corners(poses, config: CarConfig = CarConfig()) -> np.ndarray:

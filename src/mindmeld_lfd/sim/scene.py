@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from mindmeld_lfd.errors import ConfigError, UnknownSceneError
-from mindmeld_lfd.sim.car import CarConfig, footprint_centers, footprint_corners
+from mindmeld_lfd.sim.car import CarConfig, footprint_centers
 
 
 @dataclass(frozen=True)
@@ -121,22 +121,23 @@ class Scene:
     def collides(self, poses, car: CarConfig = CarConfig()) -> np.ndarray:
         """Whether the car body at each pose ``(n, 3)`` touches an obstacle or leaves the arena."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
-        corners = footprint_corners(poses, car)  # (n, 4, 2)
-        hit = ((corners[..., 0] < 0) | (corners[..., 0] > self.width)
-               | (corners[..., 1] < 0) | (corners[..., 1] > self.height)).any(axis=1)
+        body = _Body(poses, car)
+        # The rectangle's extent along x and y: its corners leave the arena exactly when these do.
+        hit = ((body.x - body.extent_x < 0) | (body.x + body.extent_x > self.width)
+               | (body.y - body.extent_y < 0) | (body.y + body.extent_y > self.height))
         if len(self._circle_array):
             c = self._circle_array
-            hit |= _rectangle_circle_overlap(poses, c[:, :2], c[:, 2], car).any(axis=1)
+            hit |= _rectangle_circle_overlap(body, c[:, :2], c[:, 2]).any(axis=1)
         if len(self._box_array):
-            hit |= _rectangle_box_overlap(corners, poses, self._box_array, car).any(axis=1)
+            hit |= _rectangle_box_overlap(body, self._box_array).any(axis=1)
         return hit
 
     def goal_reached(self, poses, car: CarConfig = CarConfig()) -> np.ndarray:
         """Whether the car body at each pose is within ``reach_margin`` of the ball."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
         g = self.goal
-        return _rectangle_circle_overlap(poses, np.array([[g.x, g.y]]),
-                                         np.array([g.radius + g.reach_margin]), car)[:, 0]
+        return _rectangle_circle_overlap(_Body(poses, car), np.array([[g.x, g.y]]),
+                                         np.array([g.radius + g.reach_margin]))[:, 0]
 
     def distance_to_goal(self, poses, car: CarConfig = CarConfig()) -> np.ndarray:
         """Distance in m from the centre of the car body to the surface of the ball (>= 0)."""
@@ -167,32 +168,48 @@ class Scene:
             raise ConfigError(f"scene description is missing or has a bad field: {exc}") from exc
 
 
-def _rectangle_circle_overlap(poses, centers, radii, car: CarConfig) -> np.ndarray:
+class _Body:
+    """The car's body rectangle at a batch of poses: centre, heading cosines, half sizes, x/y extents."""
+
+    __slots__ = ("x", "y", "c", "s", "half_length", "half_width", "extent_x", "extent_y")
+
+    def __init__(self, poses, car: CarConfig) -> None:
+        self.c, self.s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+        off = car.footprint_center_offset
+        self.x, self.y = poses[:, 0] + off * self.c, poses[:, 1] + off * self.s
+        self.half_length, self.half_width = car.length / 2.0, car.width / 2.0
+        ac, as_ = np.abs(self.c), np.abs(self.s)
+        self.extent_x = self.half_length * ac + self.half_width * as_
+        self.extent_y = self.half_length * as_ + self.half_width * ac
+
+
+def _rectangle_circle_overlap(body: _Body, centers, radii) -> np.ndarray:
     """``(n, m)``: body rectangle at each pose overlaps circle j (closest point test)."""
-    body = footprint_centers(poses, car)
-    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
-    dx = centers[None, :, 0] - body[:, None, 0]
-    dy = centers[None, :, 1] - body[:, None, 1]
+    c, s = body.c[:, None], body.s[:, None]
+    dx = centers[None, :, 0] - body.x[:, None]
+    dy = centers[None, :, 1] - body.y[:, None]
     u, v = dx * c + dy * s, -dx * s + dy * c  # circle centre in the car frame
-    hl, hw = car.length / 2.0, car.width / 2.0
+    hl, hw = body.half_length, body.half_width
     nu, nv = u - np.clip(u, -hl, hl), v - np.clip(v, -hw, hw)
     return nu * nu + nv * nv <= radii[None, :] ** 2
 
 
-def _rectangle_box_overlap(corners, poses, boxes, car: CarConfig) -> np.ndarray:
-    """``(n, m)``: body rectangle overlaps axis-aligned box j (separating axis theorem)."""
-    cx, cy = corners[..., 0], corners[..., 1]  # (n, 4)
-    sep_x = (cx.min(axis=1)[:, None] > boxes[None, :, 2]) | (cx.max(axis=1)[:, None] < boxes[None, :, 0])
-    sep_y = (cy.min(axis=1)[:, None] > boxes[None, :, 3]) | (cy.max(axis=1)[:, None] < boxes[None, :, 1])
-    body = footprint_centers(poses, car)
-    box_corners = np.stack([boxes[:, [0, 1]], boxes[:, [2, 1]], boxes[:, [2, 3]], boxes[:, [0, 3]]],
-                           axis=1)  # (m, 4, 2)
-    separated = sep_x | sep_y
-    for axis_angle, half in ((poses[:, 2], car.length / 2.0), (poses[:, 2] + np.pi / 2, car.width / 2.0)):
-        ax, ay = np.cos(axis_angle), np.sin(axis_angle)  # (n,)
-        proj = ((box_corners[None, :, :, 0] - body[:, None, None, 0]) * ax[:, None, None]
-                + (box_corners[None, :, :, 1] - body[:, None, None, 1]) * ay[:, None, None])  # (n, m, 4)
-        separated |= (proj.min(axis=2) > half) | (proj.max(axis=2) < -half)
+def _rectangle_box_overlap(body: _Body, boxes) -> np.ndarray:
+    """``(n, m)``: body rectangle overlaps axis-aligned box j (separating axis theorem).
+
+    The four candidate axes are x, y (the box's) and the car's length and width
+    axes; on each, the two shapes are separated when the distance between their
+    centres exceeds the sum of their half extents.
+    """
+    bx, by = (boxes[:, 0] + boxes[:, 2]) / 2.0, (boxes[:, 1] + boxes[:, 3]) / 2.0
+    hx, hy = (boxes[:, 2] - boxes[:, 0]) / 2.0, (boxes[:, 3] - boxes[:, 1]) / 2.0
+    dx = bx[None, :] - body.x[:, None]
+    dy = by[None, :] - body.y[:, None]
+    c, s = body.c[:, None], body.s[:, None]
+    ac, as_ = np.abs(c), np.abs(s)
+    separated = (np.abs(dx) > hx + body.extent_x[:, None]) | (np.abs(dy) > hy + body.extent_y[:, None])
+    separated |= np.abs(dx * c + dy * s) > body.half_length + hx * ac + hy * as_
+    separated |= np.abs(dy * c - dx * s) > body.half_width + hx * as_ + hy * ac
     return ~separated
 
 
