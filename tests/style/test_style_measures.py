@@ -1,0 +1,138 @@
+"""Style measures recover each component of a teacher's style, with numbers."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mindmeld_lfd.errors import DatasetError
+from mindmeld_lfd.style.measures import (StyleMeasureConfig, TaskStyle, aggregate_tasks, measure_dataset,
+                                         measure_task, measure_task_multi, weighted_median)
+from mindmeld_lfd.tasks.dataset import from_frame
+
+DT = 0.1
+
+
+def smooth_turns(rng, steps=180, amplitude=600.0):
+    """Optimal-label-like series: held turns and straight stretches, smoothed, clipped at the lock."""
+    target, k = np.zeros(steps), 0
+    while k < steps:
+        length = int(rng.integers(8, 40))
+        target[k:k + length] = 0.0 if rng.random() < 0.35 else rng.uniform(-amplitude, amplitude)
+        k += length
+    kernel = np.exp(-0.5 * (np.arange(-8, 9) / 3.0) ** 2)
+    kernel /= kernel.sum()
+    return np.clip(np.convolve(np.pad(target, 8, mode="edge"), kernel, "valid"), -540, 540)
+
+
+def shifted(series, shift_s, gain=1.0):
+    index = np.arange(series.shape[0], dtype=float)
+    return np.clip(gain * np.interp(index - shift_s / DT, index, series), -540, 540)
+
+
+@pytest.fixture(scope="module")
+def rollouts():
+    rng = np.random.default_rng(3)
+    return [smooth_turns(rng, int(rng.integers(120, 200))) for _ in range(12)]
+
+
+@pytest.mark.parametrize("gain", [0.5, 0.8, 1.3, 2.0, 2.6])
+def test_pure_gain_is_measured_within_five_percent(rollouts, gain):
+    tasks = [measure_task(shifted(o, 0.0, gain), o, DT) for o in rollouts]
+    style = aggregate_tasks("p", tasks)
+    assert np.exp(style.over_under) == pytest.approx(gain, rel=0.05)
+    assert abs(style.delay) < 0.05
+    # Every single rollout too, even those where most of an over-corrector's wheel is at the lock.
+    assert np.allclose(np.exp([t.over_under for t in tasks]), gain, rtol=0.05)
+
+
+@pytest.mark.parametrize("delay", [0.3, 0.7])
+def test_pure_delay_is_measured_within_one_step(rollouts, delay):
+    style = aggregate_tasks("p", [measure_task(shifted(o, delay), o, DT) for o in rollouts])
+    assert style.delay == pytest.approx(delay, abs=DT)
+    assert abs(style.over_under) < 0.05
+
+
+@pytest.mark.parametrize("delay", [-0.2, -0.5])
+def test_anticipation_is_measured_negative(rollouts, delay):
+    style = aggregate_tasks("p", [measure_task(shifted(o, delay), o, DT) for o in rollouts])
+    assert style.delay < 0
+    assert style.delay == pytest.approx(delay, abs=DT)
+
+
+def test_gain_and_delay_together_do_not_leak_into_each_other(rollouts):
+    style = aggregate_tasks("p", [measure_task(shifted(o, 0.5, 1.8), o, DT) for o in rollouts])
+    assert np.exp(style.over_under) == pytest.approx(1.8, rel=0.05)
+    assert style.delay == pytest.approx(0.5, abs=DT)
+
+
+def test_robust_to_noise_and_dead_band(rollouts):
+    """A noisy teacher with a dead-band around zero: gain within 10 %, delay within 1.5 steps."""
+    rng = np.random.default_rng(0)
+    tasks = []
+    for o in rollouts:
+        wanted = shifted(o, 0.4, 1.5)
+        wanted = np.where(np.abs(wanted) < 15, 0.0, wanted)
+        tasks.append(measure_task(np.clip(wanted + rng.normal(0, 15, wanted.shape), -540, 540), o, DT))
+    style = aggregate_tasks("p", tasks)
+    assert np.exp(style.over_under) == pytest.approx(1.5, rel=0.10)
+    assert style.delay == pytest.approx(0.4, abs=0.15)
+
+
+def test_flat_rollout_is_uninformative_and_ignored_by_the_aggregate(rollouts):
+    flat = measure_task(np.zeros(100), np.zeros(100), DT)
+    assert flat.gain_weight == 0 and not flat.informative
+    good = [measure_task(shifted(o, 0.3, 1.2), o, DT) for o in rollouts[:3]]
+    style = aggregate_tasks("p", good + [flat])
+    assert np.exp(style.over_under) == pytest.approx(1.2, rel=0.05)
+    assert style.tasks == 3
+
+
+def test_weighted_median():
+    assert weighted_median([1.0, 2.0, 10.0], [1.0, 1.0, 1.0]) == 2.0
+    assert weighted_median([1.0, 2.0, 10.0], [1.0, 1.0, 5.0]) == 10.0
+    assert weighted_median([1.0, 2.0], [1.0, 1.0]) == 1.5
+    assert np.isnan(weighted_median([np.nan], [1.0]))
+
+
+def test_multi_dimensional_labels_average_the_dimensions(rollouts):
+    o = np.stack([rollouts[0], rollouts[1][: len(rollouts[0])]], axis=1) \
+        if len(rollouts[1]) >= len(rollouts[0]) else None
+    if o is None:
+        o = np.stack([rollouts[0][: len(rollouts[1])], rollouts[1]], axis=1)
+    a = np.stack([shifted(o[:, 0], 0.3, 1.5), shifted(o[:, 1], 0.3, 1.5)], axis=1)
+    style = measure_task_multi(a, o, DT)
+    assert isinstance(style, TaskStyle)
+    assert np.exp(style.over_under) == pytest.approx(1.5, rel=0.05)
+    assert style.delay == pytest.approx(0.3, abs=DT)
+
+
+def _frame(rollouts, styles):
+    rows = []
+    for p, (gain, delay) in enumerate(styles):
+        for k, o in enumerate(rollouts):
+            a = shifted(o, delay, gain)
+            rows.append(pd.DataFrame({"participant": f"p{p}", "task": f"t{k}", "step": np.arange(len(o)),
+                                      "time": np.arange(len(o)) * DT, "label_0": a, "truth_0": o}))
+    return pd.concat(rows, ignore_index=True)
+
+
+def test_measure_dataset_ranks_people(rollouts):
+    styles = [(0.6, 0.5), (1.0, 0.0), (1.7, -0.3)]
+    measured = measure_dataset(from_frame(_frame(rollouts[:4], styles)))
+    assert measured["participant"].tolist() == ["p0", "p1", "p2"]
+    assert np.allclose(np.exp(measured["over_under"]), [0.6, 1.0, 1.7], rtol=0.05)
+    assert np.allclose(measured["delay"], [0.5, 0.0, -0.3], atol=DT)
+
+
+def test_measure_dataset_without_truth_is_a_dataset_error(rollouts):
+    frame = _frame(rollouts[:1], [(1.0, 0.0)]).drop(columns=["truth_0"])
+    with pytest.raises(DatasetError, match="truth"):
+        measure_dataset(from_frame(frame))
+
+
+def test_config_rejects_bad_values():
+    from mindmeld_lfd.errors import ConfigError
+    with pytest.raises(ConfigError, match="window_s"):
+        StyleMeasureConfig(window_s=0)
+    with pytest.raises(ConfigError, match="gain_range"):
+        StyleMeasureConfig(gain_range=(2.0, 3.0))
