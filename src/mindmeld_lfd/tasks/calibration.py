@@ -30,7 +30,7 @@ from typing import Callable
 import numpy as np
 
 from mindmeld_lfd.errors import ConfigError, PlanningError
-from mindmeld_lfd.sim.car import CarConfig, initial_state, step, wrap_angle
+from mindmeld_lfd.sim.car import CarConfig, footprint_centers, initial_state, step, wrap_angle
 from mindmeld_lfd.sim.scene import CALIBRATION_SCENES, TEST_SCENES, Pose, Scene, get_scene, grid_shortest_path
 
 OUTCOMES = ("goal", "collision", "timeout")
@@ -365,6 +365,8 @@ def simulate_rollout(scene: Scene, path: np.ndarray, params: dict, config: Calib
     noise = 0.0
     state = initial_state(scene.start.as_array(), speed=config.speed, config=car)
     rows: list[tuple] = []
+    reach = car.circumscribed_radius + 1e-6
+    goal_reach = scene.goal.radius + scene.goal.reach_margin + reach
     seen: list[np.ndarray] = []  # poses the robot has observed, for the reaction delay
     progress = 0
     outcome = "timeout"
@@ -385,10 +387,14 @@ def simulate_rollout(scene: Scene, path: np.ndarray, params: dict, config: Calib
                      command))
         state = step(state, np.array([command]), config=car)
         final = state.pose()
-        if scene.collides(final, car)[0]:
+        # The exact body tests are the costly part of a step; skip them while the circle
+        # around the body is clear of every obstacle, wall and the ball's reach (conservative).
+        center = footprint_centers(final, car)[0]
+        if scene.signed_distance(center) <= reach and scene.collides(final, car)[0]:
             outcome = "collision"
             break
-        if scene.goal_reached(final, car)[0]:
+        if np.hypot(center[0] - scene.goal.x, center[1] - scene.goal.y) <= goal_reach \
+                and scene.goal_reached(final, car)[0]:
             outcome = "goal"
             break
     table = np.array(rows, dtype=float)
