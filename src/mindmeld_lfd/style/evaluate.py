@@ -1,0 +1,73 @@
+"""Measured against true styles of a simulated population: do the DTW measures rank people right?
+
+:func:`evaluate_styles` joins the measures (:func:`~mindmeld_lfd.style.measures.measure_dataset`)
+with the true styles (``styles.parquet``: ``participant``, ``log_gain``, ``tau``)
+and returns Spearman's rank correlations; :func:`plot_style_evaluation` draws
+the two scatter plots.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy.stats import spearmanr
+
+from mindmeld_lfd.errors import DatasetError
+
+
+@dataclass(frozen=True)
+class StyleEvaluation:
+    """Spearman's rho of measured over/under vs true ``log g`` and measured delay vs true ``tau``."""
+
+    over_under_rho: float
+    delay_rho: float
+    participants: int
+    table: pd.DataFrame
+    """One row per person: ``participant``, ``over_under``, ``delay``, ``log_gain``, ``tau``."""
+
+
+def evaluate_styles(measured: pd.DataFrame, styles: pd.DataFrame, source: str = "styles") -> StyleEvaluation:
+    for column in ("participant", "log_gain", "tau"):
+        if column not in styles.columns:
+            raise DatasetError(f"{source}: missing column {column!r}; the true styles need participant, "
+                               f"log_gain and tau")
+    table = measured[["participant", "over_under", "delay"]].merge(
+        styles[["participant", "log_gain", "tau"]].astype({"participant": str}), on="participant", how="inner")
+    if len(table) < 3:
+        raise DatasetError(f"{source}: only {len(table)} participant(s) in both the dataset and the styles; "
+                           f"need at least 3 to correlate")
+    ok = np.isfinite(table["over_under"]) & np.isfinite(table["delay"])
+    return StyleEvaluation(float(spearmanr(table.loc[ok, "over_under"], table.loc[ok, "log_gain"])[0]),
+                           float(spearmanr(table.loc[ok, "delay"], table.loc[ok, "tau"])[0]),
+                           int(len(table)), table)
+
+
+def plot_style_evaluation(evaluation: StyleEvaluation, path) -> Path:
+    """Two scatter plots, measured against true, with the identity line; written to ``path`` (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    table = evaluation.table
+    figure, axes = plt.subplots(1, 2, figsize=(10, 4.5))
+    for ax, (true, measured, rho, label) in zip(axes, [
+            ("log_gain", "over_under", evaluation.over_under_rho, "over/under: log gain"),
+            ("tau", "delay", evaluation.delay_rho, "delay / anticipation, s")]):
+        ax.scatter(table[true], table[measured], s=18, alpha=0.8)
+        low = float(np.nanmin([table[true].min(), table[measured].min()]))
+        high = float(np.nanmax([table[true].max(), table[measured].max()]))
+        ax.plot([low, high], [low, high], color="grey", lw=1, ls="--", label="measured = true")
+        ax.set_xlabel(f"true {label}")
+        ax.set_ylabel(f"measured {label}")
+        ax.set_title(f"Spearman rho = {rho:.3f} (n = {evaluation.participants})")
+        ax.legend(loc="upper left")
+    figure.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
