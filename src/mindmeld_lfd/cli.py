@@ -181,6 +181,137 @@ def _tasks_render(args) -> int:
 
 
 @command_group
+def _add_simulate_commands(sub) -> None:
+    p = sub.add_parser("simulate", help="simulated people: record synthetic teachers with known styles")
+    simulate = p.add_subparsers(dest="simulate_command", metavar="SIMULATE_COMMAND", parser_class=_Parser,
+                                required=True)
+    calibration = simulate.add_parser("calibration",
+                                      help="a population labels the calibration tasks (dataset + true styles)")
+    calibration.add_argument("--participants", type=int, default=76, help="number of people (default: 76)")
+    calibration.add_argument("--seed", type=int, default=0, help="seed of the styles and the noise (default: 0)")
+    calibration.add_argument("--out", required=True, help="folder to write calibration.parquet, styles.parquet, "
+                                                          "config.json and teachers.png into")
+    calibration.add_argument("--tasks", default=None,
+                             help="task-set folder (mindmeld-lfd tasks build); default: build the default set")
+    calibration.add_argument("--cache-dir", default=None, help="label-oracle cache when building the task set")
+    calibration.set_defaults(handler=_simulate_calibration)
+
+
+def _simulate_calibration(args) -> int:
+    import json
+    import time
+    from dataclasses import asdict
+    from pathlib import Path
+
+    from mindmeld_lfd.errors import ConfigError
+    from mindmeld_lfd.tasks.dataset import write_dataset
+    from mindmeld_lfd.teachers.figures import plot_teachers
+    from mindmeld_lfd.teachers.population import Population, record_calibration
+
+    if args.participants < 1:
+        raise ConfigError(f"--participants must be >= 1, got {args.participants}")
+    started = time.perf_counter()
+    if args.tasks is not None:
+        from mindmeld_lfd.tasks.io import load_task_set
+
+        task_set, tasks_source = load_task_set(args.tasks), str(args.tasks)
+    else:
+        from mindmeld_lfd.tasks.calibration import build_task_set
+
+        task_set, tasks_source = build_task_set(cache_dir=args.cache_dir), "built: CalibrationConfig()"
+    population = Population(args.participants, args.seed)
+    frame, styles = record_calibration(population, task_set, seed=args.seed)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_dataset(frame, out / "calibration.parquet")
+    styles.to_parquet(out / "styles.parquet", index=False)
+    config = {"command": "simulate calibration", "participants": args.participants, "seed": args.seed,
+              "tasks": tasks_source, "task_names": [t.name for t in task_set.tasks],
+              "practice_tasks": [t.name for t in task_set.practice_tasks],
+              "population_distribution": asdict(population.distribution)}
+    (out / "config.json").write_text(json.dumps(config, indent=2) + "\n", encoding="utf-8")
+    plot_teachers(frame, styles, out / "teachers.png")
+    print(f"wrote {args.participants} participants x {len(task_set.tasks)} tasks ({len(frame)} rows) to {out}/"
+          f"calibration.parquet, styles.parquet, config.json, teachers.png in {time.perf_counter() - started:.1f} s")
+    return 0
+
+
+@command_group
+def _add_style_commands(sub) -> None:
+    p = sub.add_parser("style", help="DTW measures of over/under-correction and delay/anticipation")
+    style = p.add_subparsers(dest="style_command", metavar="STYLE_COMMAND", parser_class=_Parser, required=True)
+    measure = style.add_parser("measure", help="one row per participant: over_under (log gain), delay (s)")
+    measure.add_argument("data", help="exchange-format dataset (.parquet or .csv) with truth columns")
+    measure.add_argument("--json", action="store_true", help="print a JSON list of objects instead of a table")
+    measure.add_argument("--label-limit", type=float, default=540.0,
+                         help="where labels saturate, in label units (default: 540, the wheel's lock; "
+                              "0: no saturation)")
+    measure.set_defaults(handler=_style_measure)
+    evaluate = style.add_parser("evaluate", help="measured vs true styles of a simulated population "
+                                                 "(Spearman rho, scatter figure)")
+    evaluate.add_argument("dir", help="folder written by 'mindmeld-lfd simulate calibration'")
+    evaluate.set_defaults(handler=_style_evaluate)
+
+
+def _style_config(label_limit: float):
+    from mindmeld_lfd.errors import ConfigError
+    from mindmeld_lfd.style.measures import StyleMeasureConfig
+
+    if label_limit < 0:
+        raise ConfigError(f"--label-limit must be >= 0 (0: no saturation), got {label_limit:g}")
+    return StyleMeasureConfig(label_limit=label_limit or None)
+
+
+def _style_measure(args) -> int:
+    import json
+
+    from mindmeld_lfd.style.measures import measure_dataset
+    from mindmeld_lfd.tasks.dataset import read_dataset
+
+    measured = measure_dataset(read_dataset(args.data), _style_config(args.label_limit))
+    if args.json:
+        print(json.dumps([{"participant": r.participant, "over_under": _json_number(r.over_under),
+                           "delay": _json_number(r.delay)} for r in measured.itertuples()], indent=2))
+    else:
+        width = max(11, int(measured["participant"].str.len().max()))
+        print(f"{'participant':<{width}}  {'over_under':>10}  {'delay':>8}")
+        for r in measured.itertuples():
+            print(f"{r.participant:<{width}}  {r.over_under:>10.4f}  {r.delay:>8.4f}")
+    return 0
+
+
+def _json_number(value: float):
+    import math
+
+    return None if not math.isfinite(value) else round(float(value), 6)
+
+
+def _style_evaluate(args) -> int:
+    from pathlib import Path
+
+    import pandas as pd
+
+    from mindmeld_lfd.errors import DatasetError
+    from mindmeld_lfd.style.evaluate import evaluate_styles, plot_style_evaluation
+    from mindmeld_lfd.style.measures import measure_dataset
+    from mindmeld_lfd.tasks.dataset import read_dataset
+
+    folder = Path(args.dir)
+    styles_path = folder / "styles.parquet"
+    if not styles_path.exists():
+        raise DatasetError(f"{styles_path}: no such file; give a folder written by "
+                           f"'mindmeld-lfd simulate calibration'")
+    measured = measure_dataset(read_dataset(folder / "calibration.parquet"))
+    evaluation = evaluate_styles(measured, pd.read_parquet(styles_path), str(styles_path))
+    figure = plot_style_evaluation(evaluation, folder / "style_evaluation.png")
+    print(f"{evaluation.participants} participants")
+    print(f"Spearman rho(measured over_under, true log gain) = {evaluation.over_under_rho:.3f}")
+    print(f"Spearman rho(measured delay, true tau)           = {evaluation.delay_rho:.3f}")
+    print(f"wrote {figure}")
+    return 0
+
+
+@command_group
 def _add_meld_commands(sub) -> None:
     train = sub.add_parser("train", help="MIND MELD: meta-train the networks and embeddings on calibration data")
     train.add_argument("data", help="exchange-format dataset (.parquet/.csv) with truth for every participant")
