@@ -320,20 +320,25 @@ def connect_pose(tree: RRTStarTree, scene: Scene, pose, config: RRTStarConfig = 
     onward = tree.nodes[tree.parents[candidates]] - targets
     onward_heading = np.arctan2(onward[:, 1], onward[:, 0])
     has_onward = np.hypot(*onward.T) > 1e-9
-    options = []
+    totals, sides, arcs, nodes, blocked_corner = [], [], [], [], []
     for side in (1.0, -1.0):
         arc, line, alpha = _turn_then_straight(pose, targets, radius, side)
         # The corner at the node, between the line and the node's tree edge, must be roundable
-        # with radius R inside the line: R tan(phi / 2) <= line length.
+        # with radius R: R tan(phi / 2) <= the room on either side of it.
         corner = np.abs(wrap_angle(onward_heading - (alpha + side * np.pi / 2)))
         room = line + 0.5 * np.hypot(*onward.T)
         roundable = ~has_onward | ((corner < np.radians(150)) & (radius * np.tan(corner / 2) <= room))
-        total = radius * arc + line + tree.costs[candidates]
-        for j in np.flatnonzero(np.isfinite(total)):
-            # Unroundable corners are tried only after every roundable connection.
-            options.append((not roundable[j], float(total[j]), side, float(arc[j]), int(candidates[j])))
-    options.sort()
-    options = [option[1:] for option in options]
+        totals.append(radius * arc + line + tree.costs[candidates])
+        sides.append(np.full(len(candidates), side))
+        arcs.append(arc)
+        nodes.append(candidates)
+        blocked_corner.append(~roundable)
+    totals, sides, arcs = np.concatenate(totals), np.concatenate(sides), np.concatenate(arcs)
+    nodes, blocked_corner = np.concatenate(nodes), np.concatenate(blocked_corner)
+    valid = np.isfinite(totals)
+    # Cheapest first; unroundable corners only after every roundable connection.
+    order = np.flatnonzero(valid)[np.lexsort((totals[valid], blocked_corner[valid]))]
+    options = [(float(totals[i]), float(sides[i]), float(arcs[i]), int(nodes[i])) for i in order[:64]]
     padded = car.with_overrides(length=car.length + 2 * config.footprint_padding,
                                 width=car.width + 2 * config.footprint_padding,
                                 rear_overhang=car.rear_overhang + config.footprint_padding)
