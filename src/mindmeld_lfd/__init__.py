@@ -15,4 +15,16 @@ try:
 except PackageNotFoundError:  # running from a source tree without install
     __version__ = "0.0.0+unknown"
 
+
+
+def _register_environments() -> None:
+    # An entry-point string: the simulator itself is imported only when the env is made.
+    from gymnasium.envs.registration import register, registry
+
+    if "mindmeld_lfd/DriveToBall-v0" not in registry:
+        register(id="mindmeld_lfd/DriveToBall-v0", entry_point="mindmeld_lfd.sim.env:DriveToBallEnv")
+
+
+_register_environments()
+
 __all__ = ["MindMeldError", "__version__"]

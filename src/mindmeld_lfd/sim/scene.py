@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import asdict, dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -59,6 +60,14 @@ class Goal:
     y: float
     radius: float = 1.5
     reach_margin: float = 0.5
+
+
+class Contacts(NamedTuple):
+    """Per pose: the body touches an obstacle or a wall; it reached the ball; metres to the ball."""
+
+    collision: np.ndarray
+    goal_reached: np.ndarray
+    distance_to_goal: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -121,7 +130,9 @@ class Scene:
     def collides(self, poses, car: CarConfig = CarConfig()) -> np.ndarray:
         """Whether the car body at each pose ``(n, 3)`` touches an obstacle or leaves the arena."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
-        body = _Body(poses, car)
+        return self._collision(_Body(poses, car))
+
+    def _collision(self, body: "_Body") -> np.ndarray:
         # The rectangle's extent along x and y: its corners leave the arena exactly when these do.
         hit = ((body.x - body.extent_x < 0) | (body.x + body.extent_x > self.width)
                | (body.y - body.extent_y < 0) | (body.y + body.extent_y > self.height))
@@ -138,6 +149,17 @@ class Scene:
         g = self.goal
         return _rectangle_circle_overlap(_Body(poses, car), np.array([[g.x, g.y]]),
                                          np.array([g.radius + g.reach_margin]))[:, 0]
+
+    def contacts(self, poses, car: CarConfig = CarConfig()) -> "Contacts":
+        """Collision, goal reached and distance to goal at once (shares the body geometry)."""
+        poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        body = _Body(poses, car)
+        hit = self._collision(body)
+        g = self.goal
+        reached = _rectangle_circle_overlap(body, np.array([[g.x, g.y]]),
+                                            np.array([g.radius + g.reach_margin]))[:, 0]
+        distance = np.maximum(np.hypot(body.x - g.x, body.y - g.y) - g.radius, 0.0)
+        return Contacts(hit, reached, distance)
 
     def distance_to_goal(self, poses, car: CarConfig = CarConfig()) -> np.ndarray:
         """Distance in m from the centre of the car body to the surface of the ball (>= 0)."""

@@ -1,0 +1,249 @@
+"""The gymnasium environment ``mindmeld_lfd/DriveToBall-v0`` and its batch core.
+
+The papers' task (MIND MELD Sec. V-A): drive to a large orange ball while
+avoiding obstacles; the learner sees a front camera image and the car's
+kinematics (position, velocity, acceleration); the action is the steering
+wheel, -540 to 540 degrees, here normalized as ``wheel / 540`` in [-1, 1].
+
+:class:`DriveToBallBatch` steps ``n`` cars in one scene with numpy (car model,
+contacts, camera, reward); :class:`DriveToBallEnv` is that batch with ``n = 1``
+behind the gymnasium API, so the single env and the batch are one code path.
+
+Reward (for RL users; learning from demonstration ignores it)::
+
+    r_t = progress_weight * (d_{t-1} - d_t)           # metres gained toward the ball's surface
+          + goal_bonus          if the ball is reached at t
+          - collision_penalty   if the car hit an obstacle or a wall at t
+
+An episode terminates on goal or collision and is truncated when its time
+reaches the time limit (the scene's unless overridden). Cars of a batch that
+have terminated stay where they are and earn nothing until reset.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium
+import numpy as np
+
+from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.sim.camera import CameraConfig, CameraRenderer
+from mindmeld_lfd.sim.car import CarConfig, CarState, action_to_wheel, initial_state, step
+from mindmeld_lfd.sim.scene import Pose, Scene, generate_scene, get_scene
+
+ENV_ID = "mindmeld_lfd/DriveToBall-v0"
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Weights of the progress reward (see the module docstring)."""
+
+    progress_weight: float = 1.0
+    goal_bonus: float = 10.0
+    collision_penalty: float = 10.0
+
+
+@dataclass(frozen=True)
+class BatchStep:
+    """One step of a batch of ``n`` cars; every array has ``n`` rows."""
+
+    image: np.ndarray | None
+    """``(n, H, W, 3)`` uint8 front camera images (``None`` when the batch has no camera)."""
+    kinematics: np.ndarray
+    """``(n, 6)`` float32 ``[x, y, heading, speed, acceleration, yaw_rate]``."""
+    reward: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    collision: np.ndarray
+    goal_reached: np.ndarray
+    distance_to_goal: np.ndarray
+
+
+def _start_pose(value) -> np.ndarray:
+    if isinstance(value, Pose):
+        return value.as_array()
+    pose = np.asarray(value, dtype=float)
+    if pose.shape[-1:] != (3,):
+        raise ConfigError(f"start_pose must be [x, y, heading] (or a Pose), got {value!r}")
+    return pose
+
+
+class DriveToBallBatch:
+    """``n`` cars driving in one scene, stepped together (the env's core).
+
+    ``camera=None`` skips rendering (kinematics-only rollouts). ``reset`` puts
+    every car at ``poses`` (default: the scene's start pose).
+    """
+
+    def __init__(self, scene: Scene, n: int = 1, car: CarConfig = CarConfig(),
+                 camera: CameraConfig | None = CameraConfig(), reward: RewardConfig = RewardConfig(),
+                 time_limit: float | None = None) -> None:
+        if n < 1:
+            raise ConfigError(f"a batch needs at least one car, got n={n!r}")
+        self.scene, self.n, self.car, self.reward_config = scene, int(n), car, reward
+        self.camera_config = camera
+        self.camera = None if camera is None else CameraRenderer(scene, camera, car)
+        self.time_limit = float(scene.time_limit if time_limit is None else time_limit)
+        if not self.time_limit > 0:
+            raise ConfigError(f"time_limit must be > 0 seconds, got {time_limit!r}")
+        self.reset()
+
+    def reset(self, poses=None, speed=None, wheel=0.0) -> BatchStep:
+        poses = self.scene.start.as_array() if poses is None else _start_pose(poses)
+        poses = np.broadcast_to(np.atleast_2d(poses), (self.n, 3))
+        self.state: CarState = initial_state(poses, speed=speed, wheel=wheel, config=self.car)
+        self.steps = 0
+        contacts = self.scene.contacts(self.state.pose(), self.car)
+        self.distance = contacts.distance_to_goal
+        self.done = contacts.collision | contacts.goal_reached
+        zeros = np.zeros(self.n)
+        false = np.zeros(self.n, dtype=bool)
+        return BatchStep(self._images(), self.state.kinematics(), zeros, self.done.copy(), false,
+                         contacts.collision, contacts.goal_reached, contacts.distance_to_goal)
+
+    @property
+    def time(self) -> float:
+        """Seconds since reset."""
+        return self.steps * self.car.dt
+
+    def _images(self):
+        return None if self.camera is None else self.camera.render(self.state.pose())
+
+    def step(self, wheel_command, throttle=None) -> BatchStep:
+        """Advance every car by ``car.dt`` with wheel commands in degrees ``(n,)`` (or a scalar)."""
+        moved = step(self.state, wheel_command, throttle, self.car)
+        active = ~self.done
+        if not active.all():  # finished cars stay put
+            moved = CarState(*(np.where(active, getattr(moved, f), getattr(self.state, f))
+                               for f in ("x", "y", "heading", "speed", "wheel")),
+                             np.where(active, moved.acceleration, 0.0), np.where(active, moved.yaw_rate, 0.0))
+        self.state = moved
+        self.steps += 1
+        contacts = self.scene.contacts(moved.pose(), self.car)
+        rc = self.reward_config
+        reward = (rc.progress_weight * (self.distance - contacts.distance_to_goal)
+                  + rc.goal_bonus * contacts.goal_reached - rc.collision_penalty * contacts.collision)
+        reward = np.where(active, reward, 0.0)
+        self.distance = contacts.distance_to_goal
+        terminated = contacts.collision | contacts.goal_reached
+        self.done = self.done | terminated
+        truncated = ~self.done & (self.time >= self.time_limit - 1e-9)
+        return BatchStep(self._images(), moved.kinematics(), reward, terminated & active, truncated,
+                         contacts.collision, contacts.goal_reached, contacts.distance_to_goal)
+
+
+_OPTION_KEYS = ("scene", "scene_seed", "difficulty", "start_pose", "time_limit", "car", "camera")
+
+
+class DriveToBallEnv(gymnasium.Env):
+    """Drive to the orange ball: ``Dict(image, kinematics)`` observations, wheel / 540 actions.
+
+    Parameters (all also accepted by ``reset(options=...)``, except that a new
+    camera must keep the image size of the observation space):
+
+    - ``scene``: a named scene (``mindmeld-lfd scene list``), a :class:`Scene`, or
+      ``"generated"`` for :func:`generate_scene` with ``scene_seed`` (default: drawn
+      from the reset seed) and ``difficulty``.
+    - ``car``, ``camera``: :class:`CarConfig`, :class:`CameraConfig`.
+    - ``start_pose``: ``[x, y, heading]`` overriding the scene's start.
+    - ``time_limit``: seconds, overriding the scene's.
+    - ``reward``: :class:`RewardConfig`.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, render_mode: str | None = None, scene: str | Scene = "calibration_1",
+                 scene_seed: int | None = None, difficulty: float = 0.5, car: CarConfig = CarConfig(),
+                 camera: CameraConfig = CameraConfig(), start_pose=None, time_limit: float | None = None,
+                 reward: RewardConfig = RewardConfig()) -> None:
+        gym = gymnasium
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ConfigError(f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                              f"got {render_mode!r}")
+        self.render_mode = render_mode
+        self._settings = {"scene": scene, "scene_seed": scene_seed, "difficulty": difficulty,
+                          "start_pose": start_pose, "time_limit": time_limit, "car": car, "camera": camera}
+        self.reward_config = reward
+        self.metadata = dict(self.metadata, render_fps=int(round(1.0 / car.dt)))
+        self.observation_space = gym.spaces.Dict({
+            "image": gym.spaces.Box(0, 255, camera.shape, dtype=np.uint8),
+            "kinematics": gym.spaces.Box(-np.inf, np.inf, (6,), dtype=np.float32),
+        })
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
+        self._batch: DriveToBallBatch | None = None
+        self._trajectory: list[np.ndarray] = []
+
+    # ------------------------------------------------------------------ API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        settings = dict(self._settings)
+        if options:
+            unknown = sorted(set(options) - set(_OPTION_KEYS))
+            if unknown:
+                raise ConfigError(f"unknown reset option(s) {unknown}; known: {', '.join(_OPTION_KEYS)}")
+            settings.update(options)
+        camera = settings["camera"]
+        if camera.shape != self.observation_space["image"].shape:
+            raise ConfigError(f"a camera given at reset must keep the image shape "
+                              f"{self.observation_space['image'].shape}, got {camera.shape}")
+        scene = self._resolve_scene(settings)
+        batch = DriveToBallBatch(scene, 1, settings["car"], camera, self.reward_config, settings["time_limit"])
+        first = batch.reset(None if settings["start_pose"] is None else _start_pose(settings["start_pose"]))
+        self._batch = batch
+        self._trajectory = [batch.state.pose()[0]]
+        return self._observation(first), self._info(first)
+
+    def step(self, action):
+        if self._batch is None:
+            raise ConfigError("call reset() before step()")
+        a = np.clip(np.asarray(action, dtype=float).reshape(-1)[:1], -1.0, 1.0)
+        out = self._batch.step(action_to_wheel(a))
+        self._trajectory.append(self._batch.state.pose()[0])
+        return (self._observation(out), float(out.reward[0]), bool(out.terminated[0]),
+                bool(out.truncated[0]), self._info(out))
+
+    def render(self):
+        if self.render_mode != "rgb_array" or self._batch is None:
+            return None
+        from mindmeld_lfd.sim.render import render_top_down
+
+        b = self._batch
+        return render_top_down(b.scene, b.state, trajectory=np.array(self._trajectory), car=b.car,
+                               camera=b.camera_config)
+
+    # ------------------------------------------------------------- helpers
+    @property
+    def scene(self) -> Scene | None:
+        """The scene of the current episode."""
+        return None if self._batch is None else self._batch.scene
+
+    @property
+    def state(self) -> CarState | None:
+        """The car's state (a batch of one)."""
+        return None if self._batch is None else self._batch.state
+
+    def _resolve_scene(self, settings) -> Scene:
+        scene = settings["scene"]
+        if isinstance(scene, Scene):
+            return scene
+        if scene == "generated":
+            seed = settings["scene_seed"]
+            if seed is None:
+                seed = int(self.np_random.integers(0, 2**31 - 1))
+            return generate_scene(int(seed), float(settings["difficulty"]), car=settings["car"])
+        if isinstance(scene, str):
+            return get_scene(scene)
+        raise ConfigError(f"scene must be a scene name, 'generated' or a Scene, got {scene!r}")
+
+    @staticmethod
+    def _observation(out: BatchStep) -> dict:
+        return {"image": out.image[0], "kinematics": out.kinematics[0]}
+
+    def _info(self, out: BatchStep) -> dict:
+        b = self._batch
+        return {"distance_to_goal": float(out.distance_to_goal[0]), "collision": bool(out.collision[0]),
+                "goal_reached": bool(out.goal_reached[0]), "pose": b.state.pose()[0],
+                "wheel": float(b.state.wheel[0]), "time": b.time, "scene": b.scene.name}
+
+
