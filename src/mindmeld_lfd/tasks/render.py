@@ -49,11 +49,27 @@ def _draw_task(ax_top, ax_trace, task: CalibrationTask, car: CarConfig) -> None:
 
     r = task.rollout
     colour = _OUTCOME_COLOURS.get(task.outcome, "black")
-    draw_scene(ax_top, task.scene)
     path = np.vstack([r.pose[:, :2], r.final_pose[None, :2]])
-    ax_top.plot(path[:, 0], path[:, 1], color=colour, lw=1.8)
-    ax_top.add_patch(Polygon(footprint_corners(r.final_pose, car)[0], closed=True, fc=colour, ec="black",
-                             lw=0.6, alpha=0.9))
+    try:
+        from mindmeld_lfd.sim.render import render_top_down
+    except ImportError:  # the simulator's renderer is optional here; patches show the same scene
+        render_top_down = None
+    if render_top_down is not None:
+        # The same top-down picture the person sees, with the car at its last pose and wheel.
+        margin = 1.0
+        image = render_top_down(task.scene, r.final_pose, wheel_deg=float(r.wheel[-1]), pixels_per_meter=8.0,
+                                car=car, margin=margin)
+        scene = task.scene
+        ax_top.imshow(image, extent=(-margin, scene.width + margin, -margin, scene.height + margin),
+                      origin="upper", interpolation="bilinear")
+        ax_top.plot(path[:, 0], path[:, 1], color=colour, lw=1.8)
+        ax_top.set_xticks([])
+        ax_top.set_yticks([])
+    else:
+        draw_scene(ax_top, task.scene)
+        ax_top.plot(path[:, 0], path[:, 1], color=colour, lw=1.8)
+        ax_top.add_patch(Polygon(footprint_corners(r.final_pose, car)[0], closed=True, fc=colour, ec="black",
+                                 lw=0.6, alpha=0.9))
     tag = "  [practice]" if task.practice else ""
     ax_top.set_title(f"{task.name}  {task.scene.name}{tag}\n{task.behaviour.replace('_', ' ')} → "
                      f"{task.outcome}, {r.length} steps, {r.duration:.1f} s", fontsize=9)
