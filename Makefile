@@ -40,7 +40,7 @@ bench: $(BENCH_STAMP)
 	$(BIN)/python -m bench.all
 
 docs: $(STAMP)
-	$(BIN)/mindmeld-lfd scene render calibration_1 --out docs/scene.png
+	$(BIN)/mindmeld-lfd scene render calibration_2 --out docs/scene.png
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

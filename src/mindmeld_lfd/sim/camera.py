@@ -43,13 +43,13 @@ _SKY_CODE = 4 * _LEVELS
 _FLOOR_CODE = _SKY_CODE + 32
 
 MATERIAL_RGB = np.array([
-    [214, 204, 184],  # walls: warm light stone
+    [222, 216, 204],  # walls: light stone
     [70, 118, 178],   # circular obstacles (pillars): steel blue
     [118, 124, 150],  # box obstacles (blocks): slate
     [255, 128, 16],   # the goal ball: orange
 ], dtype=float)
 SKY_TOP_RGB, SKY_HORIZON_RGB = np.array([92, 146, 214.0]), np.array([196, 218, 240.0])
-FLOOR_HORIZON_RGB, FLOOR_NEAR_RGB = np.array([168, 170, 160.0]), np.array([104, 108, 98.0])
+FLOOR_HORIZON_RGB, FLOOR_NEAR_RGB = np.array([122, 150, 104.0]), np.array([78, 112, 64.0])
 
 
 @dataclass(frozen=True)
@@ -71,7 +71,7 @@ class CameraConfig:
     wall_height: float = 2.0
     obstacle_height: float = 2.5
     fog_distance: float = 45.0
-    """Brightness falls as ``exp(-distance / fog_distance)`` toward a floor of 35 %."""
+    """Brightness falls as ``exp(-distance / fog_distance)`` toward a floor of 55 %."""
 
     def __post_init__(self) -> None:
         if not (isinstance(self.width, (int, np.integer)) and self.width >= 2):
@@ -341,8 +341,8 @@ class CameraRenderer:
         # The disjoint runs as two bit planes: (wall or ball, obstacle or ball).
         planes = np.stack([wall | ball, obs | ball])  # (2, n, W)
 
-        fog = f32(0.35) + f32(0.65) * np.exp(dist * self._neg_inv_fog)
-        light = f32(0.5) + f32(0.5) * np.fmin(np.fmax(hits["cosine"], f32(0.0)), f32(1.0))
+        fog = f32(0.55) + f32(0.45) * np.exp(dist * self._neg_inv_fog)
+        light = f32(0.55) + f32(0.45) * np.fmin(np.fmax(hits["cosine"], f32(0.0)), f32(1.0))
         level = np.rint(np.fmin(fog * light, f32(1.0)) * f32(_LEVELS - 1)).astype(np.uint64)
         codes = level + self._material_base  # (3, n, W) palette codes
         codes[1] += hits["material"] * np.uint64(_LEVELS)

@@ -133,6 +133,16 @@ class DriveToBallBatch:
                          contacts.collision, contacts.goal_reached, contacts.distance_to_goal)
 
 
+def _kinematics_bounds(car: CarConfig):
+    """Bounds of ``[x, y, heading, speed, acceleration, yaw_rate]``: loose on position (any arena),
+    exact on heading, speed and acceleration, and the tightest turn at top speed on yaw rate."""
+    yaw = car.max_speed / car.min_turning_radius * 1.01
+    acc = car.max_acceleration * 1.01
+    low = np.array([-1e4, -1e4, -np.pi, 0.0, -acc, -yaw], dtype=np.float32)
+    high = np.array([1e4, 1e4, np.pi, car.max_speed, acc, yaw], dtype=np.float32)
+    return low, high
+
+
 _OPTION_KEYS = ("scene", "scene_seed", "difficulty", "start_pose", "time_limit", "car", "camera")
 
 
@@ -168,7 +178,7 @@ class DriveToBallEnv(gymnasium.Env):
         self.metadata = dict(self.metadata, render_fps=int(round(1.0 / car.dt)))
         self.observation_space = gym.spaces.Dict({
             "image": gym.spaces.Box(0, 255, camera.shape, dtype=np.uint8),
-            "kinematics": gym.spaces.Box(-np.inf, np.inf, (6,), dtype=np.float32),
+            "kinematics": gym.spaces.Box(*_kinematics_bounds(car), dtype=np.float32),
         })
         self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
         self._batch: DriveToBallBatch | None = None
