@@ -40,7 +40,8 @@ Per rollout (:func:`measure_task`), with ``T`` steps of length ``dt``:
        delay = dt * sum_k w_k (i_k - j_k) / sum_k w_k,
        w_k = |x'(i_k)| * |y'(j_k)|
 
-   (``'`` = central difference). Timing is identified only where the signals
+   (``x = a / rms(o)``, ``y = e_{g_w} / rms(o)`` the series of the final warp,
+   ``'`` = central difference). Timing is identified only where the signals
    change: on a flat stretch any offset aligns equally well and DTW's choice is
    arbitrary, so it gets (almost) no weight. Using both slopes also discounts
    pairs where the person is flat while the optimal moves (a lapse, a dead-band)
