@@ -190,6 +190,7 @@ class CameraRenderer:
         self._background = _background_words(config)
         c = scene.circle_array
         self._circles = (c[:, 0], c[:, 1], c[:, 2] ** 2, c[:, 2]) if len(c) else None
+        self._inv_r32 = (1.0 / c[:, 2]).astype(np.float32) if len(c) else None
         b = scene.box_array
         self._boxes = (b[:, 0], b[:, 1], b[:, 2], b[:, 3]) if len(b) else None
         g = scene.goal
@@ -244,47 +245,41 @@ class CameraRenderer:
         cosine = np.empty((3, n, w), dtype=f32)
         distance[0] = np.where(x_face, tx, ty)
         cosine[0] = np.where(x_face, adx, ady)
-        # One pass per obstacle over all (car, column) rays: the obstacles are few, the rays many,
-        # and a running minimum keeps every array (n, W) (no argmin/gather over an object axis).
+        # Obstacles on the leading axis, (m, n, W): few obstacles, many rays, and every inner loop
+        # runs over the contiguous (car, column) plane; the nearest is a reduction over axis 0.
         best = np.full((n, w), inf, dtype=f32)
         best_cos = np.ones((n, w), dtype=f32)
+        material = np.full((n, w), PILLAR, dtype=np.uint64)
         if self._circles is not None:
             cx, cy, r2, r = self._circles
             du, dv = cx[:, None] - ox, cy[:, None] - oy  # (m, n)
             u = (du * ch + dv * sh).astype(f32)[:, :, None]  # centres in the camera frame
             v = (dv * ch - du * sh).astype(f32)[:, :, None]
             q = u * u + v * v - r2.astype(f32)[:, None, None]
-            inv_r = (1.0 / r).astype(f32)
-            for i in range(len(r)):
-                tc = u[i] * self._cos32 + v[i] * self._sin32  # (n, W) distance to closest approach
-                s = np.sqrt(tc * tc - q[i])  # half chord; NaN where the ray misses
-                t = tc - s
-                closer = (t > 0) & (t < best)  # circles behind or around the camera never hit
-                best = np.where(closer, t, best)
-                best_cos = np.where(closer, s * inv_r[i], best_cos)  # cos of incidence = s / r
-        material = np.full((n, w), PILLAR, dtype=np.uint64)
+            tc = u * self._cos32 + v * self._sin32  # (m, n, W) distance to the closest approach
+            s = np.sqrt(tc * tc - q)  # half chord; NaN where the ray misses
+            t = tc - s
+            t[~(t > 0)] = inf  # misses, and circles behind or around the camera
+            best = t.min(axis=0)
+            # cos of incidence at the hit = half chord / radius, taken from the nearest circle.
+            best_cos = np.where(t == best, s * self._inv_r32[:, None, None], f32(0.0)).max(axis=0)
         if self._boxes is not None:
             x0, y0, x1, y1 = self._boxes
             inv_x = (1.0 / dx).astype(f32)
             inv_y = (1.0 / dy).astype(f32)
-            # Slab distances, with the near/far side chosen by the ray's sign once for all boxes.
-            ex0 = (np.where(dx >= 0, x0[:, None, None], x1[:, None, None]) - ox[None, :, None]).astype(f32)
-            ex1 = (np.where(dx >= 0, x1[:, None, None], x0[:, None, None]) - ox[None, :, None]).astype(f32)
-            ey0 = (np.where(dy >= 0, y0[:, None, None], y1[:, None, None]) - oy[None, :, None]).astype(f32)
-            ey1 = (np.where(dy >= 0, y1[:, None, None], y0[:, None, None]) - oy[None, :, None]).astype(f32)
-            is_box = np.zeros((n, w), dtype=bool)
-            x_face = np.zeros((n, w), dtype=bool)
-            for i in range(len(x0)):
-                near_x, far_x = ex0[i] * inv_x, ex1[i] * inv_x
-                near_y, far_y = ey0[i] * inv_y, ey1[i] * inv_y
-                face = near_x > near_y
-                t = np.where(face, near_x, near_y)
-                closer = (t > 0) & (t <= far_x) & (t <= far_y) & (t < best)
-                best = np.where(closer, t, best)
-                is_box |= closer
-                x_face = np.where(closer, face, x_face)
-            box_cos = np.where(x_face, adx, ady)
-            best_cos = np.where(is_box, box_cos, best_cos)
+            # Slab distances, the near and far side chosen by the sign of the ray.
+            near_x = (np.where(dx >= 0, x0[:, None, None], x1[:, None, None]) - ox[:, None]).astype(f32) * inv_x
+            far_x = (np.where(dx >= 0, x1[:, None, None], x0[:, None, None]) - ox[:, None]).astype(f32) * inv_x
+            near_y = (np.where(dy >= 0, y0[:, None, None], y1[:, None, None]) - oy[:, None]).astype(f32) * inv_y
+            far_y = (np.where(dy >= 0, y1[:, None, None], y0[:, None, None]) - oy[:, None]).astype(f32) * inv_y
+            x_face = near_x > near_y
+            t = np.where(x_face, near_x, near_y)
+            t[~((t > 0) & (t <= far_x) & (t <= far_y))] = inf
+            t_box = t.min(axis=0)
+            box_x_face = ((t == t_box) & x_face).any(axis=0)
+            is_box = t_box < best
+            best = np.where(is_box, t_box, best)
+            best_cos = np.where(is_box, np.where(box_x_face, adx, ady), best_cos)
             material[is_box] = BLOCK
         distance[1] = best
         cosine[1] = best_cos
