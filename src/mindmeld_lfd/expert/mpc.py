@@ -141,7 +141,10 @@ class MPCTracker:
         self.rate_limit = car.max_wheel_rate_deg * car.dt / WHEEL_LIMIT_DEG
         n = self.steps
         self._difference = sparse.eye(n, format="csc") - sparse.eye(n, k=-1, format="csc")
-        self._dense_difference = self._difference.toarray()
+        dense = self._difference.toarray()
+        free_first = dense.copy()
+        free_first[0, 0] = 0.0
+        self._rate_hessian = {False: dense.T @ dense, True: free_first.T @ free_first}
         self._triu_rows, self._triu_cols = np.triu_indices(n)
         order = np.lexsort((self._triu_rows, self._triu_cols))  # CSC order: by column, then row
         self._triu_rows, self._triu_cols = self._triu_rows[order], self._triu_cols[order]
@@ -196,11 +199,8 @@ class MPCTracker:
         hessian = (gamma_y.T @ (q_y[:, None] * gamma_y) + gamma_psi.T @ (q_psi[:, None] * gamma_psi)
                    + cfg.steering_weight * np.eye(n))
         linear = gamma_y.T @ (q_y * free_y) + gamma_psi.T @ (q_psi * free_psi)
-        difference = self._dense_difference
-        if wheel is None:
-            difference = difference.copy()
-            difference[0, 0] = 0.0  # no rate cost on the first move from an unknown wheel
-        hessian = hessian + cfg.steering_rate_weight * difference.T @ difference
+        # Without a known wheel there is no rate cost on the first move (row 0 of D is u_0 itself).
+        hessian = hessian + cfg.steering_rate_weight * self._rate_hessian[wheel is None]
         lower = np.concatenate([-np.ones(n), np.full(n, -self.rate_limit)])
         upper = np.concatenate([np.ones(n), np.full(n, self.rate_limit)])
         if wheel is None:

@@ -212,7 +212,10 @@ class LabelOracle:
         """Optimal label o_t in wheel degrees at ``pose`` = [x, y, heading] and ``speed`` (m/s).
 
         ``wheel`` (degrees), when the current wheel position is known, lets the MPC respect the
-        steering-rate limit from it; by default the first move is unconstrained.
+        steering-rate limit from it; by default the first move is unconstrained. At a state from
+        which every connection to the tree is blocked (e.g. already touching an obstacle) the label
+        follows the cheapest blocked connection; :meth:`solve` reports that as ``path.free``.
+        Raises :class:`PlanningError` when the MPC solve fails.
         """
         self._ensure_labels_loaded()
         key = self._quantize(pose, speed, wheel)

@@ -30,10 +30,15 @@ queries from any pose:
 Queries from a *pose* (heading matters, the car only drives forward with a minimum
 turning radius ``R_min = L / tan(delta_max)`` = 3.44 m) are answered by
 :func:`connect_pose`: a Dubins-style *turn-then-straight* connection (an arc of radius
-``R = turn_radius_factor * R_min`` to the left or right, then the tangent line) to each
-of the ``connect_candidates`` nearest tree nodes, checked against the car's exact
-(padded) footprint at poses sampled along it; the connection minimizing
-``arc + line + c(node)`` wins, and the tree path from that node follows.
+``R`` to the left or right, then the tangent line) to every tree node within
+``connect_radius``, checked against the car's exact (padded) footprint at poses sampled
+along the arc. Two radii are tried: a gentle ``1.6 R_min`` and a tight ``1.15 R_min``
+whose arcs cost ``tight_turn_penalty`` extra metres per radian (a car whose wheel still
+has to turn in follows a gentle arc; the tight one is for cramped starts). The corner
+at the node, between the line and the node's tree edge, must be roundable with radius
+``R`` within the line (``R tan(phi / 2) <= line``); connections breaking that are tried
+only after all others. The connection minimizing ``(R + penalty) arc + line + c(node)``
+wins, and the tree path from that node follows.
 :func:`smooth_path` shortcuts the polyline (greedy farthest-visible) and rounds its
 corners so that the curvature does not exceed ``1 / R_min``.
 """
@@ -41,6 +46,7 @@ corners so that the curvature does not exceed ``1 / R_min``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -62,12 +68,17 @@ class RRTStarConfig:
     """gamma / gamma*; Karaman & Frazzoli need > 1 for asymptotic optimality."""
     max_near_radius: float = 6.0
     """rho_max, cap on the shrinking near radius r_n."""
-    inflation_margin: float = 0.6
+    inflation_margin: float = 0.9
     """Clearance beyond the car's half width: inflation = car.width / 2 + this."""
     collision_resolution: float = 0.25
     """Spacing of the points checked along an edge."""
     turn_radius_factor: float = 1.15
-    """Connection arcs use R = this * R_min, leaving the tracker some steering reserve."""
+    """Tight connection arcs use R = this * R_min, leaving the tracker some steering reserve."""
+    gentle_turn_factor: float = 1.6
+    """Gentle connection arcs use R = this * R_min; preferred, since a car whose wheel still
+    has to turn in can follow them (tight arcs pay ``tight_turn_penalty``)."""
+    tight_turn_penalty: float = 1.5
+    """Extra cost of a tight arc, metres per radian turned."""
     connect_candidates: int = 24
     """At least this many nearest tree nodes are tried, even beyond ``connect_radius``."""
     connect_radius: float = 8.0
@@ -79,11 +90,12 @@ class RRTStarConfig:
 
     def __post_init__(self) -> None:
         for name in ("iterations", "step_size", "gamma_factor", "max_near_radius", "collision_resolution",
-                     "turn_radius_factor", "connect_candidates", "connect_radius", "batch"):
+                     "turn_radius_factor", "gentle_turn_factor", "connect_candidates", "connect_radius", "batch"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"RRTStarConfig.{name} must be > 0, got {getattr(self, name)!r}")
-        if self.inflation_margin < 0 or self.footprint_padding < 0:
-            raise ConfigError("RRTStarConfig.inflation_margin and footprint_padding must be >= 0")
+        if self.inflation_margin < 0 or self.footprint_padding < 0 or self.tight_turn_penalty < 0:
+            raise ConfigError("RRTStarConfig.inflation_margin, footprint_padding and tight_turn_penalty "
+                              "must be >= 0")
         if self.turn_radius_factor < 1:
             raise ConfigError(f"RRTStarConfig.turn_radius_factor must be >= 1 (the car cannot turn "
                               f"tighter than its minimum radius), got {self.turn_radius_factor!r}")
@@ -301,6 +313,12 @@ def _sample_turn_then_straight(pose, radius, side, arc, target, spacing):
     return np.vstack([arc_poses, line_poses])
 
 
+@lru_cache(maxsize=16)
+def _padded_car(car: CarConfig, padding: float) -> CarConfig:
+    return car.with_overrides(length=car.length + 2 * padding, width=car.width + 2 * padding,
+                              rear_overhang=car.rear_overhang + padding)
+
+
 def connect_pose(tree: RRTStarTree, scene: Scene, pose, config: RRTStarConfig = RRTStarConfig(),
                  car: CarConfig = CarConfig()) -> PosePath:
     """Heading-aware cost-to-go path from ``pose`` (x, y, heading): the cheapest free
@@ -309,7 +327,6 @@ def connect_pose(tree: RRTStarTree, scene: Scene, pose, config: RRTStarConfig = 
     Raises :class:`PlanningError` when no tree node lies within ``connect_radius``.
     """
     pose = np.asarray(pose, dtype=float)
-    radius = config.turn_radius_factor * car.min_turning_radius
     candidates = np.asarray(tree._index.query_ball_point(pose[:2], config.connect_radius), dtype=np.int64)
     if len(candidates) < config.connect_candidates:  # sparse region: the nearest few, however far
         candidates = tree.near_nodes(pose[:2], config.connect_candidates, np.inf)
@@ -320,32 +337,34 @@ def connect_pose(tree: RRTStarTree, scene: Scene, pose, config: RRTStarConfig = 
     onward = tree.nodes[tree.parents[candidates]] - targets
     onward_heading = np.arctan2(onward[:, 1], onward[:, 0])
     has_onward = np.hypot(*onward.T) > 1e-9
-    totals, sides, arcs, nodes, blocked_corner = [], [], [], [], []
-    for side in (1.0, -1.0):
-        arc, line, alpha = _turn_then_straight(pose, targets, radius, side)
-        # The corner at the node, between the line and the node's tree edge, must be roundable
-        # with radius R: R tan(phi / 2) <= the room on either side of it.
-        corner = np.abs(wrap_angle(onward_heading - (alpha + side * np.pi / 2)))
-        room = line + 0.5 * np.hypot(*onward.T)
-        roundable = ~has_onward | ((corner < np.radians(150)) & (radius * np.tan(corner / 2) <= room))
-        totals.append(radius * arc + line + tree.costs[candidates])
-        sides.append(np.full(len(candidates), side))
-        arcs.append(arc)
-        nodes.append(candidates)
-        blocked_corner.append(~roundable)
-    totals, sides, arcs = np.concatenate(totals), np.concatenate(sides), np.concatenate(arcs)
+    totals, radii, sides, arcs, nodes, blocked_corner = [], [], [], [], [], []
+    turns = ((config.gentle_turn_factor * car.min_turning_radius, 0.0),
+             (config.turn_radius_factor * car.min_turning_radius, config.tight_turn_penalty))
+    for radius, penalty in turns:
+        for side in (1.0, -1.0):
+            arc, line, alpha = _turn_then_straight(pose, targets, radius, side)
+            # The corner at the node, between the line and the node's tree edge, must be roundable
+            # with radius R before the node: R tan(phi / 2) <= line length.
+            corner = np.abs(wrap_angle(onward_heading - (alpha + side * np.pi / 2)))
+            roundable = ~has_onward | ((corner < np.radians(150)) & (radius * np.tan(corner / 2) <= line))
+            totals.append((radius + penalty) * arc + line + tree.costs[candidates])
+            radii.append(np.full(len(candidates), radius))
+            sides.append(np.full(len(candidates), side))
+            arcs.append(arc)
+            nodes.append(candidates)
+            blocked_corner.append(~roundable)
+    totals, radii, sides, arcs = (np.concatenate(v) for v in (totals, radii, sides, arcs))
     nodes, blocked_corner = np.concatenate(nodes), np.concatenate(blocked_corner)
     valid = np.isfinite(totals)
     # Cheapest first; unroundable corners only after every roundable connection.
     order = np.flatnonzero(valid)[np.lexsort((totals[valid], blocked_corner[valid]))]
-    options = [(float(totals[i]), float(sides[i]), float(arcs[i]), int(nodes[i])) for i in order[:64]]
-    padded = car.with_overrides(length=car.length + 2 * config.footprint_padding,
-                                width=car.width + 2 * config.footprint_padding,
-                                rear_overhang=car.rear_overhang + config.footprint_padding)
+    options = [(float(totals[i]), float(radii[i]), float(sides[i]), float(arcs[i]), int(nodes[i]))
+               for i in order[:64]]
+    padded = _padded_car(car, config.footprint_padding)
     # A car already closer than the inflation to an obstacle may still drive away from it.
     line_clearance = min(tree.inflation, max(float(scene.signed_distance(pose[:2])) - 0.1,
                                              car.width / 2.0 + 0.1))
-    for total, side, arc, node in options:
+    for total, radius, side, arc, node in options:
         poses = _sample_turn_then_straight(pose, radius, side, arc, tree.nodes[node], 0.5)
         # The arc is checked with the exact (padded) body; the straight part with the inflated point.
         turning = poses[: max(2, int(np.ceil(radius * arc / 0.5)) + 1)]
@@ -356,7 +375,7 @@ def connect_pose(tree: RRTStarTree, scene: Scene, pose, config: RRTStarConfig = 
         return _pose_path(tree, poses, node, total, True)
     if not options:
         raise PlanningError(f"every RRT* node near pose {pose.tolist()} lies inside its turning circles")
-    total, side, arc, node = options[0]
+    total, radius, side, arc, node = options[0]
     poses = _sample_turn_then_straight(pose, radius, side, arc, tree.nodes[node], 0.5)
     return _pose_path(tree, poses, node, total, False)
 
