@@ -1,0 +1,273 @@
+"""The demo pipeline behind ``make demo``: every layer once, end to end, on simulated people.
+
+1. ``sim``: a scripted car drives a calibration scene (top-down view, front
+   camera strip, trajectory plot).
+2. ``tasks``: the 16 Wizard-of-Oz calibration rollouts with their optimal labels.
+3. ``teachers``: 76 calibration and 42 test synthetic teachers (known styles) label them.
+4. ``style``: DTW measures of each teacher against the truth.
+5. ``meld``: MIND MELD is meta-trained on the calibration teachers (practice
+   tasks left out), the test teachers are embedded from the first half of their
+   tasks, and labels are corrected and scored on the other half.
+6. ``runs/demo/report.md`` with the figures and the numbers, and ``config.json``.
+
+Everything here is simulated: the "people" are synthetic teachers whose styles
+are drawn from documented distributions (:mod:`mindmeld_lfd.teachers.style_model`).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from mindmeld_lfd.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    """What ``mindmeld-lfd demo`` runs. ``quick`` is the one-minute first look."""
+
+    seed: int = 0
+    calibration_participants: int = 76
+    test_participants: int = 42
+    max_epochs: int | None = None
+    """MIND MELD training epochs; None = the model's default (early stopping decides)."""
+    scene: str = "calibration_2"
+    """Scene of the scripted drive."""
+    quick: bool = False
+
+    @classmethod
+    def quick_config(cls, seed: int = 0) -> "DemoConfig":
+        return cls(seed=seed, calibration_participants=16, test_participants=8, max_epochs=25, quick=True)
+
+    def __post_init__(self) -> None:
+        if self.calibration_participants < 4:
+            raise ConfigError(f"calibration_participants must be >= 4, got {self.calibration_participants}")
+        if self.test_participants < 1:
+            raise ConfigError(f"test_participants must be >= 1, got {self.test_participants}")
+
+
+def _say(message: str) -> None:
+    print(message, flush=True)
+
+
+def _scripted_drive(config: DemoConfig, out: Path) -> dict:
+    """Layer 1: a scripted car through one scene; writes three PNGs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mindmeld_lfd.sim.render import save_png
+    from mindmeld_lfd.sim.scene import get_scene
+    from mindmeld_lfd.sim.scripted import drive_scripted, scene_picture
+
+    scene = get_scene(config.scene)
+    run = drive_scripted(scene)
+    save_png(scene_picture(scene), out / "scene.png")
+    picks = np.linspace(0, len(run.images) - 1, 6).round().astype(int)
+    strip = np.concatenate([np.kron(run.images[i], np.ones((4, 4, 1), dtype=np.uint8)) for i in picks], axis=1)
+    save_png(strip, out / "camera.png")
+    figure, (top, wheel) = plt.subplots(1, 2, figsize=(10, 4))
+    top.plot(run.path[:, 0], run.path[:, 1], "--", color="0.5", label="planned path")
+    top.plot(run.poses[:, 0], run.poses[:, 1], color="tab:green", label="driven")
+    for c in scene.circles:
+        top.add_patch(plt.Circle((c.x, c.y), c.radius, color="tab:blue", alpha=0.6))
+    for b in scene.boxes:
+        top.add_patch(plt.Rectangle((b.x_min, b.y_min), b.x_max - b.x_min, b.y_max - b.y_min,
+                                    color="slategray", alpha=0.8))
+    top.add_patch(plt.Circle((scene.goal.x, scene.goal.y), scene.goal.radius, color="darkorange"))
+    top.set(xlim=(0, scene.width), ylim=(0, scene.height), aspect="equal", xlabel="x (m)", ylabel="y (m)",
+            title=f"{scene.name}: scripted drive ({run.outcome})")
+    top.legend(loc="lower right", fontsize=8)
+    wheel.plot(run.times, run.wheel, color="tab:green")
+    wheel.set(xlabel="time (s)", ylabel="steering wheel (deg)", ylim=(-560, 560), title="wheel angle")
+    wheel.axhline(0, color="0.8", lw=0.8)
+    figure.tight_layout()
+    figure.savefig(out / "trajectory.png", dpi=110)
+    plt.close(figure)
+    return {"scene": scene.name, "outcome": run.outcome, "duration_s": run.duration,
+            "final_distance_to_goal_m": float(run.distance_to_goal[-1])}
+
+
+def _rename(frame: pd.DataFrame, prefix: str) -> pd.DataFrame:
+    frame = frame.copy()
+    frame["participant"] = prefix + frame["participant"].astype(str)
+    return frame
+
+
+def run_demo(config: DemoConfig, out_dir="runs/demo", cache_dir=None) -> dict:
+    """Run the whole pipeline into ``out_dir``; returns the summary written to ``summary.json``."""
+    from mindmeld_lfd.meld.evaluate import evaluate, style_correlation
+    from mindmeld_lfd.meld.figures import plot_embedding_space
+    from mindmeld_lfd.meld.model import MindMeld, MindMeldConfig
+    from mindmeld_lfd.style.measures import measure_dataset
+    from mindmeld_lfd.tasks.calibration import CalibrationConfig, build_task_set
+    from mindmeld_lfd.tasks.dataset import from_frame, write_dataset
+    from mindmeld_lfd.tasks.io import write_task_set
+    from mindmeld_lfd.tasks.render import render_contact_sheet
+    from mindmeld_lfd.teachers.figures import plot_teachers
+    from mindmeld_lfd.teachers.population import simulate_population_calibration
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps(asdict(config), indent=2) + "\n")
+    timings: dict[str, float] = {}
+    started = time.perf_counter()
+
+    _say(f"[1/5] sim: scripted drive through {config.scene}")
+    drive = _scripted_drive(config, out)
+    timings["sim"] = time.perf_counter() - started
+
+    _say("[2/5] tasks: 16 calibration rollouts with RRT* + MPC optimal labels (cached after the first run)")
+    t = time.perf_counter()
+    task_set = build_task_set(CalibrationConfig(seed=config.seed), cache_dir=cache_dir)
+    write_task_set(task_set, out / "tasks")
+    render_contact_sheet(task_set, out / "tasks.png")
+    practice = {task.name for task in task_set.practice_tasks}
+    timings["tasks"] = time.perf_counter() - t
+
+    _say(f"[3/5] teachers: {config.calibration_participants} calibration + {config.test_participants} "
+         f"test synthetic teachers label the tasks")
+    t = time.perf_counter()
+    cal_frame, cal_styles = simulate_population_calibration(config.calibration_participants, config.seed, task_set)
+    test_frame, test_styles = simulate_population_calibration(config.test_participants, config.seed + 10_000,
+                                                              task_set)
+    cal_frame, cal_styles = _rename(cal_frame, "cal_"), _rename(cal_styles, "cal_")
+    test_frame, test_styles = _rename(test_frame, "test_"), _rename(test_styles, "test_")
+    calibration = from_frame(cal_frame, "calibration teachers")
+    test = from_frame(test_frame, "test teachers")
+    write_dataset(calibration, out / "calibration.parquet")
+    write_dataset(test, out / "test.parquet")
+    styles = pd.concat([cal_styles, test_styles], ignore_index=True)
+    styles.to_parquet(out / "styles.parquet", index=False)
+    plot_teachers(cal_frame, cal_styles, out / "teachers.png")
+    timings["teachers"] = time.perf_counter() - t
+
+    _say("[4/5] style: DTW over/under-correction and delay of every teacher")
+    t = time.perf_counter()
+    measured = measure_dataset(from_frame(pd.concat([cal_frame, test_frame], ignore_index=True), "all teachers"))
+    measured.to_parquet(out / "style_measures.parquet", index=False)
+    merged = measured[["participant", "over_under", "delay"]].merge(styles[["participant", "log_gain", "tau"]],
+                                                                   on="participant")
+    from scipy.stats import spearmanr
+
+    style_rho = {"over_under_vs_log_gain": float(spearmanr(merged["over_under"], merged["log_gain"])[0]),
+                 "delay_vs_tau": float(spearmanr(merged["delay"], merged["tau"])[0])}
+    timings["style"] = time.perf_counter() - t
+
+    _say("[5/5] meld: meta-train MIND MELD, embed the test teachers, correct and score their labels")
+    t = time.perf_counter()
+    training_tasks = [name for name in calibration.tasks() if name not in practice]
+    train = calibration.subset(tasks=training_tasks)
+    meld_config = MindMeldConfig(seed=config.seed, label_scale=(540.0,), action_low=(-540.0,),
+                                 action_high=(540.0,))
+    if config.max_epochs is not None:
+        meld_config = meld_config.replace(max_epochs=config.max_epochs, min_epochs=min(meld_config.min_epochs,
+                                                                                     config.max_epochs))
+    model = MindMeld(meld_config).fit(train)
+    timings["meld_train"] = time.perf_counter() - t
+    model.save(out / "model")
+    t = time.perf_counter()
+    in_sample = evaluate(model, train)
+    held_out = evaluate(model, test.subset(tasks=training_tasks))
+    timings["meld_evaluate"] = time.perf_counter() - t
+    in_sample.participants.to_csv(out / "improvement_in_sample.csv", index=False)
+    held_out.participants.to_csv(out / "improvement_held_out.csv", index=False)
+    embeddings = {**{p: e.w for p, e in in_sample.embeddings.items()},
+                  **{p: e.w for p, e in held_out.embeddings.items()}}
+    correlation = style_correlation(embeddings, styles, columns=["log_gain", "tau"])
+    dtw_styles = measured[["participant", "over_under", "delay"]].rename(
+        columns={"over_under": "dtw_over_under", "delay": "dtw_delay"})
+    correlation_dtw = style_correlation(embeddings, dtw_styles, columns=["dtw_over_under", "dtw_delay"])
+    plot_embedding_space(embeddings, out / "embedding.png", styles=styles,
+                         highlight=set(held_out.embeddings), title="MIND MELD embedding space "
+                         "(black edge: held-out test teachers)")
+    timings["total"] = time.perf_counter() - started
+
+    summary = {
+        "config": asdict(config), "scripted_drive": drive,
+        "tasks": {"calibration": len(task_set.tasks), "practice": sorted(practice),
+                  "outcomes": pd.Series([task.outcome for task in task_set.tasks]).value_counts().to_dict()},
+        "style_spearman": style_rho,
+        "meld": {"in_sample_improvement_mae": in_sample.improvement_mae,
+                 "in_sample_improvement_mse": in_sample.improvement_mse,
+                 "held_out_improvement_mae": held_out.improvement_mae,
+                 "held_out_improvement_mse": held_out.improvement_mse,
+                 "epochs": model.history_.epochs, "best_epoch": model.history_.best_epoch,
+                 "embedding_vs_true_style": correlation.to_dict(orient="records"),
+                 "embedding_vs_dtw_style": correlation_dtw.to_dict(orient="records")},
+        "timings_s": {k: round(v, 2) for k, v in timings.items()},
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    (out / "report.md").write_text(_report(summary, in_sample, held_out, correlation, correlation_dtw))
+    return summary
+
+
+def _table(frame: pd.DataFrame, columns: list[str], digits: int = 3) -> str:
+    header = "| " + " | ".join(columns) + " |\n|" + "---|" * len(columns) + "\n"
+    rows = []
+    for _, row in frame[columns].iterrows():
+        cells = [f"{v:.{digits}f}" if isinstance(v, (float, np.floating)) else str(v) for v in row]
+        rows.append("| " + " | ".join(cells) + " |")
+    return header + "\n".join(rows) + "\n"
+
+
+def _report(summary: dict, in_sample, held_out, correlation: pd.DataFrame, correlation_dtw: pd.DataFrame) -> str:
+    config, meld, timings = summary["config"], summary["meld"], summary["timings_s"]
+    pooled = pd.DataFrame([
+        {"participants": f"calibration (in-sample, {config['calibration_participants']})",
+         "MAE improvement": meld["in_sample_improvement_mae"], "MSE improvement": meld["in_sample_improvement_mse"]},
+        {"participants": f"test (held-out, {config['test_participants']})",
+         "MAE improvement": meld["held_out_improvement_mae"], "MSE improvement": meld["held_out_improvement_mse"]},
+    ])
+    per_person = held_out.participants.sort_values("participant")
+    lines = [
+        "# mindmeld-lfd demo report",
+        "",
+        f"Command: `mindmeld-lfd demo{' --quick' if config['quick'] else ''} --seed {config['seed']}`. "
+        "Everything below is **simulated**: the teachers are synthetic, with styles drawn from the "
+        "documented population distributions; no real person is involved.",
+        "",
+        "## Simulator",
+        f"A scripted car drove `{summary['scripted_drive']['scene']}`: {summary['scripted_drive']['outcome']} "
+        f"after {summary['scripted_drive']['duration_s']:.1f} s.",
+        "",
+        "![scene](scene.png)", "", "![trajectory](trajectory.png)", "", "Front camera, six moments:", "",
+        "![camera](camera.png)",
+        "",
+        "## Calibration tasks",
+        f"{summary['tasks']['calibration']} Wizard-of-Oz rollouts, practice tasks {', '.join(summary['tasks']['practice'])}"
+        f" (left out of training); outcomes {summary['tasks']['outcomes']}.",
+        "",
+        "![tasks](tasks.png)",
+        "",
+        "## Synthetic teachers and their DTW style",
+        f"Spearman(DTW over/under, true log gain) = {summary['style_spearman']['over_under_vs_log_gain']:.3f}; "
+        f"Spearman(DTW delay, true tau) = {summary['style_spearman']['delay_vs_tau']:.3f}.",
+        "",
+        "![teachers](teachers.png)",
+        "",
+        "## MIND MELD label improvement",
+        "Improvement = 1 - MAE(corrected, o) / MAE(a, o) (and the same with MSE). Test teachers are embedded "
+        "from the first half of their (non-practice) tasks and scored on the other half only.",
+        "",
+        _table(pooled, ["participants", "MAE improvement", "MSE improvement"]),
+        "Per held-out test teacher:",
+        "",
+        _table(per_person, ["participant", "mae_before", "mae_after", "improvement_mae", "improvement_mse"]),
+        "## Embedding space",
+        "Spearman correlation between a cross-validated linear projection of the embedding and each style:",
+        "",
+        _table(pd.concat([correlation, correlation_dtw], ignore_index=True), ["style", "spearman", "pearson", "n"]),
+        "![embedding](embedding.png)",
+        "",
+        "## Time",
+        ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()),
+        "",
+    ]
+    return "\n".join(lines)
