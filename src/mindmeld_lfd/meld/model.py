@@ -80,7 +80,9 @@ class MindMeldConfig:
     """Also start test-time inference from the training embedding that fits best, keep the better optimum
     (guards against a local minimum next to the mean initialisation of Alg. 1 line 5)."""
     seed: int = 0
-    num_threads: int = 2
+    num_threads: int = 1
+    """torch threads. 1 is fastest for these small networks on a shared 2-core machine (2 threads ran a
+    tiny fit 9x slower under load: spin-waiting threads); raise it on an idle multi-core machine."""
     progress: bool = True
 
     def __post_init__(self):

@@ -1,0 +1,107 @@
+"""MindMeld fit / embed / correct / save-load on tiny hand-made datasets."""
+
+import numpy as np
+import pytest
+import torch
+
+from mindmeld_lfd.errors import DatasetError, ModelError
+from mindmeld_lfd.meld import MindMeld
+from mindmeld_lfd.meld.evaluate import evaluate, label_improvement, split_tasks
+from mindmeld_lfd.tasks.dataset import from_frame
+
+from meld_fixtures import TINY, gain_frame, smooth_truth
+
+
+def test_loss_decreases(tiny_model):
+    history = tiny_model.history_
+    assert history.train_loss[-1] < 0.3 * history.train_loss[0]
+    assert min(history.validation_correction) < 0.3 * history.validation_correction[0]
+
+
+def test_pure_gain_person_is_corrected_almost_perfectly(tiny_model):
+    o = smooth_truth(99, 60, 1)  # a task none of them was trained on
+    w = tiny_model.embeddings_["p_high"]
+    corrected = tiny_model.correct(1.4 * o, w)
+    result = label_improvement(1.4 * o, corrected, o)
+    assert result.improvement_mae > 0.9, result
+
+
+def test_embed_recovers_a_new_gain_person_and_leaves_the_network_unchanged(tiny_model):
+    before = {k: v.clone() for k, v in tiny_model.network_.state_dict().items()}
+    person = from_frame(gain_frame({"new": 1.2}, tasks=3, steps=40), "new.csv")
+    embedding = tiny_model.embed(person)
+    after = tiny_model.network_.state_dict()
+    assert all(torch.equal(before[k], after[k]) for k in before)
+    assert embedding.w.shape == (2,) and np.all(embedding.uncertainty > 0)
+    o = smooth_truth(77, 60, 1)
+    improvement = label_improvement(1.2 * o, tiny_model.correct(1.2 * o, embedding), o).improvement_mae
+    assert improvement > 0.8
+    amortized = tiny_model.embed_amortized(person)
+    assert amortized.w.shape == (2,) and np.isfinite(amortized.loss)
+
+
+def test_save_load_gives_identical_outputs(tiny_model, tmp_path):
+    tiny_model.save(tmp_path / "model")
+    loaded = MindMeld.load(tmp_path / "model")
+    labels = 0.7 * smooth_truth(5, 33, 1)
+    w = tiny_model.embeddings_["p_low"]
+    assert np.array_equal(tiny_model.correct(labels, w), loaded.correct(labels, w))
+    assert loaded.embeddings_.keys() == tiny_model.embeddings_.keys()
+    assert loaded.config == tiny_model.config
+
+
+def test_correct_clips_to_the_action_range(tiny_model):
+    corrected = tiny_model.correct(np.full((12, 1), 50.0), tiny_model.embeddings_["p_low"])
+    assert corrected.max() <= tiny_model.action_high_[0] + 1e-12
+
+
+def test_three_dimensional_labels():
+    dataset = from_frame(gain_frame({"a": 0.6, "b": 1.5}, tasks=3, steps=30, k=3))
+    model = MindMeld(TINY.replace(max_epochs=3, min_epochs=3)).fit(dataset)
+    out = model.correct(np.zeros((17, 3)), model.embeddings_["a"])
+    assert out.shape == (17, 3)
+    result = evaluate(model, dataset)
+    assert set(result.participants["participant"]) == {"a", "b"}
+
+
+def test_training_without_truth_is_rejected():
+    with pytest.raises(DatasetError, match="truth"):
+        MindMeld(TINY).fit(from_frame(gain_frame(truth=False), "no_truth.csv"))
+
+
+def test_k_mismatch_is_rejected(tiny_model):
+    other = from_frame(gain_frame({"x": 1.0}, tasks=2, k=2), "k2.csv")
+    with pytest.raises(ModelError, match="k = 2"):
+        tiny_model.embed(other)
+    with pytest.raises(ModelError, match="k = 2"):
+        evaluate(tiny_model, other)
+    with pytest.raises(ModelError, match=r"\(T, 1\)"):
+        tiny_model.correct(np.zeros((5, 2)), tiny_model.embeddings_["p_low"])
+
+
+def test_unknown_participant_and_bad_embed_tasks_are_rejected(tiny_model, gain_dataset):
+    with pytest.raises(DatasetError, match="unknown participant"):
+        evaluate(tiny_model, gain_dataset, participants=["nobody"])
+    with pytest.raises(ModelError, match="unknown task"):
+        split_tasks(["a", "b"], ["c"])
+    with pytest.raises(ModelError, match="at least 2 tasks"):
+        split_tasks(["a"], None)
+    with pytest.raises(DatasetError, match="one participant"):
+        tiny_model.embed(gain_dataset)
+
+
+def test_held_out_participant_is_scored_only_on_tasks_not_used_to_embed(tiny_model):
+    data = from_frame(gain_frame({"stranger": 1.3}, tasks=4, steps=40))
+    result = evaluate(tiny_model, data)
+    row = result.participants.iloc[0]
+    assert not row.in_sample
+    assert row.embed_tasks == "task_00,task_01" and row.scored_tasks == "task_02,task_03"
+    assert row.n_scored == 80
+    assert result.improvement_mae > 0.7
+
+
+def test_same_seed_same_model(gain_dataset):
+    config = TINY.replace(max_epochs=2, min_epochs=2)
+    a = MindMeld(config).fit(gain_dataset).embeddings_
+    b = MindMeld(config).fit(gain_dataset).embeddings_
+    assert all(np.array_equal(a[p], b[p]) for p in a)

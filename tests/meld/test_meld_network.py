@@ -1,0 +1,48 @@
+"""Shapes of the three subnetworks and masking at rollout edges."""
+
+import numpy as np
+import pytest
+import torch
+
+from mindmeld_lfd.meld.network import MeldNetwork, NetworkShape, meld_loss
+from mindmeld_lfd.meld.windows import sequence_windows, window_rows
+
+
+@pytest.mark.parametrize("k", [1, 3])
+def test_shapes_for_k(k):
+    shape = NetworkShape(k=k, half_width=4, embedding_dim=2, hidden_size=8, head_size=16)
+    net = MeldNetwork(shape, n_participants=5, generator=torch.Generator().manual_seed(0))
+    window, mask = sequence_windows(np.random.default_rng(0).normal(size=(30, k)), 4)
+    assert window.shape == (30, 9, k) and mask.shape == (30, 9)
+    w = net.embeddings[torch.zeros(30, dtype=torch.long)]
+    d_hat, mean, log_variance = net(torch.as_tensor(window, dtype=torch.float32), torch.as_tensor(mask), w)
+    assert d_hat.shape == (30, k)
+    assert mean.shape == (30, 2) and log_variance.shape == (30, 2)
+    loss = meld_loss(d_hat, torch.zeros(30, k), w, mean, log_variance, 1.0)
+    assert loss.total.ndim == 0 and float(loss.total.detach()) > 0
+
+
+def test_edge_windows_are_kept_and_masked():
+    rows, real = window_rows(np.array([3, 5]), half_width=2)
+    assert rows.shape == (8, 5)  # every step has a window, edges included
+    assert real[0].tolist() == [False, False, True, True, True]
+    assert real[2].tolist() == [True, True, True, False, False]
+    assert real[3].tolist() == [False, False, True, True, True]  # the second task starts fresh
+
+
+def test_padding_values_do_not_change_the_encoding():
+    shape = NetworkShape(k=2, half_width=3, embedding_dim=2, hidden_size=8, head_size=16)
+    net = MeldNetwork(shape, n_participants=1, generator=torch.Generator().manual_seed(1))
+    window, mask = sequence_windows(np.random.default_rng(2).normal(size=(10, 2)), 3)
+    x = torch.as_tensor(window, dtype=torch.float32)
+    m = torch.as_tensor(mask)
+    garbage = x.clone()
+    garbage[~m] = 1e3 * torch.randn(int((~m).sum()), 2)
+    with torch.no_grad():
+        clean, dirty = net.encoder(x, m), net.encoder(garbage, m)
+    assert (~m).sum() == 2 * (1 + 2 + 3)
+    assert torch.equal(clean, dirty)
+    # and the mask matters: treating padded slots as real changes the edge encodings
+    with torch.no_grad():
+        unmasked = net.encoder(garbage, torch.ones_like(m))
+    assert float((unmasked[0] - clean[0]).abs().max()) > 1e-3
