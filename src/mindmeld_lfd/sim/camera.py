@@ -323,8 +323,8 @@ class CameraRenderer:
         bottom = self._bottom_base - self._ball_sel * chord
         f_over_d = self._focal32 / np.maximum(depth, f32(0.05))
         # Row r is covered when its centre r + 0.5 lies in [top_row, bottom_row).
-        first = np.clip(np.ceil(self._horizon_half - f_over_d * top), 0, h).astype(np.uint64)
-        stop = np.clip(np.ceil(self._horizon_half - f_over_d * bottom), 0, h).astype(np.uint64)
+        first = np.minimum(np.maximum(np.ceil(self._horizon_half - f_over_d * top), 0), h).astype(np.uint64)
+        stop = np.minimum(np.maximum(np.ceil(self._horizon_half - f_over_d * bottom), 0), h).astype(np.uint64)
         length = np.where(hit, stop - np.minimum(first, stop), np.uint64(0))
         # Bits [first, stop) of a 64-bit row mask; a zero length (shift by 64) is masked out.
         masks = np.where(length > 0, (_ALL_BITS >> (np.uint64(64) - length)) << first, np.uint64(0))

@@ -88,6 +88,8 @@ class Scene:
     # Packed arrays for the vectorized geometry (derived, not part of equality).
     _circle_array: np.ndarray = field(init=False, repr=False, compare=False)
     _box_array: np.ndarray = field(init=False, repr=False, compare=False)
+    _goal_center: np.ndarray = field(init=False, repr=False, compare=False)
+    _goal_reach: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_circle_array",
@@ -95,6 +97,8 @@ class Scene:
         object.__setattr__(self, "_box_array",
                            np.array([[b.x_min, b.y_min, b.x_max, b.y_max] for b in self.boxes],
                                     dtype=float).reshape(-1, 4))
+        object.__setattr__(self, "_goal_center", np.array([[self.goal.x, self.goal.y]]))
+        object.__setattr__(self, "_goal_reach", np.array([self.goal.radius + self.goal.reach_margin]))
 
     @property
     def circle_array(self) -> np.ndarray:
@@ -146,9 +150,7 @@ class Scene:
     def goal_reached(self, poses, car: CarConfig = CarConfig()) -> np.ndarray:
         """Whether the car body at each pose is within ``reach_margin`` of the ball."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
-        g = self.goal
-        return _rectangle_circle_overlap(_Body(poses, car), np.array([[g.x, g.y]]),
-                                         np.array([g.radius + g.reach_margin]))[:, 0]
+        return _rectangle_circle_overlap(_Body(poses, car), self._goal_center, self._goal_reach)[:, 0]
 
     def contacts(self, poses, car: CarConfig = CarConfig()) -> "Contacts":
         """Collision, goal reached and distance to goal at once (shares the body geometry)."""
@@ -156,8 +158,7 @@ class Scene:
         body = _Body(poses, car)
         hit = self._collision(body)
         g = self.goal
-        reached = _rectangle_circle_overlap(body, np.array([[g.x, g.y]]),
-                                            np.array([g.radius + g.reach_margin]))[:, 0]
+        reached = _rectangle_circle_overlap(body, self._goal_center, self._goal_reach)[:, 0]
         distance = np.maximum(np.hypot(body.x - g.x, body.y - g.y) - g.radius, 0.0)
         return Contacts(hit, reached, distance)
 
@@ -212,7 +213,9 @@ def _rectangle_circle_overlap(body: _Body, centers, radii) -> np.ndarray:
     dy = centers[None, :, 1] - body.y[:, None]
     u, v = dx * c + dy * s, -dx * s + dy * c  # circle centre in the car frame
     hl, hw = body.half_length, body.half_width
-    nu, nv = u - np.clip(u, -hl, hl), v - np.clip(v, -hw, hw)
+    # Distance from the circle centre to the rectangle, per axis (np.clip's wrapper is slow at n = 1).
+    nu = u - np.minimum(np.maximum(u, -hl), hl)
+    nv = v - np.minimum(np.maximum(v, -hw), hw)
     return nu * nu + nv * nv <= radii[None, :] ** 2
 
 
