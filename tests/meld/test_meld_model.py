@@ -1,6 +1,7 @@
 """MindMeld fit / embed / correct / save-load on tiny hand-made datasets."""
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 
@@ -105,3 +106,32 @@ def test_same_seed_same_model(gain_dataset):
     a = MindMeld(config).fit(gain_dataset).embeddings_
     b = MindMeld(config).fit(gain_dataset).embeddings_
     assert all(np.array_equal(a[p], b[p]) for p in a)
+
+
+def test_cross_validated_projection_recovers_a_linear_style():
+    from mindmeld_lfd.meld.evaluate import cross_validated_projection, style_correlation
+
+    rng = np.random.default_rng(0)
+    w = rng.normal(size=(30, 2))
+    target = 2.0 * w[:, 0] - 0.5 * w[:, 1] + 1.0
+    assert np.allclose(cross_validated_projection(w, target), target)
+    styles = pd.DataFrame({"participant": [f"p{i}" for i in range(30)], "gain": np.exp(target),
+                           "noise": rng.normal(size=30)})
+    table = style_correlation({f"p{i}": w[i] for i in range(30)}, styles).set_index("style")
+    assert table.loc["log_gain", "spearman"] == pytest.approx(1.0)
+    assert abs(table.loc["noise", "spearman"]) < 0.6
+
+
+def test_population_report_writes_figure_and_tables(tiny_model, gain_dataset, tmp_path):
+    from mindmeld_lfd.meld.report import evaluate_population, write_meld_report
+
+    test = from_frame(gain_frame({"n1": 0.7, "n2": 1.6}, tasks=4, steps=40))
+    styles = pd.DataFrame({"participant": ["p_low", "p_mid", "p_one", "p_high", "p_top", "n1", "n2"],
+                           "gain": [0.5, 0.8, 1.0, 1.4, 1.8, 0.7, 1.6], "tau": 0.0})
+    report = evaluate_population(tiny_model, gain_dataset, test, styles, dtw=False)
+    assert report.held_out.improvement_mae > 0.7 and report.in_sample.improvement_mae > 0.9
+    assert np.isfinite(report.amortized_gap)
+    paths = write_meld_report(report, tmp_path, styles)
+    assert paths["figure"].stat().st_size > 5000
+    assert "held-out" in paths["markdown"].read_text()
+    assert len(pd.read_csv(paths["table"])) == 7
