@@ -51,9 +51,12 @@ def plot_embedding_space(embeddings: dict, path, styles: pd.DataFrame | None = N
             gain = styles[gain_column].to_numpy(float)
             size = 15 + 160 * (gain - np.nanmin(gain)) / max(np.nanmax(gain) - np.nanmin(gain), 1e-9)
     fig, ax = plt.subplots(figsize=(6, 5), dpi=120)
-    edge = ["black" if highlight and p in highlight else "none" for p in names]
+    marked = np.array([bool(highlight) and p in highlight for p in names])
     points = ax.scatter(xy[:, 0], xy[:, 1], c=colour if colour is not None else "tab:blue", s=size,
-                        cmap="coolwarm", edgecolors=edge, linewidths=1.0, alpha=0.85)
+                        cmap="coolwarm", linewidths=0, alpha=0.85)
+    if marked.any():
+        ax.scatter(xy[marked, 0], xy[marked, 1], s=size[marked], facecolors="none", edgecolors="black",
+                   linewidths=1.0)
     if colour is not None:
         fig.colorbar(points, ax=ax, label=f"{delay_column} (delay, s; > 0 = late)")
     ax.set_xlabel(xlabel)

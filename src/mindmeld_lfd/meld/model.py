@@ -40,11 +40,11 @@ FORMAT_VERSION = 1
 class MindMeldConfig:
     """Hyper-parameters of MIND MELD. Defaults were chosen on held-out participants (docs/meld_defaults.md)."""
 
-    half_width: int = 5
+    half_width: int = 8
     """Δ: the window is ``a_{t-Δ..t+Δ}`` (2Δ+1 steps)."""
     embedding_dim: int = 2
     """Dimension of the personalized embedding ``w`` (2 so it can be plotted)."""
-    hidden_size: int = 32
+    hidden_size: int = 16
     """LSTM units per direction in E_phi'."""
     head_size: int = 64
     """Hidden units of the two-layer MLPs f_theta and q_phi."""
@@ -54,15 +54,15 @@ class MindMeldConfig:
     """Rank of the bilinear style-by-window term of f_theta (0 = the paper's plain MLP over [z, w])."""
     use_states: bool = False
     """Concatenate the ``state_*`` features at ``t`` to the encoding."""
-    correction_weight: float = 10.0
+    correction_weight: float = 100.0
     """λ of Eq. 2, the weight of L2 (correction) against L1 (embedding recreation)."""
-    learning_rate: float = 3e-3
+    learning_rate: float = 5e-3
     """Adam step size for the networks."""
-    embedding_learning_rate: float = 3e-2
+    embedding_learning_rate: float = 0.1
     """Adam step size for the training embeddings (each sees only its own windows)."""
     batch_size: int = 1024
-    max_epochs: int = 150
-    patience: int = 15
+    max_epochs: int = 50
+    patience: int = 10
     """Stop after this many epochs without improvement of the held-out L2."""
     validation_fraction: float = 0.15
     """Share of each participant's tasks held out for early stopping (at least one if they have two)."""
@@ -74,6 +74,10 @@ class MindMeldConfig:
     """Lower bound of corrected labels (per dimension); None = the minimum of labels and truth in training."""
     action_high: tuple[float, ...] | None = None
     """Upper bound of corrected labels; None = the maximum of labels and truth in training."""
+    refine_embeddings: bool = True
+    """After meta-training, polish every training embedding with the networks frozen (L-BFGS on Eq. 4 over
+    the person's training windows, from the learned value): the same optimum test-time inference reaches for
+    new people, so training and new embeddings live on the same footing (Adam's last noisy steps removed)."""
     embed_steps: int = 60
     """L-BFGS iterations of test-time inference (Alg. 1 line 7)."""
     embed_multistart: bool = True
@@ -280,10 +284,33 @@ class MindMeld:
         for q in network.parameters():
             q.requires_grad_(False)
         self.network_ = network
+        if cfg.refine_embeddings:
+            self._refine_embeddings(windows.select(train_rows), p[torch.as_tensor(train_rows)])
         self.history_ = TrainingHistory(epochs=len(train_losses), best_epoch=best_epoch + 1,
                                         seconds=time.perf_counter() - started, train_loss=tuple(train_losses),
                                         validation_correction=tuple(val_losses))
         return self
+
+    def _refine_embeddings(self, windows: Windows, person: torch.Tensor) -> None:
+        """L-BFGS on all training embeddings at once with frozen networks: the per-person means of Eq. 4 are
+        separable, so one joint solve equals one solve per person."""
+        z = self._encode(windows)
+        d = _tensor(windows.difference / self.label_scale_)
+        counts = torch.bincount(person, minlength=len(self.participants_)).clamp_min(1).float()
+        table = self.network_.embeddings.detach().clone().requires_grad_(True)
+        optimizer = torch.optim.LBFGS([table], lr=1.0, max_iter=self.config.embed_steps,
+                                      line_search_fn="strong_wolfe", tolerance_grad=1e-9, tolerance_change=1e-12)
+
+        def closure():
+            optimizer.zero_grad()
+            per_row = ((self.network_.prediction(z, table[person]) - d) ** 2).mean(1)
+            loss = (torch.zeros(len(counts)).index_add(0, person, per_row) / counts).sum()
+            loss.backward()
+            return loss
+
+        optimizer.step(closure)
+        with torch.no_grad():
+            self.network_.embeddings.copy_(table.detach())
 
     def _per_dim(self, given, default, name) -> np.ndarray:
         if given is None:
