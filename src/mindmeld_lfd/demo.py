@@ -102,9 +102,8 @@ def _rename(frame: pd.DataFrame, prefix: str) -> pd.DataFrame:
 
 def run_demo(config: DemoConfig, out_dir="runs/demo", cache_dir=None) -> dict:
     """Run the whole pipeline into ``out_dir``; returns the summary written to ``summary.json``."""
-    from mindmeld_lfd.meld.evaluate import evaluate, style_correlation
-    from mindmeld_lfd.meld.figures import plot_embedding_space
-    from mindmeld_lfd.meld.model import MindMeld, MindMeldConfig
+    from mindmeld_lfd.meld.model import MindMeldConfig
+    from mindmeld_lfd.meld.report import evaluate_population, train_model, write_meld_report
     from mindmeld_lfd.style.measures import measure_dataset
     from mindmeld_lfd.tasks.calibration import CalibrationConfig, build_task_set
     from mindmeld_lfd.tasks.dataset import from_frame, write_dataset
@@ -164,29 +163,16 @@ def run_demo(config: DemoConfig, out_dir="runs/demo", cache_dir=None) -> dict:
     t = time.perf_counter()
     training_tasks = [name for name in calibration.tasks() if name not in practice]
     train = calibration.subset(tasks=training_tasks)
-    meld_config = MindMeldConfig(seed=config.seed, label_scale=(540.0,), action_low=(-540.0,),
-                                 action_high=(540.0,))
+    changes = {"seed": config.seed, "label_scale": (540.0,), "action_low": (-540.0,), "action_high": (540.0,)}
     if config.max_epochs is not None:
-        meld_config = meld_config.replace(max_epochs=config.max_epochs, min_epochs=min(meld_config.min_epochs,
-                                                                                     config.max_epochs))
-    model = MindMeld(meld_config).fit(train)
+        changes.update(max_epochs=config.max_epochs, min_epochs=min(MindMeldConfig().min_epochs, config.max_epochs))
+    model = train_model(train, **changes)
     timings["meld_train"] = time.perf_counter() - t
     model.save(out / "model")
     t = time.perf_counter()
-    in_sample = evaluate(model, train)
-    held_out = evaluate(model, test.subset(tasks=training_tasks))
+    meld = evaluate_population(model, train, test.subset(tasks=training_tasks), styles=styles)
+    written = write_meld_report(meld, out, styles=styles)
     timings["meld_evaluate"] = time.perf_counter() - t
-    in_sample.participants.to_csv(out / "improvement_in_sample.csv", index=False)
-    held_out.participants.to_csv(out / "improvement_held_out.csv", index=False)
-    embeddings = {**{p: e.w for p, e in in_sample.embeddings.items()},
-                  **{p: e.w for p, e in held_out.embeddings.items()}}
-    correlation = style_correlation(embeddings, styles, columns=["log_gain", "tau"])
-    dtw_styles = measured[["participant", "over_under", "delay"]].rename(
-        columns={"over_under": "dtw_over_under", "delay": "dtw_delay"})
-    correlation_dtw = style_correlation(embeddings, dtw_styles, columns=["dtw_over_under", "dtw_delay"])
-    plot_embedding_space(embeddings, out / "embedding.png", styles=styles,
-                         highlight=set(held_out.embeddings), title="MIND MELD embedding space "
-                         "(black edge: held-out test teachers)")
     timings["total"] = time.perf_counter() - started
 
     summary = {
@@ -194,80 +180,53 @@ def run_demo(config: DemoConfig, out_dir="runs/demo", cache_dir=None) -> dict:
         "tasks": {"calibration": len(task_set.tasks), "practice": sorted(practice),
                   "outcomes": pd.Series([task.outcome for task in task_set.tasks]).value_counts().to_dict()},
         "style_spearman": style_rho,
-        "meld": {"in_sample_improvement_mae": in_sample.improvement_mae,
-                 "in_sample_improvement_mse": in_sample.improvement_mse,
-                 "held_out_improvement_mae": held_out.improvement_mae,
-                 "held_out_improvement_mse": held_out.improvement_mse,
+        "meld": {"in_sample_improvement_mae": meld.in_sample.improvement_mae,
+                 "in_sample_improvement_mse": meld.in_sample.improvement_mse,
+                 "held_out_improvement_mae": meld.held_out.improvement_mae,
+                 "held_out_improvement_mse": meld.held_out.improvement_mse,
                  "epochs": model.history_.epochs, "best_epoch": model.history_.best_epoch,
-                 "embedding_vs_true_style": correlation.to_dict(orient="records"),
-                 "embedding_vs_dtw_style": correlation_dtw.to_dict(orient="records")},
+                 "embedding_vs_true_style_training": meld.style_in_sample.to_dict(orient="records"),
+                 "embedding_vs_true_style_held_out": meld.style_held_out.to_dict(orient="records"),
+                 "embedding_vs_dtw_style_training": meld.dtw_in_sample.to_dict(orient="records")},
         "timings_s": {k: round(v, 2) for k, v in timings.items()},
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
-    (out / "report.md").write_text(_report(summary, in_sample, held_out, correlation, correlation_dtw))
+    (out / "report.md").write_text(_report(summary, meld, written["figure"].name))
     return summary
 
 
-def _table(frame: pd.DataFrame, columns: list[str], digits: int = 3) -> str:
-    header = "| " + " | ".join(columns) + " |\n|" + "---|" * len(columns) + "\n"
-    rows = []
-    for _, row in frame[columns].iterrows():
-        cells = [f"{v:.{digits}f}" if isinstance(v, (float, np.floating)) else str(v) for v in row]
-        rows.append("| " + " | ".join(cells) + " |")
-    return header + "\n".join(rows) + "\n"
+def _report(summary: dict, meld, figure_name: str) -> str:
+    from mindmeld_lfd.meld.report import report_markdown
 
-
-def _report(summary: dict, in_sample, held_out, correlation: pd.DataFrame, correlation_dtw: pd.DataFrame) -> str:
-    config, meld, timings = summary["config"], summary["meld"], summary["timings_s"]
-    pooled = pd.DataFrame([
-        {"participants": f"calibration (in-sample, {config['calibration_participants']})",
-         "MAE improvement": meld["in_sample_improvement_mae"], "MSE improvement": meld["in_sample_improvement_mse"]},
-        {"participants": f"test (held-out, {config['test_participants']})",
-         "MAE improvement": meld["held_out_improvement_mae"], "MSE improvement": meld["held_out_improvement_mse"]},
-    ])
-    per_person = held_out.participants.sort_values("participant")
+    config, timings = summary["config"], summary["timings_s"]
+    per_person = meld.held_out.participants.sort_values("participant")
+    table = ["| participant | MAE before (deg) | MAE after (deg) | MAE improvement | MSE improvement |",
+             "|---|---|---|---|---|"]
+    table += [f"| {r.participant} | {r.mae_before:.1f} | {r.mae_after:.1f} | {r.improvement_mae:.1%} | "
+              f"{r.improvement_mse:.1%} |" for r in per_person.itertuples()]
+    drive = summary["scripted_drive"]
     lines = [
-        "# mindmeld-lfd demo report",
-        "",
+        "# mindmeld-lfd demo report", "",
         f"Command: `mindmeld-lfd demo{' --quick' if config['quick'] else ''} --seed {config['seed']}`. "
         "Everything below is **simulated**: the teachers are synthetic, with styles drawn from the "
-        "documented population distributions; no real person is involved.",
+        "documented population distributions (`mindmeld_lfd.teachers.style_model`); no real person is involved.",
         "",
         "## Simulator",
-        f"A scripted car drove `{summary['scripted_drive']['scene']}`: {summary['scripted_drive']['outcome']} "
-        f"after {summary['scripted_drive']['duration_s']:.1f} s.",
-        "",
-        "![scene](scene.png)", "", "![trajectory](trajectory.png)", "", "Front camera, six moments:", "",
-        "![camera](camera.png)",
-        "",
+        f"A scripted car drove `{drive['scene']}`: {drive['outcome']} after {drive['duration_s']:.1f} s.", "",
+        "![scene](scene.png)", "", "![trajectory](trajectory.png)", "", "Front camera (64 x 32), six moments:", "",
+        "![camera](camera.png)", "",
         "## Calibration tasks",
-        f"{summary['tasks']['calibration']} Wizard-of-Oz rollouts, practice tasks {', '.join(summary['tasks']['practice'])}"
-        f" (left out of training); outcomes {summary['tasks']['outcomes']}.",
-        "",
-        "![tasks](tasks.png)",
-        "",
+        f"{summary['tasks']['calibration']} Wizard-of-Oz rollouts; practice tasks "
+        f"{', '.join(summary['tasks']['practice'])} are left out of training; outcomes {summary['tasks']['outcomes']}.",
+        "", "![tasks](tasks.png)", "",
         "## Synthetic teachers and their DTW style",
+        f"{config['calibration_participants']} calibration and {config['test_participants']} test teachers. "
         f"Spearman(DTW over/under, true log gain) = {summary['style_spearman']['over_under_vs_log_gain']:.3f}; "
         f"Spearman(DTW delay, true tau) = {summary['style_spearman']['delay_vs_tau']:.3f}.",
-        "",
-        "![teachers](teachers.png)",
-        "",
-        "## MIND MELD label improvement",
-        "Improvement = 1 - MAE(corrected, o) / MAE(a, o) (and the same with MSE). Test teachers are embedded "
-        "from the first half of their (non-practice) tasks and scored on the other half only.",
-        "",
-        _table(pooled, ["participants", "MAE improvement", "MSE improvement"]),
-        "Per held-out test teacher:",
-        "",
-        _table(per_person, ["participant", "mae_before", "mae_after", "improvement_mae", "improvement_mse"]),
-        "## Embedding space",
-        "Spearman correlation between a cross-validated linear projection of the embedding and each style:",
-        "",
-        _table(pd.concat([correlation, correlation_dtw], ignore_index=True), ["style", "spearman", "pearson", "n"]),
-        "![embedding](embedding.png)",
-        "",
-        "## Time",
-        ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()),
-        "",
+        "", "![teachers](teachers.png)", "",
+        report_markdown(meld, figure_name),
+        "Per held-out test teacher (embedded from the first half of their tasks, scored on the other half):", "",
+        *table, "",
+        "## Time", ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()), "",
     ]
     return "\n".join(lines)

@@ -1,0 +1,45 @@
+"""The demo pipeline end to end on a tiny configuration: every artifact is written and the numbers hang together."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mindmeld_lfd.demo import DemoConfig, run_demo
+from mindmeld_lfd.errors import ConfigError
+
+
+@pytest.mark.slow
+def test_tiny_demo_writes_report_figures_and_consistent_numbers(tmp_path):
+    config = DemoConfig(seed=3, calibration_participants=5, test_participants=2, max_epochs=3)
+    summary = run_demo(config, tmp_path / "demo", cache_dir=tmp_path / "cache")
+    out = tmp_path / "demo"
+    for name in ("scene.png", "camera.png", "trajectory.png", "tasks.png", "teachers.png", "embedding_space.png",
+                 "report.md", "summary.json", "config.json", "calibration.parquet", "test.parquet",
+                 "styles.parquet", "model/config.json"):
+        assert (out / name).stat().st_size > 0, name
+    assert json.loads((out / "config.json").read_text())["seed"] == 3
+    assert summary["scripted_drive"]["outcome"] == "goal"
+    assert summary["tasks"]["calibration"] == 16 and len(summary["tasks"]["practice"]) == 4
+    assert sum(summary["tasks"]["outcomes"].values()) == 16
+    # Calibration and test teachers are different people with disjoint names.
+    calibration = pd.read_parquet(out / "calibration.parquet")
+    test = pd.read_parquet(out / "test.parquet")
+    assert calibration["participant"].nunique() == 5 and test["participant"].nunique() == 2
+    assert not set(calibration["participant"]) & set(test["participant"])
+    # The report's held-out rows are the test teachers, and improvements are proper fractions.
+    held_out = pd.read_csv(out / "improvement.csv")
+    assert set(test["participant"]) <= set(held_out["participant"])
+    for key in ("in_sample_improvement_mae", "held_out_improvement_mae"):
+        assert np.isfinite(summary["meld"][key]) and summary["meld"][key] < 1.0
+    report = (out / "report.md").read_text()
+    assert "simulated" in report and "![embedding space](embedding_space.png)" in report
+    assert all(f"| {p} |" in report for p in test["participant"].unique())
+
+
+def test_demo_config_rejects_too_few_people():
+    with pytest.raises(ConfigError, match="calibration_participants"):
+        DemoConfig(calibration_participants=2)
