@@ -5,9 +5,16 @@ At a state (pose, speed) the oracle answers what a good driver would command the
 
 1. the scene's goal-rooted RRT* tree (built once per scene and config, then loaded from
    the cache) gives the cost-to-go path from the pose: a heading-aware turn-then-straight
-   connection to a tree node, then the tree path to the ball (:func:`connect_pose`);
-2. the first ``lookahead`` metres of the tree part are shortcut and the whole reference
-   is corner-rounded toward the curvature limit ``1 / R_min`` (:func:`smooth_path`);
+   connection to a tree node, then the tree path to the ball (:func:`connect_pose`). The
+   connection's radius is chosen among several (4 R_min down to full lock) by path length
+   plus a curvature (steering) cost, so the label is only as large as the situation needs:
+   small when the car already heads along a free line, large near an obstacle it heads for;
+2. the first ``lookahead`` metres of the tree part are shortcut, and everything after the
+   connection's arc is corner-rounded toward the curvature limit ``1 / R_min``
+   (:func:`smooth_path`, whose end padding keeps the end tangents). The arc itself is left
+   as it is, so the reference starts along the car's heading: rounding it (as before
+   cache format 2) bent the reference's first metres toward the turn and made every label
+   larger than the arc needs;
 3. the MPC tracker (:class:`MPCTracker`) solves its QP from the pose along that
    reference; its first control is the label.
 
@@ -38,11 +45,11 @@ import numpy as np
 from mindmeld_lfd.errors import ConfigError, PlanningError
 from mindmeld_lfd.expert.mpc import MPCConfig, MPCSolution, MPCTracker
 from mindmeld_lfd.expert.rrt_star import (PosePath, RRTStarConfig, RRTStarTree, connect_pose, inflation_radius,
-                                          plan_rrt_star, shortcut_path, smooth_path)
+                                          plan_rrt_star, resample_path, shortcut_path, smooth_path)
 from mindmeld_lfd.sim.car import CarConfig, wrap_angle
 from mindmeld_lfd.sim.scene import Scene
 
-CACHE_FORMAT = 1
+CACHE_FORMAT = 2
 """Bump when the oracle's method changes, so that old cached labels are not reused."""
 
 _NO_WHEEL = np.iinfo(np.int64).min  # key entry for "current wheel unknown"
@@ -206,7 +213,13 @@ class LabelOracle:
         if len(tail) > 2:
             tail = shortcut_path(self.scene, tail, inflation_radius(cfg.car, cfg.rrt), cfg.rrt.collision_resolution)
         joined = np.vstack([head, tail[1:]])
-        return smooth_path(joined, cfg.reference_spacing, cfg.car.min_turning_radius, cfg.smoothing_window)
+        # The connection's arc is already drivable: only what follows it (line, node corner, tree
+        # path) is rounded, so that the reference starts along the car's own heading and curvature.
+        arc_end = min(path.arc_end, tree_start)
+        arc = resample_path(joined[: arc_end + 1], cfg.reference_spacing) if arc_end > 0 else joined[:1]
+        rest = smooth_path(joined[arc_end:], cfg.reference_spacing, cfg.car.min_turning_radius,
+                           cfg.smoothing_window)
+        return np.vstack([arc, rest[1:]])
 
     def label(self, pose, speed: float, wheel: float | None = None) -> float:
         """Optimal label o_t in wheel degrees at ``pose`` = [x, y, heading] and ``speed`` (m/s).

@@ -32,13 +32,28 @@ turning radius ``R_min = L / tan(delta_max)`` = 3.44 m) are answered by
 :func:`connect_pose`: a Dubins-style *turn-then-straight* connection (an arc of radius
 ``R`` to the left or right, then the tangent line) to every tree node within
 ``connect_radius``, checked against the car's exact (padded) footprint at poses sampled
-along the arc. Two radii are tried: a gentle ``1.6 R_min`` and a tight ``1.15 R_min``
-whose arcs cost ``tight_turn_penalty`` extra metres per radian (a car whose wheel still
-has to turn in follows a gentle arc; the tight one is for cramped starts). The corner
-at the node, between the line and the node's tree edge, must be roundable with radius
-``R`` within the line (``R tan(phi / 2) <= line``); connections breaking that are tried
-only after all others. The connection minimizing ``(R + penalty) arc + line + c(node)``
-wins, and the tree path from that node follows.
+along the arc. The labels follow the arc's curvature, so its radius sets how hard the
+wheel is turned (wheel = ratio * atan(L / R): 4 R_min ~ 154 deg, 3 R_min ~ 204, 2 R_min
+~ 300, 1.6 R_min ~ 366, 1.15 R_min ~ 460, R_min = 540). Radii offered:
+``wide_turn_factors`` (4, 3, 2) and ``gentle_turn_factor`` (1.6) times ``R_min`` at no
+extra cost, the tight ``turn_radius_factor`` (1.15) paying ``tight_turn_penalty`` metres
+per radian and full lock (``R_min``) paying ``lock_turn_penalty``. The cost of a
+connection turning ``theta`` on its arc and ``phi`` at the node corner is
+
+    (R + penalty) theta + line + c(node) + lambda (theta + phi) / R
+
+where the last term, ``curvature_weight * integral kappa^2 ds``, is the steering cost of
+a driver who turns no harder than needed: with the path-length terms it picks a wide arc
+(small wheel) wherever one is free and not much longer, and the tight ones only where the
+geometry asks for them (an obstacle ahead, a heading far from the path). The corner at
+the node, between the line and the node's tree edge, must be roundable with radius ``R``
+within the line (``R tan(phi / 2) <= line``); connections breaking that are tried only
+after all others. Cheapest first, the first connection whose arc is free is used; with
+``lag_check`` the arc must also be free as the car actually drives it when its wheel
+starts centred and turns in at the wheel-rate limit (:func:`_lagged_arc`), since the
+oracle does not know the wheel and a gentle reference leaves no reserve for that lag;
+connections free only without the lag come next, then the cheapest blocked one. The
+tree path from the chosen node follows.
 :func:`smooth_path` shortcuts the polyline (greedy farthest-visible) and rounds its
 corners so that the curvature does not exceed ``1 / R_min``.
 """
@@ -79,6 +94,22 @@ class RRTStarConfig:
     has to turn in can follow them (tight arcs pay ``tight_turn_penalty``)."""
     tight_turn_penalty: float = 1.5
     """Extra cost of a tight arc, metres per radian turned."""
+    wide_turn_factors: tuple[float, ...] = (4.0, 3.0, 2.0)
+    """Further, wider connection radii (times R_min) offered besides the gentle and tight ones;
+    the curvature cost below decides between them."""
+    lock_turn_penalty: float = 3.0
+    """Extra cost (metres per radian) of a full-lock arc (R = R_min, the wheel at +-540), the last
+    resort when even the tight arc, driven with the wheel's lag, would touch an obstacle."""
+    lag_check: bool = True
+    """Check each arc as the car really drives it when its wheel starts centred and turns in at
+    ``CarConfig.max_wheel_rate_deg`` (a clothoid entry, then the arc): gentle references need that
+    margin, since the label oracle does not know the current wheel. Connections free only without
+    the lag are used when no lag-checked one is."""
+    curvature_weight: float = 20.0
+    """lambda (m^2) of the connection's curvature cost ``lambda * integral kappa^2 ds``: an arc of
+    radius R turning theta costs ``lambda theta / R``, the corner at the node (rounded with the same
+    R) ``lambda phi / R``. Large lambda prefers wide, gentle turns (small wheel angles) wherever
+    they are free and not much longer; 0 gives the shortest (tightest) connection."""
     connect_candidates: int = 24
     """At least this many nearest tree nodes are tried, even beyond ``connect_radius``."""
     connect_radius: float = 8.0
@@ -93,9 +124,12 @@ class RRTStarConfig:
                      "turn_radius_factor", "gentle_turn_factor", "connect_candidates", "connect_radius", "batch"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"RRTStarConfig.{name} must be > 0, got {getattr(self, name)!r}")
-        if self.inflation_margin < 0 or self.footprint_padding < 0 or self.tight_turn_penalty < 0:
-            raise ConfigError("RRTStarConfig.inflation_margin, footprint_padding and tight_turn_penalty "
-                              "must be >= 0")
+        if (self.inflation_margin < 0 or self.footprint_padding < 0 or self.tight_turn_penalty < 0
+                or self.curvature_weight < 0 or self.lock_turn_penalty < 0):
+            raise ConfigError("RRTStarConfig.inflation_margin, footprint_padding, tight_turn_penalty, "
+                              "lock_turn_penalty and curvature_weight must be >= 0")
+        if any(not f >= 1 for f in self.wide_turn_factors):
+            raise ConfigError(f"RRTStarConfig.wide_turn_factors must all be >= 1, got {self.wide_turn_factors!r}")
         if self.turn_radius_factor < 1:
             raise ConfigError(f"RRTStarConfig.turn_radius_factor must be >= 1 (the car cannot turn "
                               f"tighter than its minimum radius), got {self.turn_radius_factor!r}")
@@ -276,6 +310,8 @@ class PosePath:
     """False when no collision-free connection existed and the cheapest blocked one was used."""
     tree_start: int
     """Index in ``points`` where the connection ends and the tree path (from ``node``) begins."""
+    arc_end: int = 0
+    """Index in ``points`` where the connection's arc ends and its straight line begins."""
 
 
 def _turn_then_straight(pose: np.ndarray, targets: np.ndarray, radius: float, side: float):
@@ -338,8 +374,11 @@ def connect_pose(tree: RRTStarTree, scene: Scene, pose, config: RRTStarConfig = 
     onward_heading = np.arctan2(onward[:, 1], onward[:, 0])
     has_onward = np.hypot(*onward.T) > 1e-9
     totals, radii, sides, arcs, nodes, blocked_corner = [], [], [], [], [], []
-    turns = ((config.gentle_turn_factor * car.min_turning_radius, 0.0),
-             (config.turn_radius_factor * car.min_turning_radius, config.tight_turn_penalty))
+    factors = sorted({*config.wide_turn_factors, config.gentle_turn_factor}, reverse=True)
+    turns = [(f * car.min_turning_radius, 0.0) for f in factors if f > config.turn_radius_factor]
+    turns.append((config.turn_radius_factor * car.min_turning_radius, config.tight_turn_penalty))
+    if config.turn_radius_factor > 1.0:
+        turns.append((car.min_turning_radius * (1 + 1e-6), config.lock_turn_penalty))
     for radius, penalty in turns:
         for side in (1.0, -1.0):
             arc, line, alpha = _turn_then_straight(pose, targets, radius, side)
@@ -347,7 +386,9 @@ def connect_pose(tree: RRTStarTree, scene: Scene, pose, config: RRTStarConfig = 
             # with radius R before the node: R tan(phi / 2) <= line length.
             corner = np.abs(wrap_angle(onward_heading - (alpha + side * np.pi / 2)))
             roundable = ~has_onward | ((corner < np.radians(150)) & (radius * np.tan(corner / 2) <= line))
-            totals.append((radius + penalty) * arc + line + tree.costs[candidates])
+            bend = arc + np.where(has_onward, corner, 0.0)  # radians turned on the arc and at the node
+            totals.append((radius + penalty) * arc + line + tree.costs[candidates]
+                          + config.curvature_weight * bend / radius)
             radii.append(np.full(len(candidates), radius))
             sides.append(np.full(len(candidates), side))
             arcs.append(arc)
@@ -359,31 +400,65 @@ def connect_pose(tree: RRTStarTree, scene: Scene, pose, config: RRTStarConfig = 
     # Cheapest first; unroundable corners only after every roundable connection.
     order = np.flatnonzero(valid)[np.lexsort((totals[valid], blocked_corner[valid]))]
     options = [(float(totals[i]), float(radii[i]), float(sides[i]), float(arcs[i]), int(nodes[i]))
-               for i in order[:64]]
+               for i in order[:160]]
     padded = _padded_car(car, config.footprint_padding)
     # A car already closer than the inflation to an obstacle may still drive away from it.
     line_clearance = min(tree.inflation, max(float(scene.signed_distance(pose[:2])) - 0.1,
                                              car.width / 2.0 + 0.1))
+    rejected = []
     for total, radius, side, arc, node in options:
         poses = _sample_turn_then_straight(pose, radius, side, arc, tree.nodes[node], 0.5)
         # The arc is checked with the exact (padded) body; the straight part with the inflated point.
-        turning = poses[: max(2, int(np.ceil(radius * arc / 0.5)) + 1)]
+        turning = poses[: _arc_samples(radius, arc)]
         if scene.collides(turning[1:], padded).any():
             continue
         if (scene.signed_distance(poses[len(turning):, :2]) < line_clearance).any():
             continue
-        return _pose_path(tree, poses, node, total, True)
+        if config.lag_check and scene.collides(_lagged_arc(pose, radius, side, arc, car), padded).any():
+            rejected.append((poses, node, total, _arc_samples(radius, arc) - 1))
+            continue
+        return _pose_path(tree, poses, node, total, True, _arc_samples(radius, arc) - 1)
+    if rejected:  # free as drawn, though not with a centred wheel's lag: the cheapest of those
+        poses, node, total, arc_end = rejected[0]
+        return _pose_path(tree, poses, node, total, True, arc_end)
     if not options:
         raise PlanningError(f"every RRT* node near pose {pose.tolist()} lies inside its turning circles")
     total, radius, side, arc, node = options[0]
     poses = _sample_turn_then_straight(pose, radius, side, arc, tree.nodes[node], 0.5)
-    return _pose_path(tree, poses, node, total, False)
+    return _pose_path(tree, poses, node, total, False, _arc_samples(radius, arc) - 1)
 
 
-def _pose_path(tree: RRTStarTree, poses: np.ndarray, node: int, total: float, free: bool) -> PosePath:
+def _lagged_arc(pose, radius: float, side: float, arc: float, car: CarConfig, spacing: float = 0.25):
+    """Poses ``(m, 3)`` of the car driving the arc at cruising speed when its wheel starts centred:
+    the front wheel turns in at the wheel-rate limit (curvature ``tan(delta) / L`` growing over
+    ``v * wheel / rate`` metres), then holds the arc's angle, until the arc's heading change is done."""
+    delta = np.arctan(car.wheelbase / radius)
+    entry = max(car.cruise_speed, 1.0) * np.degrees(delta) * car.steering_ratio / car.max_wheel_rate_deg
+    length = radius * arc + entry
+    s = np.arange(1, max(2, int(np.ceil(length / spacing))) + 1) * spacing
+    kappa = np.tan(delta * np.minimum(s / max(entry, 1e-9), 1.0)) / car.wheelbase
+    heading = pose[2] + side * np.cumsum(kappa * spacing)
+    keep = side * (heading - pose[2]) <= arc + 1e-9
+    keep[0] = True
+    heading = heading[keep]
+    mid = np.concatenate([[pose[2]], heading[:-1]])  # heading over each step (left Riemann)
+    x = pose[0] + np.cumsum(np.cos(mid) * spacing)
+    y = pose[1] + np.cumsum(np.sin(mid) * spacing)
+    return np.column_stack([x, y, heading])
+
+
+def _arc_samples(radius: float, arc: float) -> int:
+    """Number of poses of :func:`_sample_turn_then_straight` (spacing 0.5) on the arc, its start included."""
+    return max(2, int(np.ceil(radius * arc / 0.5)) + 1)
+
+
+def _pose_path(tree: RRTStarTree, poses: np.ndarray, node: int, total: float, free: bool,
+               arc_end: int = 0) -> PosePath:
     connection = poses[:, :2].copy()
     connection[-1] = tree.nodes[node]  # exactly the node, whatever the rounding of the sampling
-    return PosePath(np.vstack([connection, tree.node_path(node)[1:]]), total, node, free, len(connection) - 1)
+    tree_start = len(connection) - 1
+    return PosePath(np.vstack([connection, tree.node_path(node)[1:]]), total, node, free, tree_start,
+                    min(arc_end, tree_start))
 
 
 def path_length(points: np.ndarray) -> float:
@@ -421,7 +496,8 @@ def smooth_path(points: np.ndarray, spacing: float, min_radius: float, window: f
                 iterations: int = 6) -> np.ndarray:
     """Corner rounding: resample at ``spacing`` and average each interior point with its
     neighbours within ``window / 2`` until the discrete curvature is below ``1 / min_radius``
-    or ``iterations`` passes are done. The endpoints stay fixed."""
+    or ``iterations`` passes are done. The endpoints stay fixed; the average is padded by point
+    reflection about them, so the end tangents are kept."""
     path = resample_path(points, spacing)
     half = max(1, int(round(window / 2 / spacing)))
     if len(path) < 2 * half + 2:
@@ -430,7 +506,9 @@ def smooth_path(points: np.ndarray, spacing: float, min_radius: float, window: f
     for _ in range(iterations):
         if max_curvature(path) <= 1.0 / min_radius:
             break
-        padded = np.vstack([np.repeat(path[:1], half, 0), path, np.repeat(path[-1:], half, 0)])
+        # Point reflection about each endpoint continues the path along its end tangents, so the
+        # average keeps the start heading (the car's own, on a connection arc) instead of bending it.
+        padded = np.vstack([2 * path[0] - path[half:0:-1], path, 2 * path[-1] - path[-2:-half - 2:-1]])
         smoothed = np.column_stack([np.convolve(padded[:, 0], kernel, "valid"),
                                     np.convolve(padded[:, 1], kernel, "valid")])
         smoothed[0], smoothed[-1] = path[0], path[-1]
