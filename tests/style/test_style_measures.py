@@ -136,3 +136,21 @@ def test_config_rejects_bad_values():
         StyleMeasureConfig(window_s=0)
     with pytest.raises(ConfigError, match="gain_range"):
         StyleMeasureConfig(gain_range=(2.0, 3.0))
+
+
+def test_measures_do_not_depend_on_the_unit_of_the_labels():
+    """The same teacher in wheel degrees and in radians of front-wheel angle measures the same style."""
+    t = np.arange(150) * 0.1
+    optimal = 200.0 * np.sin(t / 1.5) * np.exp(-((t - 7) / 5) ** 2)
+    shift = 3
+    person = 1.4 * np.concatenate([np.full(shift, optimal[0]), optimal[:-shift]])
+    frame = pd.DataFrame({"participant": "a", "task": "t1", "step": np.arange(150), "time": t,
+                          "label_0": person, "truth_0": optimal})
+    config = StyleMeasureConfig(label_limit=None)
+    in_degrees = measure_dataset(from_frame(frame), config)
+    radians = frame.assign(label_0=np.radians(person / 15.0), truth_0=np.radians(optimal / 15.0))
+    in_radians = measure_dataset(from_frame(radians), config)
+    assert in_degrees["over_under"].iloc[0] == pytest.approx(np.log(1.4), abs=0.05 * np.log(1.4))
+    assert in_radians["over_under"].iloc[0] == pytest.approx(in_degrees["over_under"].iloc[0], abs=1e-6)
+    assert in_radians["delay"].iloc[0] == pytest.approx(in_degrees["delay"].iloc[0], abs=1e-9)
+    assert in_degrees["delay"].iloc[0] == pytest.approx(0.3, abs=0.1)

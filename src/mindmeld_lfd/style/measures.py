@@ -69,7 +69,9 @@ measure, with weight ``sum_k o_{j_k}^2`` (signal energy) for over/under and
 where the alignment failed (a long lapse, a rollout with almost no steering)
 from moving the person's value; the weights keep near-flat rollouts from
 counting like informative ones. Rollouts whose optimal labels have an rms
-below ``min_signal`` degrees carry no information and are skipped.
+below ``min_signal`` carry no information and are skipped; by default that
+threshold is relative (``min_signal_fraction`` of the dataset's median rms
+optimal label), so the measures work in any unit (wheel degrees, radians, ...).
 
 For ``k > 1`` action dimensions each dimension is measured on its own and the
 per-rollout measures are the weight-averaged dimensions.
@@ -77,7 +79,7 @@ per-rollout measures are the weight-averaged dimensions.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
@@ -93,8 +95,12 @@ class StyleMeasureConfig:
 
     window_s: float | None = 2.0
     """Sakoe-Chiba window in seconds (None: unconstrained DTW)."""
-    min_signal: float = 5.0
-    """Rollouts whose optimal labels have an rms below this (degrees) are skipped."""
+    min_signal: float | None = None
+    """Rollouts whose optimal labels have an rms below this (in the labels' unit) are skipped; None:
+    ``min_signal_fraction`` of the median rms over the dataset's rollouts (:func:`measure_dataset`), or
+    only flat rollouts for :func:`measure_task` alone."""
+    min_signal_fraction: float = 0.025
+    """The relative threshold used when ``min_signal`` is None (2.5 %: 5 degrees of a 200-degree rms)."""
     label_limit: float | None = WHEEL_LIMIT_DEG
     """Where labels saturate (the wheel's lock, degrees); None: they do not."""
     saturation_fraction: float = 0.98
@@ -111,8 +117,11 @@ class StyleMeasureConfig:
     def __post_init__(self) -> None:
         if self.window_s is not None and not self.window_s > 0:
             raise ConfigError(f"StyleMeasureConfig.window_s must be > 0 seconds or None, got {self.window_s!r}")
-        if not self.min_signal >= 0:
-            raise ConfigError(f"StyleMeasureConfig.min_signal must be >= 0, got {self.min_signal!r}")
+        if self.min_signal is not None and not self.min_signal >= 0:
+            raise ConfigError(f"StyleMeasureConfig.min_signal must be >= 0 or None, got {self.min_signal!r}")
+        if not 0 <= self.min_signal_fraction < 1:
+            raise ConfigError(f"StyleMeasureConfig.min_signal_fraction must be in [0, 1), got "
+                              f"{self.min_signal_fraction!r}")
         if self.label_limit is not None and not self.label_limit > 0:
             raise ConfigError(f"StyleMeasureConfig.label_limit must be > 0 or None, got {self.label_limit!r}")
         if not 0 < self.saturation_fraction <= 1:
@@ -200,7 +209,7 @@ def measure_task(labels, optimal_labels, dt: float, config: StyleMeasureConfig =
         raise ConfigError("labels and optimal labels must be finite (no NaN)")
     n = person.shape[0]
     scale = _rms(optimal)
-    if n < 5 or scale < max(config.min_signal, 1e-9) or _rms(person) < 1e-9:
+    if n < 5 or scale < max(config.min_signal or 0.0, 1e-9) or _rms(person) < 1e-9:
         return _UNINFORMATIVE
     window = None if config.window_s is None else max(1, int(round(config.window_s / dt)))
     limit = config.label_limit
@@ -308,6 +317,10 @@ def measure_dataset(dataset, config: StyleMeasureConfig = StyleMeasureConfig()) 
     if not dataset.truth_columns:
         raise DatasetError(f"{dataset.source}: no truth columns (truth_0..truth_{{k-1}}); style measures "
                            f"compare labels with the optimal labels, so the dataset needs them")
+    if config.min_signal is None:
+        scales = [_rms(sequence.truth) for sequence in dataset.sequences() if sequence.truth is not None]
+        if scales:
+            config = replace(config, min_signal=config.min_signal_fraction * float(np.median(scales)))
     by_person: dict[str, list[TaskStyle]] = {}
     missing: list[str] = []
     for sequence in dataset.sequences():
