@@ -4,6 +4,7 @@
 ``toy_train``, evaluate on ``toy_test`` (same subjects, new trajectories, so the
 learned embeddings are used), scored on window centres like the authors; beside
 the original implementation's 0.964 after 265 epochs in 1,385 s (pretrained 0.920).
+Toy-specific options are in ``TOY_OPTIONS`` (the population uses the defaults).
 
 ``--population``: a simulated population (issue 4's default style distribution:
 noise, lag, dead-band included), 76 training and 42 held-out participants on the
@@ -29,6 +30,10 @@ TOY = Path(__file__).resolve().parents[2] / "shared" / "data" / "toy_mindmeld"
 if not TOY.exists():
     TOY = Path("/work/shared/data/toy_mindmeld")
 CACHE = Path(__file__).resolve().parents[1] / "runs" / "bench_meld"
+# Toy-specific options (everything else is MindMeldConfig()'s default): the toy's styles shift labels by 3
+# steps, so the authors' window (half-width 5) suffices and costs 11 LSTM steps instead of 17; smaller batches
+# give more updates on its smaller data set (45k windows), and the cosine schedule converges within the budget.
+TOY_OPTIONS = {"half_width": 5, "batch_size": 512, "lr_schedule": "cosine", "max_epochs": 60}
 ORIGINAL = {"mae_reduction": 0.964, "percent_better": 0.641, "epochs": 265, "seconds": 1385.0,
             "pretrained_mae_reduction": 0.920, "pretrained_percent_better": 0.545}
 
@@ -41,7 +46,7 @@ def bench_toy(seed: int) -> str:
 
     train = read_dataset(TOY / "toy_train.parquet")
     test = read_dataset(TOY / "toy_test.parquet")
-    config = MindMeldConfig(seed=seed, progress=False)
+    config = MindMeldConfig(seed=seed, progress=False, **TOY_OPTIONS)
     started = time.perf_counter()
     model = MindMeld(config).fit(train)
     seconds = time.perf_counter() - started
@@ -57,7 +62,7 @@ def bench_toy(seed: int) -> str:
     return "\n".join([
         "| implementation | test MAE reduction (window centres) | PERCENT Better | epochs | training time |",
         "|---|---|---|---|---|",
-        f"| mindmeld-lfd (defaults, seed {seed}) | **{result.improvement_mae:.3f}** | {better:.3f} | {h.epochs} "
+        f"| mindmeld-lfd (toy options, seed {seed}) | **{result.improvement_mae:.3f}** | {better:.3f} | {h.epochs} "
         f"(best {h.best_epoch}) | **{seconds:.0f} s** |",
         f"| original (authors' code, same CPU class) | {ORIGINAL['mae_reduction']:.3f} | "
         f"{ORIGINAL['percent_better']:.3f} | {ORIGINAL['epochs']} | {ORIGINAL['seconds']:.0f} s |",
@@ -69,6 +74,7 @@ def bench_toy(seed: int) -> str:
         f"Targets (>= 0.964 and < 138.5 s): **{'met' if met else 'NOT met'}** "
         f"(MAE {'ok' if result.improvement_mae >= 0.964 else 'short'}, time "
         f"{'ok' if seconds < 138.5 else 'over'}).",
+        f"Toy options (the rest are the defaults): `{TOY_OPTIONS}`.",
     ])
 
 

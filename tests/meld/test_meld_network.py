@@ -46,3 +46,30 @@ def test_padding_values_do_not_change_the_encoding():
     with torch.no_grad():
         unmasked = net.encoder(garbage, torch.ones_like(m))
     assert float((unmasked[0] - clean[0]).abs().max()) > 1e-3
+
+
+def test_prior_and_amortization_terms():
+    """The prior term pulls w towards 0; the amortization term trains q_phi on the true d and never moves w."""
+    shape = NetworkShape(k=1, half_width=3, embedding_dim=2, hidden_size=4, head_size=8)
+    net = MeldNetwork(shape, n_participants=3, generator=torch.Generator().manual_seed(0))
+    window, mask = sequence_windows(np.random.default_rng(0).normal(size=(20, 1)), 3)
+    x, m = torch.as_tensor(window, dtype=torch.float32), torch.as_tensor(mask)
+    person = torch.zeros(20, dtype=torch.long)
+    d = torch.randn(20, 1, generator=torch.Generator().manual_seed(1))
+    z = net.encoder(x, m)
+    w = net.embeddings[person]
+    d_hat = net.prediction(z, w)
+    mean, log_variance = net.recreation(z, d_hat)
+    base = meld_loss(d_hat, d, w, mean, log_variance, 1.0, torch.Generator().manual_seed(2))
+    amortized = net.recreation(z.detach(), d)
+    only = meld_loss(d_hat.detach(), d, w.detach(), mean.detach(), log_variance.detach(), 1.0,
+                     torch.Generator().manual_seed(2), amortized=amortized, amortization_weight=1.0)
+    assert only.amortization is not None and only.prior is None
+    net.zero_grad()
+    (only.total - base.total.detach()).backward()
+    assert net.embeddings.grad is None or float(net.embeddings.grad.abs().sum()) == 0.0
+    assert float(net.recreation.net[0].weight.grad.abs().sum()) > 0
+    assert all(q.grad is None or float(q.grad.abs().sum()) == 0 for q in net.encoder.parameters())
+    with_prior = meld_loss(d_hat, d, w, mean, log_variance, 1.0, torch.Generator().manual_seed(2), prior_weight=0.5)
+    expected = base.total + 0.5 * 0.5 * (w ** 2).sum(-1).mean()
+    assert torch.allclose(with_prior.total, expected)

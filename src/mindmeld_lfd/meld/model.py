@@ -56,11 +56,21 @@ class MindMeldConfig:
     """Concatenate the ``state_*`` features at ``t`` to the encoding."""
     correction_weight: float = 100.0
     """λ of Eq. 2, the weight of L2 (correction) against L1 (embedding recreation)."""
+    prior_weight: float = 0.0
+    """Weight of the N(0, 1) prior on the training embeddings (``mean ||w||^2 / 2`` added to Eq. 2); 0 = the
+    paper's loss (the prior only initialises ``w``)."""
+    amortization_weight: float = 1.0
+    """Weight of the term that trains q_phi as an inference network on calibration data: Gaussian NLL of the
+    (detached) training embedding under ``q_phi(z, d)`` fed the true difference ``d = o - a`` (detached ``z``,
+    so only q_phi learns from it). This is what :meth:`MindMeld.embed_amortized` uses; 0 = off."""
     learning_rate: float = 5e-3
     """Adam step size for the networks."""
     embedding_learning_rate: float = 0.1
     """Adam step size for the training embeddings (each sees only its own windows)."""
     batch_size: int = 1024
+    lr_schedule: str = "plateau"
+    """'plateau': halve both step sizes when the held-out L2 stalls; 'cosine': anneal both from their start
+    value to 1 % of it over ``max_epochs`` (per batch), which converges further in a fixed budget."""
     max_epochs: int = 50
     patience: int = 10
     """Stop after this many epochs without improvement of the held-out L2."""
@@ -92,9 +102,10 @@ class MindMeldConfig:
     def __post_init__(self):
         checks = [("half_width", self.half_width >= 0), ("embedding_dim", self.embedding_dim >= 1),
                   ("hidden_size", self.hidden_size >= 1), ("head_size", self.head_size >= 1),
-                  ("correction_weight", self.correction_weight > 0), ("learning_rate", self.learning_rate > 0),
+                  ("correction_weight", self.correction_weight > 0), ("prior_weight", self.prior_weight >= 0),
+                  ("amortization_weight", self.amortization_weight >= 0), ("learning_rate", self.learning_rate > 0),
                   ("embedding_learning_rate", self.embedding_learning_rate > 0),
-                  ("batch_size", self.batch_size >= 1), ("max_epochs", self.max_epochs >= 1),
+                  ("batch_size", self.batch_size >= 1), ("lr_schedule", self.lr_schedule in ("plateau", "cosine")), ("max_epochs", self.max_epochs >= 1),
                   ("patience", self.patience >= 1), ("validation_fraction", 0 <= self.validation_fraction < 1),
                   ("embed_steps", self.embed_steps >= 1), ("interaction_rank", self.interaction_rank >= 0), ("num_threads", self.num_threads >= 1)]
         for name, ok in checks:
@@ -247,7 +258,15 @@ class MindMeld:
         optimizer = torch.optim.Adam([
             {"params": [q for n, q in network.named_parameters() if n != "embeddings"], "lr": cfg.learning_rate},
             {"params": [network.embeddings], "lr": cfg.embedding_learning_rate}])
-        scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimizer, factor=0.5, patience=max(2, cfg.patience // 3))
+        if cfg.lr_schedule == "cosine":
+            total_steps = max(1, cfg.max_epochs * math.ceil(len(train_rows) / cfg.batch_size))
+            anneal = torch.optim.lr_scheduler.LambdaLR(
+                optimizer, lambda step: 0.01 + 0.99 * 0.5 * (1 + math.cos(math.pi * min(step, total_steps) / total_steps)))
+            scheduler = None
+        else:
+            anneal = None
+            scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimizer, factor=0.5,
+                                                                   patience=max(2, cfg.patience // 3))
 
         val_rows = torch.as_tensor(np.flatnonzero(validation))
         best, best_epoch, best_state = math.inf, 0, None
@@ -260,18 +279,25 @@ class MindMeld:
             for i in range(0, len(order), cfg.batch_size):
                 rows = order[i:i + cfg.batch_size]
                 w = network.embeddings[p[rows]]
-                d_hat, mean, log_variance = network(x[rows], m[rows], w, None if s is None else s[rows])
-                loss = meld_loss(d_hat, d[rows], w, mean, log_variance, cfg.correction_weight, generator)
+                z = network.encoder(x[rows], m[rows], None if s is None else s[rows])
+                d_hat = network.prediction(z, w)
+                mean, log_variance = network.recreation(z, d_hat)
+                amortized = network.recreation(z.detach(), d[rows]) if cfg.amortization_weight > 0 else None
+                loss = meld_loss(d_hat, d[rows], w, mean, log_variance, cfg.correction_weight, generator,
+                                 cfg.prior_weight, amortized, cfg.amortization_weight)
                 optimizer.zero_grad(set_to_none=True)
                 loss.total.backward()
                 optimizer.step()
+                if anneal is not None:
+                    anneal.step()
                 total += float(loss.total.detach())
                 batches += 1
             train_losses.append(total / max(batches, 1))
             score = self._validation_score(network, x, m, s, d, p, val_rows if len(val_rows) else
                                            torch.as_tensor(train_rows))
             val_losses.append(score)
-            scheduler.step(score)
+            if scheduler is not None:
+                scheduler.step(score)
             if score < best * (1 - 1e-4):
                 best, best_epoch = score, epoch
                 best_state = {k_: v.detach().clone() for k_, v in network.state_dict().items()}

@@ -149,14 +149,39 @@ class LossTerms:
     total: torch.Tensor
     embedding: torch.Tensor   # L1, Eq. 3
     correction: torch.Tensor  # L2, Eq. 4
+    prior: torch.Tensor | None = None         # N(0, 1) prior on the embeddings: mean of ||w||^2 / 2
+    amortization: torch.Tensor | None = None  # Gaussian NLL of w under q_phi(z, d) with the true d
+
+
+def gaussian_nll(mean: torch.Tensor, log_variance: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Mean (over rows) Gaussian negative log-likelihood of ``target`` under N(mean, exp(log_variance)), summed over
+    dimensions, constant dropped."""
+    return (0.5 * (log_variance + (target - mean) ** 2 * torch.exp(-log_variance))).sum(-1).mean()
 
 
 def meld_loss(d_hat, d, w, mean, log_variance, correction_weight: float,
-              generator: torch.Generator | None = None) -> LossTerms:
+              generator: torch.Generator | None = None, prior_weight: float = 0.0,
+              amortized: tuple[torch.Tensor, torch.Tensor] | None = None,
+              amortization_weight: float = 0.0) -> LossTerms:
     """``L = L1 + λ L2`` (Eq. 2): ``L1 = MSE(w_hat, w)`` with ``w_hat ~ q_phi`` by reparameterisation (Eq. 3),
-    ``L2 = MSE(d_hat, d)`` (Eq. 4)."""
+    ``L2 = MSE(d_hat, d)`` (Eq. 4).
+
+    Two optional terms: ``prior_weight * mean ||w||^2 / 2``, the N(0, 1) prior of the embeddings (Sec. III-B
+    initialises ``w`` from it; as a loss term it keeps the training embeddings from drifting into an arbitrary,
+    curved layout); and ``amortization_weight`` times the Gaussian NLL of the (detached) ``w`` under
+    ``amortized = q_phi(z, d)`` fed the *true* difference, which trains ``q_phi`` as an inference network for
+    calibration data (its variance is learned too, so posteriors can be precision-weighted).
+    """
     noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype)
     w_hat = mean + noise * torch.exp(0.5 * log_variance)
     l1 = ((w_hat - w) ** 2).mean()
     l2 = ((d_hat - d) ** 2).mean()
-    return LossTerms(l1 + correction_weight * l2, l1, l2)
+    total = l1 + correction_weight * l2
+    prior = amortization = None
+    if prior_weight > 0:
+        prior = 0.5 * (w ** 2).sum(-1).mean()
+        total = total + prior_weight * prior
+    if amortized is not None and amortization_weight > 0:
+        amortization = gaussian_nll(amortized[0], amortized[1], w.detach())
+        total = total + amortization_weight * amortization
+    return LossTerms(total, l1, l2, prior, amortization)
