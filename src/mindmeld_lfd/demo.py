@@ -57,15 +57,12 @@ def _say(message: str) -> None:
 
 def _scripted_drive(config: DemoConfig, out: Path) -> dict:
     """Layer 1: a scripted car through one scene; writes three PNGs."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    from mindmeld_lfd.figures import pyplot, save_figure
     from mindmeld_lfd.sim.render import save_png
     from mindmeld_lfd.sim.scene import get_scene
     from mindmeld_lfd.sim.scripted import drive_scripted, scene_picture
 
+    plt = pyplot()
     scene = get_scene(config.scene)
     run = drive_scripted(scene)
     save_png(scene_picture(scene), out / "scene.png")
@@ -88,8 +85,7 @@ def _scripted_drive(config: DemoConfig, out: Path) -> dict:
     wheel.set(xlabel="time (s)", ylabel="steering wheel (deg)", ylim=(-560, 560), title="wheel angle")
     wheel.axhline(0, color="0.8", lw=0.8)
     figure.tight_layout()
-    figure.savefig(out / "trajectory.png", dpi=110)
-    plt.close(figure)
+    save_figure(figure, out / "trajectory.png")
     return {"scene": scene.name, "outcome": run.outcome, "duration_s": run.duration,
             "final_distance_to_goal_m": float(run.distance_to_goal[-1])}
 

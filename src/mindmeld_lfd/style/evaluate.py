@@ -47,11 +47,9 @@ def evaluate_styles(measured: pd.DataFrame, styles: pd.DataFrame, source: str = 
 
 def plot_style_evaluation(evaluation: StyleEvaluation, path) -> Path:
     """Two scatter plots, measured against true, with the identity line; written to ``path`` (PNG)."""
-    import matplotlib
+    from mindmeld_lfd.figures import pyplot, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     table = evaluation.table
     figure, axes = plt.subplots(1, 2, figsize=(10, 4.5))
     for ax, (true, measured, rho, label) in zip(axes, [
@@ -66,8 +64,4 @@ def plot_style_evaluation(evaluation: StyleEvaluation, path) -> Path:
         ax.set_title(f"Spearman rho = {rho:.3f} (n = {evaluation.participants})")
         ax.legend(loc="upper left")
     figure.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return save_figure(figure, path)

@@ -86,11 +86,11 @@ def _draw_task(ax_top, ax_trace, task: CalibrationTask, car: CarConfig) -> None:
 
 def render_contact_sheet(task_set: CalibrationTaskSet, out_path, columns: int = 4, dpi: int = 110) -> Path:
     """Write a PNG contact sheet of every calibration task; returns the path written."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
+
+    from mindmeld_lfd.figures import pyplot, save_figure
+
+    plt = pyplot()
 
     tasks = task_set.tasks
     rows = int(np.ceil(len(tasks) / columns))
@@ -110,8 +110,4 @@ def render_contact_sheet(task_set: CalibrationTaskSet, out_path, columns: int = 
                bbox_to_anchor=(0.5, 1.0 - 0.4 / height))
     fig.suptitle(f"Calibration task set (seed {task_set.config.seed}): {len(tasks)} Wizard-of-Oz rollouts",
                  fontsize=13, y=1.0 - 0.08 / height)
-    out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out_path, dpi=dpi)
-    plt.close(fig)
-    return out_path
+    return save_figure(fig, out_path, dpi=dpi)

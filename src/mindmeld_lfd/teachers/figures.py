@@ -15,10 +15,9 @@ def plot_teachers(frame: pd.DataFrame, styles: pd.DataFrame, path, task: str | N
     ``frame``: the recorded dataset (exchange format, ``label_0``/``truth_0``);
     ``styles``: the true styles (for the legend).
     """
-    import matplotlib
+    from mindmeld_lfd.figures import pyplot, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     if task is None:
         task = frame.groupby("task")["step"].count().idxmax()
@@ -39,11 +38,7 @@ def plot_teachers(frame: pd.DataFrame, styles: pd.DataFrame, path, task: str | N
     ax.set_title(f"synthetic teachers' labels on {task}")
     ax.legend(loc="best", fontsize=8)
     figure.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return save_figure(figure, path)
 
 
 def _extremes(styles: pd.DataFrame, count: int) -> list[str]:
