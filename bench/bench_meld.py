@@ -16,6 +16,7 @@ delay), training time, embed time per new participant, correction throughput.
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import sys
 import time
@@ -98,7 +99,7 @@ def population(seed: int, n: int = 118):
     return dataset, pd.read_parquet(folder / "styles.parquet"), [t for t in dataset.tasks() if t not in practice]
 
 
-def bench_population(seed: int) -> str:
+def bench_population(seed: int, overrides: dict | None = None) -> str:
     from mindmeld_lfd.meld import MindMeld, MindMeldConfig
     from mindmeld_lfd.meld.report import evaluate_population, report_markdown, write_meld_report
 
@@ -107,7 +108,7 @@ def bench_population(seed: int) -> str:
     train = dataset.subset(participants=people[:76], tasks=tasks)
     test = dataset.subset(participants=people[76:], tasks=tasks)
     started = time.perf_counter()
-    model = MindMeld(MindMeldConfig(seed=seed, progress=False)).fit(train)
+    model = MindMeld(MindMeldConfig(seed=seed, progress=False).replace(**(overrides or {}))).fit(train)
     fit_seconds = time.perf_counter() - started
     report = evaluate_population(model, train, test, styles)
     write_meld_report(report, CACHE / "population_report", styles)
@@ -156,7 +157,17 @@ def main(argv=None) -> int:
     parser.add_argument("--toy", action="store_true")
     parser.add_argument("--population", action="store_true")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=JSON",
+                        help="override a MindMeldConfig field for --population (e.g. style_coupling='\"mlp\"'); "
+                             "results are printed, not recorded in BENCHMARKS.md")
     args = parser.parse_args(argv)
+    overrides = {}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        try:
+            overrides[key] = json.loads(value)
+        except ValueError:
+            overrides[key] = value
     run_all = not (args.toy or args.population)
     if args.toy or run_all:
         body = bench_toy(args.seed)
@@ -164,8 +175,11 @@ def main(argv=None) -> int:
         record("meld_toy", "MIND MELD on the authors' toy data (issue 5)",
                f"{COMMAND} --toy" + (f" --seed {args.seed}" if args.seed else ""), body)
     if args.population or run_all:
-        body = bench_population(args.seed)
+        body = bench_population(args.seed, overrides)
         print(body)
+        if overrides:
+            print(f"(overrides {overrides}: not recorded)")
+            return 0
         record("meld_population", "MIND MELD on a simulated population (issue 5)",
                f"{COMMAND} --population" + (f" --seed {args.seed}" if args.seed else ""), body)
     return 0

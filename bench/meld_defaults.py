@@ -47,6 +47,12 @@ CANDIDATES: dict[str, tuple[str, dict]] = {
     "cosine_35": ("cosine schedule, 35 epochs (a faster fit)", {"lr_schedule": "cosine", "max_epochs": 35}),
     "cosine_35_emb_lr_0.03": ("cosine, 35 epochs, embedding step 0.03",
                               {"lr_schedule": "cosine", "max_epochs": 35, "embedding_learning_rate": 0.03}),
+    "affine": ("style enters f_theta affinely: d_hat = b(z) + B(z) w (MLPs of the encoding)",
+               {"style_coupling": "affine"}),
+    "quadratic": ("style enters f_theta up to second order: d_hat = b(z) + B(z) [w, w_i w_j]",
+                  {"style_coupling": "quadratic"}),
+    "mlp": ("the MLP-over-[z, w] coupling with the rank-8 bilinear term (the default before affine)",
+            {"style_coupling": "mlp", "interaction_rank": 8}),
 }
 
 

@@ -135,3 +135,25 @@ def test_population_report_writes_figure_and_tables(tiny_model, gain_dataset, tm
     assert paths["figure"].stat().st_size > 5000
     assert "held-out" in paths["markdown"].read_text()
     assert len(pd.read_csv(paths["table"])) == 7
+
+
+@pytest.mark.parametrize("coupling", ["mlp", "affine", "quadratic"])
+def test_both_style_couplings_fit_and_round_trip(coupling, gain_dataset, tmp_path):
+    model = MindMeld(TINY.replace(style_coupling=coupling, max_epochs=3, min_epochs=3)).fit(gain_dataset)
+    model.save(tmp_path / "m")
+    loaded = MindMeld.load(tmp_path / "m")
+    assert loaded.config.style_coupling == coupling
+    labels = 0.8 * smooth_truth(3, 25, 1)
+    w = model.embeddings_["p_low"]
+    assert np.array_equal(model.correct(labels, w), loaded.correct(labels, w))
+
+
+def test_a_model_saved_before_style_coupling_loads_as_mlp(gain_dataset, tmp_path):
+    import json
+
+    model = MindMeld(TINY.replace(style_coupling="mlp", max_epochs=2, min_epochs=2)).fit(gain_dataset)
+    path = model.save(tmp_path / "old") / "config.json"
+    meta = json.loads(path.read_text())
+    del meta["config"]["style_coupling"]
+    path.write_text(json.dumps(meta))
+    assert MindMeld.load(tmp_path / "old").config.style_coupling == "mlp"

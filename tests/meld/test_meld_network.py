@@ -73,3 +73,22 @@ def test_prior_and_amortization_terms():
     with_prior = meld_loss(d_hat, d, w, mean, log_variance, 1.0, torch.Generator().manual_seed(2), prior_weight=0.5)
     expected = base.total + 0.5 * 0.5 * (w ** 2).sum(-1).mean()
     assert torch.allclose(with_prior.total, expected)
+
+
+@pytest.mark.parametrize("k", [1, 3])
+def test_affine_style_coupling_is_affine_in_w(k):
+    """With style_coupling='affine', d_hat = b(z) + B(z) w exactly: midpoints map to midpoints."""
+    shape = NetworkShape(k=k, half_width=3, embedding_dim=2, hidden_size=8, head_size=16, style_coupling="affine")
+    net = MeldNetwork(shape, n_participants=2, generator=torch.Generator().manual_seed(0))
+    window, mask = sequence_windows(np.random.default_rng(3).normal(size=(12, k)), 3)
+    with torch.no_grad():
+        z = net.encoder(torch.as_tensor(window, dtype=torch.float32), torch.as_tensor(mask))
+        u, v = torch.tensor([1.5, -2.0]), torch.tensor([-0.5, 3.0])
+        d_u, d_v, d_mid = (net.prediction(z, w) for w in (u, v, 0.5 * (u + v)))
+        b, loading = net.prediction.affine_terms(z)
+    assert d_u.shape == (12, k) and loading.shape == (12, k, 2)
+    assert torch.allclose(d_mid, 0.5 * (d_u + d_v), atol=1e-5)
+    assert torch.allclose(d_u, b + loading @ u, atol=1e-5)
+    with pytest.raises(ValueError, match="style_coupling"):
+        MeldNetwork(NetworkShape(k=1, half_width=1, embedding_dim=2, hidden_size=2, head_size=2,
+                                 style_coupling="cubic"), n_participants=1)

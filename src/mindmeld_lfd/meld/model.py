@@ -51,7 +51,12 @@ class MindMeldConfig:
     window_skip: bool = True
     """Append the (masked) window to ``z`` so f_theta has a linear path to the labels."""
     interaction_rank: int = 8
-    """Rank of the bilinear style-by-window term of f_theta (0 = the paper's plain MLP over [z, w])."""
+    """Rank of the bilinear style-by-window term of f_theta (0 = the paper's plain MLP over [z, w]); used only
+    with ``style_coupling = "mlp"``."""
+    style_coupling: str = "mlp"
+    """How the embedding enters f_theta: 'mlp' (an MLP over [z, w] plus the bilinear term; the paper's plain
+    MLP with ``interaction_rank = 0``), 'affine' (``d_hat = b(z) + B(z) w``, MLPs of the encoding: a linearly
+    decodable embedding, lower accuracy, docs/meld_defaults.md) or 'quadratic' (``b(z) + B(z) [w, w_i w_j]``)."""
     use_states: bool = False
     """Concatenate the ``state_*`` features at ``t`` to the encoding."""
     correction_weight: float = 100.0
@@ -107,7 +112,8 @@ class MindMeldConfig:
                   ("embedding_learning_rate", self.embedding_learning_rate > 0),
                   ("batch_size", self.batch_size >= 1), ("lr_schedule", self.lr_schedule in ("plateau", "cosine")), ("max_epochs", self.max_epochs >= 1),
                   ("patience", self.patience >= 1), ("validation_fraction", 0 <= self.validation_fraction < 1),
-                  ("embed_steps", self.embed_steps >= 1), ("interaction_rank", self.interaction_rank >= 0), ("num_threads", self.num_threads >= 1)]
+                  ("embed_steps", self.embed_steps >= 1), ("interaction_rank", self.interaction_rank >= 0),
+                  ("style_coupling", self.style_coupling in ("mlp", "affine", "quadratic")), ("num_threads", self.num_threads >= 1)]
         for name, ok in checks:
             if not ok:
                 raise ConfigError(f"MindMeldConfig.{name} = {getattr(self, name)!r} is out of range")
@@ -253,7 +259,7 @@ class MindMeld:
         shape = NetworkShape(k=self.k_, half_width=cfg.half_width, embedding_dim=cfg.embedding_dim,
                              hidden_size=cfg.hidden_size, head_size=cfg.head_size,
                              state_dim=len(self.state_columns_), window_skip=cfg.window_skip,
-                             interaction_rank=cfg.interaction_rank)
+                             interaction_rank=cfg.interaction_rank, style_coupling=cfg.style_coupling)
         network = MeldNetwork(shape, len(self.participants_), generator=generator)
         optimizer = torch.optim.Adam([
             {"params": [q for n, q in network.named_parameters() if n != "embeddings"], "lr": cfg.learning_rate},
@@ -569,7 +575,8 @@ class MindMeld:
                              f"{WEIGHTS_FILE}; write one with `mindmeld-lfd train`)")
         try:
             meta = json.loads(config_path.read_text())
-            config = MindMeldConfig.from_dict(meta["config"])
+            # models saved before style_coupling existed used the MLP coupling
+            config = MindMeldConfig.from_dict({"style_coupling": "mlp", **meta["config"]})
         except (ValueError, KeyError, TypeError) as exc:
             raise ModelError(f"{config_path}: unreadable model config: {exc}") from exc
         model = cls(config)
@@ -586,7 +593,7 @@ class MindMeld:
         shape = NetworkShape(k=model.k_, half_width=config.half_width, embedding_dim=config.embedding_dim,
                              hidden_size=config.hidden_size, head_size=config.head_size,
                              state_dim=len(model.state_columns_), window_skip=config.window_skip,
-                             interaction_rank=config.interaction_rank)
+                             interaction_rank=config.interaction_rank, style_coupling=config.style_coupling)
         network = MeldNetwork(shape, len(model.participants_))
         network.load_state_dict(torch.load(weights_path, weights_only=True))
         network.eval()

@@ -41,6 +41,7 @@ class NetworkShape:
     state_dim: int = 0
     window_skip: bool = True
     interaction_rank: int = 8
+    style_coupling: str = "mlp"
 
 
 def _mlp(inputs: int, hidden: int, outputs: int) -> nn.Sequential:
@@ -87,25 +88,59 @@ class WindowEncoder(nn.Module):
 class PredictionNetwork(nn.Module):
     """f_theta(z, w) -> d_hat_t, the predicted ``o_t - a_t`` (normalized units).
 
-    An MLP over ``[z, w]`` plus, with ``interaction_rank`` r > 0, a low-rank
-    bilinear term ``sum_r B_r(z) C_r(w)`` (B linear in ``z``, C an MLP of ``w``):
-    a person's style then scales a basis of corrections read linearly off the
-    window, which is how gains and time shifts act on labels; an MLP alone
-    approximates such products only coarsely.
+    ``style_coupling = "mlp"``: an MLP over ``[z, w]`` plus, with ``interaction_rank``
+    r > 0, a low-rank bilinear term ``sum_r B_r(z) C_r(w)`` (B linear in ``z``, C an
+    MLP of ``w``): a person's style then scales a basis of corrections read linearly
+    off the window, which is how gains and time shifts act on labels; an MLP alone
+    approximates such products only coarsely. With r = 0 this is the paper's plain MLP.
+
+    ``style_coupling = "affine"``: ``d_hat = b(z) + B(z) w`` with ``b`` (k) and ``B``
+    (k x embedding_dim) read off the encoding by MLPs (each with a linear path).
+    The style enters linearly, as a gain ``g`` (``d = (1 - g) o``) and a small time
+    shift ``tau`` (``d ~ tau o'(t)``) do, so the embedding space cannot bend to
+    absorb a non-linear use of ``w``; ``interaction_rank`` is unused.
     """
 
     def __init__(self, z_size: int, shape: NetworkShape):
         super().__init__()
-        self.k, self.rank = shape.k, shape.interaction_rank
+        self.k, self.dim, self.coupling = shape.k, shape.embedding_dim, shape.style_coupling
+        if self.coupling in ("affine", "quadratic"):
+            self.rank = 0
+            e = shape.embedding_dim
+            self.terms = e + (e * (e + 1) // 2 if self.coupling == "quadratic" else 0)
+            self.pairs = torch.triu_indices(e, e)
+            self.offset = _mlp(z_size, shape.head_size, shape.k)
+            self.offset_linear = nn.Linear(z_size, shape.k, bias=False)
+            self.loading = _mlp(z_size, shape.head_size, shape.k * self.terms)
+            self.loading_linear = nn.Linear(z_size, shape.k * self.terms, bias=False)
+            return
+        if self.coupling != "mlp":
+            raise ValueError(f"style_coupling must be 'mlp', 'affine' or 'quadratic', got {self.coupling!r}")
+        self.rank = shape.interaction_rank
         self.net = _mlp(z_size + shape.embedding_dim, shape.head_size, shape.k)
         if self.rank:
             self.basis = nn.Linear(z_size, self.rank * shape.k)
             self.style = nn.Sequential(nn.Linear(shape.embedding_dim, shape.head_size), nn.GELU(),
                                        nn.Linear(shape.head_size, self.rank * shape.k))
 
+    def affine_terms(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(b(z), B(z))`` of the affine coupling: ``(N, k)`` and ``(N, k, embedding_dim)``."""
+        b = self.offset(z) + self.offset_linear(z)
+        loading = (self.loading(z) + self.loading_linear(z)).view(-1, self.k, self.terms)
+        return b, loading
+
+    def style_features(self, w: torch.Tensor) -> torch.Tensor:
+        """``w`` (affine) or ``[w, w_i w_j (i <= j)]`` (quadratic), per row."""
+        if self.terms == self.dim:
+            return w
+        return torch.cat([w, w[:, self.pairs[0]] * w[:, self.pairs[1]]], dim=-1)
+
     def forward(self, z: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
         if w.dim() == 1:
             w = w.expand(z.shape[0], -1)
+        if self.coupling != "mlp":
+            b, loading = self.affine_terms(z)
+            return b + (loading @ self.style_features(w).unsqueeze(-1)).squeeze(-1)
         out = self.net(torch.cat([z, w], dim=-1))
         if self.rank:
             product = self.basis(z) * self.style(w)
