@@ -79,11 +79,12 @@ def bench_toy(seed: int) -> str:
     ])
 
 
-def population(seed: int, n: int = 118):
-    """The benchmark population (cached under runs/bench_meld): (dataset, styles, non-practice tasks)."""
+def population(seed: int, n: int = 118, cache: Path = CACHE):
+    """A simulated population (cached under ``cache``, default runs/bench_meld): (dataset, styles,
+    non-practice tasks). The benchmark uses seed 0; the defaults experiment (bench.meld_defaults) seed 1."""
     from mindmeld_lfd.tasks.dataset import from_frame, read_dataset, write_dataset
 
-    folder = CACHE / f"population_{n}_seed{seed}"
+    folder = Path(cache) / f"population_{n}_seed{seed}"
     if not (folder / "calibration.parquet").exists():
         from mindmeld_lfd.tasks.calibration import build_task_set
         from mindmeld_lfd.teachers.population import simulate_population_calibration

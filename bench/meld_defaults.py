@@ -33,7 +33,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 OUT = Path(__file__).resolve().parents[1] / "runs" / "meld_defaults"
 SEED = 1
@@ -58,26 +57,12 @@ CANDIDATES: dict[str, tuple[str, dict]] = {
 
 def validation_population(out: Path = OUT):
     """The seed-1 validation population (cached): (train, test) datasets and the styles frame."""
-    from mindmeld_lfd.tasks.dataset import from_frame, read_dataset, write_dataset
+    from bench.bench_meld import population
 
-    folder = out / f"population_{N_PEOPLE}_seed{SEED}"
-    if not (folder / "calibration.parquet").exists():
-        from mindmeld_lfd.tasks.calibration import build_task_set
-        from mindmeld_lfd.teachers.population import simulate_population_calibration
-
-        task_set = build_task_set()
-        frame, styles = simulate_population_calibration(N_PEOPLE, SEED, task_set)
-        folder.mkdir(parents=True, exist_ok=True)
-        write_dataset(from_frame(frame), folder / "calibration.parquet")
-        styles.to_parquet(folder / "styles.parquet", index=False)
-        pd.Series([t.name for t in task_set.practice_tasks]).to_csv(folder / "practice.csv", index=False)
-    dataset = read_dataset(folder / "calibration.parquet")
-    practice = set(pd.read_csv(folder / "practice.csv").iloc[:, 0].astype(str))
-    tasks = [t for t in dataset.tasks() if t not in practice]
+    dataset, styles, tasks = population(SEED, N_PEOPLE, cache=out)
     people = dataset.participants
     return (dataset.subset(participants=people[:N_TRAIN], tasks=tasks),
-            dataset.subset(participants=people[N_TRAIN:], tasks=tasks),
-            pd.read_parquet(folder / "styles.parquet"))
+            dataset.subset(participants=people[N_TRAIN:], tasks=tasks), styles)
 
 
 def run_candidate(overrides: dict, train, test, styles, seed: int = 0) -> dict:
