@@ -30,9 +30,9 @@ def plot_embedding_space(embeddings: dict, path, styles: pd.DataFrame | None = N
     exponentiated if there is no ``gain``). ``highlight`` participants (e.g. held-out
     ones) get a black edge.
     """
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from mindmeld_lfd.figures import pyplot, save_figure
+
+    plt = pyplot()
 
     names = list(embeddings)
     w = np.stack([np.asarray(getattr(embeddings[p], "w", embeddings[p]), float).reshape(-1) for p in names])
@@ -65,8 +65,4 @@ def plot_embedding_space(embeddings: dict, path, styles: pd.DataFrame | None = N
     ax.set_title(f"{title}\n{subtitle}" if subtitle else title, fontsize=10)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
