@@ -16,7 +16,6 @@ except PackageNotFoundError:  # running from a source tree without install
     __version__ = "0.0.0+unknown"
 
 
-
 def _register_environments() -> None:
     # An entry-point string: the simulator itself is imported only when the env is made.
     from gymnasium.envs.registration import register, registry
