@@ -4,6 +4,7 @@ One command, seeded::
 
     .venv/bin/python -m bench.meld_defaults                 # every candidate below
     .venv/bin/python -m bench.meld_defaults --only defaults,paper_loss
+    .venv/bin/python -m bench.meld_defaults --only affine_head128,affine_residual_0.1   # style-coupling capacity
 
 Candidates are compared on a **validation** population that the benchmark never
 uses: 118 simulated teachers drawn with seed 1 (``bench.bench_meld`` uses seed 0),
@@ -50,6 +51,20 @@ CANDIDATES: dict[str, tuple[str, dict]] = {
                {"style_coupling": "affine"}),
     "quadratic": ("style enters f_theta up to second order: d_hat = b(z) + B(z) [w, w_i w_j]",
                   {"style_coupling": "quadratic"}),
+    "affine_head128": ("affine coupling with wider b/B (and q_phi) MLPs: head_size 128",
+                       {"style_coupling": "affine", "head_size": 128}),
+    "affine_hidden48": ("affine coupling with a wider encoder: 48 LSTM units per direction",
+                        {"style_coupling": "affine", "hidden_size": 48}),
+    "affine_residual": ("affine coupling plus a small MLP residual r(z, w), penalised by mean r^2 (weight 1 x L2)",
+                        {"style_coupling": "affine_residual", "residual_penalty": 1.0}),
+    "affine_residual_0.3": ("affine plus the MLP residual, penalty 0.3 x L2",
+                            {"style_coupling": "affine_residual", "residual_penalty": 0.3}),
+    "affine_residual_0.1": ("affine plus the MLP residual, lighter penalty (0.1 x L2)",
+                            {"style_coupling": "affine_residual", "residual_penalty": 0.1}),
+    "affine_residual_0.03": ("affine plus the MLP residual, penalty 0.03 x L2",
+                             {"style_coupling": "affine_residual", "residual_penalty": 0.03}),
+    "affine_dim4": ("affine coupling with a 4-D embedding (diagnostic: is the loss the flatness of a 2-D affine code?)",
+                    {"style_coupling": "affine", "embedding_dim": 4}),
     "mlp": ("the MLP-over-[z, w] coupling with the rank-8 bilinear term (the default before affine)",
             {"style_coupling": "mlp", "interaction_rank": 8}),
 }

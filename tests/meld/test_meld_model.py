@@ -137,7 +137,7 @@ def test_population_report_writes_figure_and_tables(tiny_model, gain_dataset, tm
     assert len(pd.read_csv(paths["table"])) == 7
 
 
-@pytest.mark.parametrize("coupling", ["mlp", "affine", "quadratic"])
+@pytest.mark.parametrize("coupling", ["mlp", "affine", "affine_residual", "quadratic"])
 def test_both_style_couplings_fit_and_round_trip(coupling, gain_dataset, tmp_path):
     model = MindMeld(TINY.replace(style_coupling=coupling, max_epochs=3, min_epochs=3)).fit(gain_dataset)
     model.save(tmp_path / "m")

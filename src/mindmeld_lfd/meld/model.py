@@ -56,7 +56,12 @@ class MindMeldConfig:
     style_coupling: str = "mlp"
     """How the embedding enters f_theta: 'mlp' (an MLP over [z, w] plus the bilinear term; the paper's plain
     MLP with ``interaction_rank = 0``), 'affine' (``d_hat = b(z) + B(z) w``, MLPs of the encoding: a linearly
-    decodable embedding, lower accuracy, docs/meld_defaults.md) or 'quadratic' (``b(z) + B(z) [w, w_i w_j]``)."""
+    decodable embedding, lower accuracy, docs/meld_defaults.md), 'affine_residual' (affine plus a small penalised
+    MLP residual in ``(z, w)``) or 'quadratic' (``b(z) + B(z) [w, w_i w_j]``)."""
+    residual_penalty: float = 1.0
+    """With ``style_coupling = 'affine_residual'``: weight, relative to L2, of ``mean r^2`` of the residual term
+    (``correction_weight * residual_penalty * mean r^2`` added to Eq. 2); 1 halves what the residual alone
+    would fit."""
     use_states: bool = False
     """Concatenate the ``state_*`` features at ``t`` to the encoding."""
     correction_weight: float = 100.0
@@ -113,7 +118,8 @@ class MindMeldConfig:
                   ("batch_size", self.batch_size >= 1), ("lr_schedule", self.lr_schedule in ("plateau", "cosine")), ("max_epochs", self.max_epochs >= 1),
                   ("patience", self.patience >= 1), ("validation_fraction", 0 <= self.validation_fraction < 1),
                   ("embed_steps", self.embed_steps >= 1), ("interaction_rank", self.interaction_rank >= 0),
-                  ("style_coupling", self.style_coupling in ("mlp", "affine", "quadratic")), ("num_threads", self.num_threads >= 1)]
+                  ("style_coupling", self.style_coupling in ("mlp", "affine", "affine_residual", "quadratic")),
+                  ("residual_penalty", self.residual_penalty >= 0), ("num_threads", self.num_threads >= 1)]
         for name, ok in checks:
             if not ok:
                 raise ConfigError(f"MindMeldConfig.{name} = {getattr(self, name)!r} is out of range")
@@ -286,13 +292,16 @@ class MindMeld:
                 rows = order[i:i + cfg.batch_size]
                 w = network.embeddings[p[rows]]
                 z = network.encoder(x[rows], m[rows], None if s is None else s[rows])
-                d_hat = network.prediction(z, w)
+                d_hat, residual = network.prediction.parts(z, w)
                 mean, log_variance = network.recreation(z, d_hat)
                 amortized = network.recreation(z.detach(), d[rows]) if cfg.amortization_weight > 0 else None
                 loss = meld_loss(d_hat, d[rows], w, mean, log_variance, cfg.correction_weight, generator,
                                  cfg.prior_weight, amortized, cfg.amortization_weight)
+                objective = loss.total
+                if residual is not None and cfg.residual_penalty > 0:
+                    objective = objective + cfg.correction_weight * cfg.residual_penalty * (residual ** 2).mean()
                 optimizer.zero_grad(set_to_none=True)
-                loss.total.backward()
+                objective.backward()
                 optimizer.step()
                 if anneal is not None:
                     anneal.step()

@@ -99,12 +99,20 @@ class PredictionNetwork(nn.Module):
     The style enters linearly, as a gain ``g`` (``d = (1 - g) o``) and a small time
     shift ``tau`` (``d ~ tau o'(t)``) do, so the embedding space cannot bend to
     absorb a non-linear use of ``w``; ``interaction_rank`` is unused.
+
+    ``style_coupling = "affine_residual"``: the affine coupling plus a small MLP residual
+    ``r(z, w)`` (hidden width ``head_size // 2``) whose size the training loss penalises
+    (``MindMeldConfig.residual_penalty``), so the affine part carries what it can and the
+    residual only what it cannot.
     """
 
     def __init__(self, z_size: int, shape: NetworkShape):
         super().__init__()
         self.k, self.dim, self.coupling = shape.k, shape.embedding_dim, shape.style_coupling
-        if self.coupling in ("affine", "quadratic"):
+        self.residual_net = None
+        if self.coupling == "affine_residual":
+            self.residual_net = _mlp(z_size + shape.embedding_dim, max(1, shape.head_size // 2), shape.k)
+        if self.coupling in ("affine", "quadratic", "affine_residual"):
             self.rank = 0
             e = shape.embedding_dim
             self.terms = e + (e * (e + 1) // 2 if self.coupling == "quadratic" else 0)
@@ -115,7 +123,8 @@ class PredictionNetwork(nn.Module):
             self.loading_linear = nn.Linear(z_size, shape.k * self.terms, bias=False)
             return
         if self.coupling != "mlp":
-            raise ValueError(f"style_coupling must be 'mlp', 'affine' or 'quadratic', got {self.coupling!r}")
+            raise ValueError("style_coupling must be 'mlp', 'affine', 'affine_residual' or 'quadratic', "
+                             f"got {self.coupling!r}")
         self.rank = shape.interaction_rank
         self.net = _mlp(z_size + shape.embedding_dim, shape.head_size, shape.k)
         if self.rank:
@@ -135,9 +144,21 @@ class PredictionNetwork(nn.Module):
             return w
         return torch.cat([w, w[:, self.pairs[0]] * w[:, self.pairs[1]]], dim=-1)
 
+    def parts(self, z: torch.Tensor, w: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """``(d_hat, r)``: the prediction and, with ``affine_residual``, its residual term (else None)."""
+        if w.dim() == 1:
+            w = w.expand(z.shape[0], -1)
+        if self.residual_net is None:
+            return self(z, w), None
+        b, loading = self.affine_terms(z)
+        residual = self.residual_net(torch.cat([z, w], dim=-1))
+        return b + (loading @ w.unsqueeze(-1)).squeeze(-1) + residual, residual
+
     def forward(self, z: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
         if w.dim() == 1:
             w = w.expand(z.shape[0], -1)
+        if self.residual_net is not None:
+            return self.parts(z, w)[0]
         if self.coupling != "mlp":
             b, loading = self.affine_terms(z)
             return b + (loading @ self.style_features(w).unsqueeze(-1)).squeeze(-1)
