@@ -53,12 +53,13 @@ class MindMeldConfig:
     interaction_rank: int = 8
     """Rank of the bilinear style-by-window term of f_theta (0 = the paper's plain MLP over [z, w]); used only
     with ``style_coupling = "mlp"``."""
-    style_coupling: str = "mlp"
+    style_coupling: str = "affine_residual"
     """How the embedding enters f_theta: 'mlp' (an MLP over [z, w] plus the bilinear term; the paper's plain
     MLP with ``interaction_rank = 0``), 'affine' (``d_hat = b(z) + B(z) w``, MLPs of the encoding: a linearly
     decodable embedding, lower accuracy, docs/meld_defaults.md), 'affine_residual' (affine plus a small penalised
-    MLP residual in ``(z, w)``) or 'quadratic' (``b(z) + B(z) [w, w_i w_j]``)."""
-    residual_penalty: float = 1.0
+    MLP residual in ``(z, w)``; the default: as accurate as 'mlp' on the validation population and its embedding
+    keeps gain and delay along straight lines, docs/meld_defaults.md) or 'quadratic' (``b(z) + B(z) [w, w_i w_j]``)."""
+    residual_penalty: float = 0.1
     """With ``style_coupling = 'affine_residual'``: weight, relative to L2, of ``mean r^2`` of the residual term
     (``correction_weight * residual_penalty * mean r^2`` added to Eq. 2); 1 halves what the residual alone
     would fit."""
