@@ -33,3 +33,19 @@ class PlanningError(MindMeldError, RuntimeError):
 
 class ModelError(MindMeldError, ValueError):
     """A model and the data given to it do not fit (k mismatch, unknown participant)."""
+
+
+def require_positive(config, *names: str) -> None:
+    """Raise :class:`ConfigError` naming the first field of ``config`` that is not > 0 (NaN included)."""
+    for name in names:
+        value = getattr(config, name)
+        if not value > 0:
+            raise ConfigError(f"{type(config).__name__}.{name} must be > 0, got {value!r}")
+
+
+def require_non_negative(config, *names: str) -> None:
+    """Raise :class:`ConfigError` naming the first field of ``config`` that is not >= 0 (NaN included)."""
+    for name in names:
+        value = getattr(config, name)
+        if not value >= 0:
+            raise ConfigError(f"{type(config).__name__}.{name} must be >= 0, got {value!r}")

@@ -39,7 +39,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sparse
 
-from mindmeld_lfd.errors import ConfigError, PlanningError
+from mindmeld_lfd.errors import PlanningError, require_non_negative, require_positive
 from mindmeld_lfd.sim.car import WHEEL_LIMIT_DEG, CarConfig, wrap_angle
 from mindmeld_lfd.expert.rrt_star import resample_path
 
@@ -68,12 +68,8 @@ class MPCConfig:
     """OSQP iteration limit; a solve that hits it is a failure (PlanningError)."""
 
     def __post_init__(self) -> None:
-        for name in ("horizon", "min_speed", "eps", "terminal_weight", "max_iterations"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"MPCConfig.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("cross_track_weight", "heading_weight", "steering_weight", "steering_rate_weight"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"MPCConfig.{name} must be >= 0, got {getattr(self, name)!r}")
+        require_positive(self, "horizon", "min_speed", "eps", "terminal_weight", "max_iterations")
+        require_non_negative(self, "cross_track_weight", "heading_weight", "steering_weight", "steering_rate_weight")
 
 
 @dataclass(frozen=True)

@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mindmeld_lfd.errors import ConfigError, PlanningError
+from mindmeld_lfd.errors import ConfigError, PlanningError, require_positive
 from mindmeld_lfd.expert.mpc import MPCConfig, MPCSolution, MPCTracker
 from mindmeld_lfd.expert.rrt_star import (PosePath, RRTStarConfig, RRTStarTree, connect_pose, inflation_radius,
                                           plan_rrt_star, resample_path, shortcut_path, smooth_path)
@@ -76,10 +76,8 @@ class OracleConfig:
     wheel_resolution: float = 1e-2
 
     def __post_init__(self) -> None:
-        for name in ("lookahead", "smoothing_window", "reference_spacing", "position_resolution",
-                     "heading_resolution", "speed_resolution", "wheel_resolution"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"OracleConfig.{name} must be > 0, got {getattr(self, name)!r}")
+        require_positive(self, "lookahead", "smoothing_window", "reference_spacing", "position_resolution",
+                         "heading_resolution", "speed_resolution", "wheel_resolution")
 
     def to_dict(self) -> dict:
         return asdict(self)

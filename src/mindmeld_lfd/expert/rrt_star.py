@@ -66,7 +66,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.spatial import cKDTree
 
-from mindmeld_lfd.errors import ConfigError, PlanningError
+from mindmeld_lfd.errors import ConfigError, PlanningError, require_non_negative, require_positive
 from mindmeld_lfd.sim.car import CarConfig, wrap_angle
 from mindmeld_lfd.sim.scene import Scene
 
@@ -120,14 +120,10 @@ class RRTStarConfig:
     """Random samples are drawn in chunks of this size (the stream is the same for any iterations)."""
 
     def __post_init__(self) -> None:
-        for name in ("iterations", "step_size", "gamma_factor", "max_near_radius", "collision_resolution",
-                     "turn_radius_factor", "gentle_turn_factor", "connect_candidates", "connect_radius", "batch"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"RRTStarConfig.{name} must be > 0, got {getattr(self, name)!r}")
-        if (self.inflation_margin < 0 or self.footprint_padding < 0 or self.tight_turn_penalty < 0
-                or self.curvature_weight < 0 or self.lock_turn_penalty < 0):
-            raise ConfigError("RRTStarConfig.inflation_margin, footprint_padding, tight_turn_penalty, "
-                              "lock_turn_penalty and curvature_weight must be >= 0")
+        require_positive(self, "iterations", "step_size", "gamma_factor", "max_near_radius", "collision_resolution",
+                         "turn_radius_factor", "gentle_turn_factor", "connect_candidates", "connect_radius", "batch")
+        require_non_negative(self, "inflation_margin", "footprint_padding", "tight_turn_penalty", "curvature_weight",
+                             "lock_turn_penalty")
         if any(not f >= 1 for f in self.wide_turn_factors):
             raise ConfigError(f"RRTStarConfig.wide_turn_factors must all be >= 1, got {self.wide_turn_factors!r}")
         if self.turn_radius_factor < 1:

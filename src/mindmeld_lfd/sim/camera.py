@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.errors import ConfigError, require_positive
 from mindmeld_lfd.sim.car import CarConfig
 from mindmeld_lfd.sim.scene import Scene
 
@@ -80,9 +80,7 @@ class CameraConfig:
             raise ConfigError(f"CameraConfig.height must be an integer in [2, 64], got {self.height!r}")
         if not 0 < self.fov_deg < 180:
             raise ConfigError(f"CameraConfig.fov_deg must be in (0, 180), got {self.fov_deg!r}")
-        for name in ("eye_height", "max_range", "wall_height", "obstacle_height", "fog_distance"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"CameraConfig.{name} must be > 0, got {getattr(self, name)!r}")
+        require_positive(self, "eye_height", "max_range", "wall_height", "obstacle_height", "fog_distance")
 
     @property
     def shape(self) -> tuple[int, int, int]:

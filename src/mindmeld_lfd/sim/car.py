@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.errors import ConfigError, require_positive
 
 WHEEL_LIMIT_DEG = 540.0
 """Steering wheel range of the papers' Xbox wheel: [-540, 540] degrees."""
@@ -64,10 +64,8 @@ class CarConfig:
     substeps: int = 4
 
     def __post_init__(self) -> None:
-        for name in ("wheelbase", "length", "width", "steering_ratio", "max_front_wheel_deg",
-                     "max_wheel_rate_deg", "max_speed", "max_acceleration", "dt"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"CarConfig.{name} must be > 0, got {getattr(self, name)!r}")
+        require_positive(self, "wheelbase", "length", "width", "steering_ratio", "max_front_wheel_deg",
+                         "max_wheel_rate_deg", "max_speed", "max_acceleration", "dt")
         if self.substeps < 1:
             raise ConfigError(f"CarConfig.substeps must be >= 1, got {self.substeps!r}")
         if not 0 <= self.cruise_speed <= self.max_speed:

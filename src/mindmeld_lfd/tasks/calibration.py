@@ -29,7 +29,7 @@ from typing import Callable
 
 import numpy as np
 
-from mindmeld_lfd.errors import ConfigError, PlanningError
+from mindmeld_lfd.errors import ConfigError, PlanningError, require_positive
 from mindmeld_lfd.sim.car import CarConfig, footprint_centers, initial_state, step, wrap_angle
 from mindmeld_lfd.sim.scene import CALIBRATION_SCENES, TEST_SCENES, Pose, Scene, get_scene, grid_shortest_path
 
@@ -125,9 +125,7 @@ class CalibrationConfig:
         if not 0 < self.min_duration <= self.max_duration:
             raise ConfigError(f"CalibrationConfig needs 0 < min_duration <= max_duration, got "
                               f"{self.min_duration!r} and {self.max_duration!r}")
-        for name in ("speed", "path_clearance", "lookahead"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"CalibrationConfig.{name} must be > 0, got {getattr(self, name)!r}")
+        require_positive(self, "speed", "path_clearance", "lookahead")
         if self.max_attempts < 1:
             raise ConfigError(f"CalibrationConfig.max_attempts must be >= 1, got {self.max_attempts!r}")
 
