@@ -61,6 +61,7 @@ def _scripted_drive(config: DemoConfig, out: Path) -> dict:
     from mindmeld_lfd.sim.render import save_png
     from mindmeld_lfd.sim.scene import get_scene
     from mindmeld_lfd.sim.scripted import drive_scripted, scene_picture
+    from mindmeld_lfd.tasks.render import draw_scene
 
     plt = pyplot()
     scene = get_scene(config.scene)
@@ -72,12 +73,7 @@ def _scripted_drive(config: DemoConfig, out: Path) -> dict:
     figure, (top, wheel) = plt.subplots(1, 2, figsize=(10, 4))
     top.plot(run.path[:, 0], run.path[:, 1], "--", color="0.5", label="planned path")
     top.plot(run.poses[:, 0], run.poses[:, 1], color="tab:green", label="driven")
-    for c in scene.circles:
-        top.add_patch(plt.Circle((c.x, c.y), c.radius, color="tab:blue", alpha=0.6))
-    for b in scene.boxes:
-        top.add_patch(plt.Rectangle((b.x_min, b.y_min), b.x_max - b.x_min, b.y_max - b.y_min,
-                                    color="slategray", alpha=0.8))
-    top.add_patch(plt.Circle((scene.goal.x, scene.goal.y), scene.goal.radius, color="darkorange"))
+    draw_scene(top, scene)
     top.set(xlim=(0, scene.width), ylim=(0, scene.height), aspect="equal", xlabel="x (m)", ylabel="y (m)",
             title=f"{scene.name}: scripted drive ({run.outcome})")
     top.legend(loc="lower right", fontsize=8)
