@@ -183,11 +183,11 @@ def run_demo(config: DemoConfig, out_dir="runs/demo", cache_dir=None) -> dict:
         "timings_s": {k: round(v, 2) for k, v in timings.items()},
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
-    (out / "report.md").write_text(_report(summary, meld, written["figure"].name))
+    (out / "report.md").write_text(_report(summary, meld, written["figure"].name, written["by_style"].name))
     return summary
 
 
-def _report(summary: dict, meld, figure_name: str) -> str:
+def _report(summary: dict, meld, figure_name: str, by_style_name: str) -> str:
     from mindmeld_lfd.meld.report import report_markdown
 
     config, timings = summary["config"], summary["timings_s"]
@@ -216,7 +216,7 @@ def _report(summary: dict, meld, figure_name: str) -> str:
         f"Spearman(DTW over/under, true log gain) = {summary['style_spearman']['over_under_vs_log_gain']:.3f}; "
         f"Spearman(DTW delay, true tau) = {summary['style_spearman']['delay_vs_tau']:.3f}.",
         "", "![teachers](teachers.png)", "",
-        report_markdown(meld, figure_name),
+        report_markdown(meld, figure_name, by_style_name),
         "Per held-out test teacher (embedded from the first half of their tasks, scored on the other half):", "",
         *table, "",
         "## Time", ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()), "",

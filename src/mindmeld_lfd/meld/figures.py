@@ -66,3 +66,41 @@ def plot_embedding_space(embeddings: dict, path, styles: pd.DataFrame | None = N
     ax.grid(alpha=0.3)
     fig.tight_layout()
     return save_figure(fig, path)
+
+
+def plot_improvement_by_style(improvement: pd.DataFrame, styles: pd.DataFrame, path,
+                              columns=("tau", "log_gain")) -> Path:
+    """Per-participant MAE improvement against each true style parameter in ``columns`` (one panel each)
+    into ``path`` (PNG): in-sample participants grey, held-out ones blue.
+
+    ``improvement`` is the per-participant table of :func:`mindmeld_lfd.meld.evaluate.evaluate` (columns
+    ``participant``, ``in_sample``, ``improvement_mae``). It shows where in the style space the model serves
+    people well and where it does not (typically where few training people lie).
+    """
+    from mindmeld_lfd.figures import pyplot, save_figure
+
+    plt = pyplot()
+    styles = styles.set_index("participant") if "participant" in styles.columns else styles
+    styles = styles.copy()
+    styles.index = styles.index.astype(str)
+    if "log_gain" not in styles.columns and "gain" in styles.columns:
+        styles["log_gain"] = np.log(styles["gain"].clip(lower=1e-12))
+    columns = [c for c in columns if c in styles.columns]
+    table = improvement.assign(participant=improvement["participant"].astype(str)).set_index("participant")
+    table = table.join(styles[columns], how="inner")
+    fig, axes = plt.subplots(1, max(len(columns), 1), figsize=(4.2 * max(len(columns), 1), 3.6), dpi=120,
+                             squeeze=False)
+    labels = {"tau": "true delay tau (s; > 0 = late)", "log_gain": "true log gain (> 0 = over-corrects)"}
+    for ax, column in zip(axes[0], columns):
+        for in_sample, colour, name in ((True, "0.6", "in-sample"), (False, "tab:blue", "held-out")):
+            part = table[table["in_sample"] == in_sample]
+            ax.scatter(part[column], 100 * part["improvement_mae"], s=18, color=colour, alpha=0.85,
+                       label=f"{name} (n = {len(part)})", linewidths=0)
+        ax.axhline(0, color="black", linewidth=0.6)
+        ax.set_xlabel(labels.get(column, column))
+        ax.set_ylabel("MAE improvement (%)")
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=8, loc="lower right")
+    fig.suptitle("MIND MELD label improvement per participant against the true style", fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, path)

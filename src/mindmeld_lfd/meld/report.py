@@ -85,8 +85,9 @@ def evaluate_population(model: MindMeld, train: CalibrationDataset, test: Calibr
 
 
 def write_meld_report(report: MeldReport, out_dir, styles: pd.DataFrame | None = None) -> dict[str, Path]:
-    """Write ``embedding_space.png``, ``improvement.csv`` (per participant) and ``meld.md`` into ``out_dir``."""
-    from mindmeld_lfd.meld.figures import plot_embedding_space
+    """Write ``embedding_space.png``, ``improvement.csv`` (per participant), with ``styles`` also
+    ``improvement_by_style.png``, and ``meld.md`` into ``out_dir``."""
+    from mindmeld_lfd.meld.figures import plot_embedding_space, plot_improvement_by_style
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -96,16 +97,21 @@ def write_meld_report(report: MeldReport, out_dir, styles: pd.DataFrame | None =
                                   highlight=set(report.held_out.embeddings))
     table = pd.concat([report.in_sample.participants, report.held_out.participants], ignore_index=True)
     table.to_csv(out / "improvement.csv", index=False)
-    (out / "meld.md").write_text(report_markdown(report, figure.name), encoding="utf-8")
-    return {"figure": figure, "table": out / "improvement.csv", "markdown": out / "meld.md"}
+    paths = {"figure": figure, "table": out / "improvement.csv", "markdown": out / "meld.md"}
+    if styles is not None:
+        paths["by_style"] = plot_improvement_by_style(table, styles, out / "improvement_by_style.png")
+    (out / "meld.md").write_text(report_markdown(report, figure.name, paths.get("by_style") and
+                                                 paths["by_style"].name), encoding="utf-8")
+    return paths
 
 
 def _correlation_lines(frame: pd.DataFrame, label: str) -> list[str]:
     return [f"| {label} | {r.style} | {r.spearman:+.3f} | {r.spearman_p:.2g} | {r.n} |" for r in frame.itertuples()]
 
 
-def report_markdown(report: MeldReport, figure_name: str | None = "embedding_space.png") -> str:
-    """A Markdown section: improvement table, embedding correlations, amortized vs gradient, figure."""
+def report_markdown(report: MeldReport, figure_name: str | None = "embedding_space.png",
+                    by_style_name: str | None = None) -> str:
+    """A Markdown section: improvement table, embedding correlations, amortized vs gradient, figures."""
     lines = ["## MIND MELD label correction", "",
              "| participants | n | MAE improvement | MSE improvement |", "|---|---|---|---|",
              f"| in-sample (learned embedding) | {len(report.in_sample.participants)} | "
@@ -129,4 +135,8 @@ def report_markdown(report: MeldReport, figure_name: str | None = "embedding_spa
                   f"{report.amortized_gap:.2f} training-embedding std.", ""]
     if figure_name:
         lines += [f"![embedding space]({figure_name})", ""]
+    if by_style_name:
+        lines += ["Per-participant improvement against the true style (where in the style space the model "
+                  "serves people well; sparse regions of the training population are served worst):", "",
+                  f"![improvement by style]({by_style_name})", ""]
     return "\n".join(lines)
