@@ -65,6 +65,20 @@ CANDIDATES: dict[str, tuple[str, dict]] = {
                              {"style_coupling": "affine_residual", "residual_penalty": 0.03}),
     "affine_dim4": ("affine coupling with a 4-D embedding (diagnostic: is the loss the flatness of a 2-D affine code?)",
                     {"style_coupling": "affine", "embedding_dim": 4}),
+    # candidates of the second half of 2026-12-15, run against the lambda = 100 defaults of that time
+    "correction_weight_100": ("lambda of Eq. 2 = 100 (the default until lambda = 1000 replaced it)",
+                              {"correction_weight": 100.0}),
+    "batch512_e45": ("lambda 100, batch 512 (twice the updates per epoch at about the same cost per window), "
+                     "45 epochs", {"correction_weight": 100.0, "batch_size": 512, "max_epochs": 45}),
+    "batch512_cosine_e45": ("lambda 100, batch 512, cosine schedule, 45 epochs",
+                            {"correction_weight": 100.0, "batch_size": 512, "max_epochs": 45, "lr_schedule": "cosine"}),
+    "embedding_noise_0.1": ("lambda 100 plus Gaussian noise of std 0.1 on the training embeddings f_theta sees",
+                            {"correction_weight": 100.0, "embedding_noise": 0.1}),
+    "embedding_noise_0.3": ("lambda 100 plus Gaussian noise of std 0.3 on the training embeddings f_theta sees",
+                            {"correction_weight": 100.0, "embedding_noise": 0.3}),
+    "correction_weight_10000": ("lambda of Eq. 2 = 10000", {"correction_weight": 10000.0}),
+    "embedding_dim_4": ("a 4-D embedding (diagnostic: how much does the plottable 2-D code cost new people?)",
+                        {"embedding_dim": 4}),
     "mlp": ("the MLP-over-[z, w] coupling with the rank-8 bilinear term (the default before affine)",
             {"style_coupling": "mlp", "interaction_rank": 8}),
 }

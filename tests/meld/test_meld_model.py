@@ -133,7 +133,9 @@ def test_population_report_writes_figure_and_tables(tiny_model, gain_dataset, tm
     assert np.isfinite(report.amortized_gap)
     paths = write_meld_report(report, tmp_path, styles)
     assert paths["figure"].stat().st_size > 5000
+    assert paths["by_style"].stat().st_size > 5000
     assert "held-out" in paths["markdown"].read_text()
+    assert "improvement_by_style.png" in paths["markdown"].read_text()
     assert len(pd.read_csv(paths["table"])) == 7
 
 
@@ -157,3 +159,18 @@ def test_a_model_saved_before_style_coupling_loads_as_mlp(gain_dataset, tmp_path
     del meta["config"]["style_coupling"]
     path.write_text(json.dumps(meta))
     assert MindMeld.load(tmp_path / "old").config.style_coupling == "mlp"
+
+
+def test_embedding_noise_acts_in_training_only(gain_dataset):
+    from mindmeld_lfd.errors import ConfigError
+    from mindmeld_lfd.meld import MindMeldConfig
+
+    short = TINY.replace(max_epochs=3, min_epochs=3)
+    plain = MindMeld(short.replace(embedding_noise=0.0)).fit(gain_dataset)
+    noisy = MindMeld(short.replace(embedding_noise=0.5)).fit(gain_dataset)
+    labels = 1.4 * smooth_truth(8, 30, 1)
+    w = noisy.embeddings_["p_high"]
+    assert not np.allclose(plain.correct(labels, plain.embeddings_["p_high"]), noisy.correct(labels, w))
+    assert np.array_equal(noisy.correct(labels, w), noisy.correct(labels, w))  # inference is deterministic
+    with pytest.raises(ConfigError, match="embedding_noise"):
+        MindMeldConfig(embedding_noise=-0.1)

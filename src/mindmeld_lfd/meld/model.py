@@ -65,8 +65,11 @@ class MindMeldConfig:
     would fit."""
     use_states: bool = False
     """Concatenate the ``state_*`` features at ``t`` to the encoding."""
-    correction_weight: float = 100.0
-    """λ of Eq. 2, the weight of L2 (correction) against L1 (embedding recreation)."""
+    correction_weight: float = 1000.0
+    """λ of Eq. 2, the weight of L2 (correction) against L1 (embedding recreation). L1, the MSE of a
+    reparameterised sample, stays near the posterior variance while L2 falls as the fit improves, so with a
+    small λ L1 takes over the gradients of the shared encoder and caps the precision of d_hat (λ = 100 capped
+    the toy data at 0.963 MAE reduction, 1000 reached 0.973; docs/meld_defaults.md)."""
     prior_weight: float = 0.0
     """Weight of the N(0, 1) prior on the training embeddings (``mean ||w||^2 / 2`` added to Eq. 2); 0 = the
     paper's loss (the prior only initialises ``w``)."""
@@ -82,6 +85,11 @@ class MindMeldConfig:
     lr_schedule: str = "plateau"
     """'plateau': halve both step sizes when the held-out L2 stalls; 'cosine': anneal both from their start
     value to 1 % of it over ``max_epochs`` (per batch), which converges further in a fixed budget."""
+    embedding_noise: float = 0.0
+    """Standard deviation of Gaussian noise added to each training embedding in every training step before
+    f_theta sees it (in units of the N(0, 1) prior; 0 = off): a person is a small cloud in the embedding
+    space rather than a point, so f_theta cannot memorise points and varies smoothly between people, which is
+    where a new person's embedding lands."""
     max_epochs: int = 50
     patience: int = 10
     """Stop after this many epochs without improvement of the held-out L2."""
@@ -117,7 +125,8 @@ class MindMeldConfig:
                   ("amortization_weight", self.amortization_weight >= 0), ("learning_rate", self.learning_rate > 0),
                   ("embedding_learning_rate", self.embedding_learning_rate > 0),
                   ("batch_size", self.batch_size >= 1), ("lr_schedule", self.lr_schedule in ("plateau", "cosine")), ("max_epochs", self.max_epochs >= 1),
-                  ("patience", self.patience >= 1), ("validation_fraction", 0 <= self.validation_fraction < 1),
+                  ("patience", self.patience >= 1),
+                  ("embedding_noise", self.embedding_noise >= 0), ("validation_fraction", 0 <= self.validation_fraction < 1),
                   ("embed_steps", self.embed_steps >= 1), ("interaction_rank", self.interaction_rank >= 0),
                   ("style_coupling", self.style_coupling in ("mlp", "affine", "affine_residual", "quadratic")),
                   ("residual_penalty", self.residual_penalty >= 0), ("num_threads", self.num_threads >= 1)]
@@ -293,7 +302,9 @@ class MindMeld:
                 rows = order[i:i + cfg.batch_size]
                 w = network.embeddings[p[rows]]
                 z = network.encoder(x[rows], m[rows], None if s is None else s[rows])
-                d_hat, residual = network.prediction.parts(z, w)
+                seen = w if cfg.embedding_noise == 0 else \
+                    w + cfg.embedding_noise * torch.randn(w.shape, generator=generator)
+                d_hat, residual = network.prediction.parts(z, seen)
                 mean, log_variance = network.recreation(z, d_hat)
                 amortized = network.recreation(z.detach(), d[rows]) if cfg.amortization_weight > 0 else None
                 loss = meld_loss(d_hat, d[rows], w, mean, log_variance, cfg.correction_weight, generator,
