@@ -11,6 +11,11 @@ noise, lag, dead-band included), 76 training and 42 held-out participants on the
 12 non-practice calibration tasks: in-sample and held-out label improvement,
 embedding semantics (Spearman of CV linear projections vs true log gain and
 delay), training time, embed time per new participant, correction throughput.
+
+``--replicates SEEDS``: the population's accuracy on several independent draws
+(population seed = training seed; 1 is refused, it chose the defaults), with a
+per-person linear filter beside it, and the mean. A run without options runs all
+three (replicates 0,2,3).
 """
 
 from __future__ import annotations
@@ -42,7 +47,8 @@ ORIGINAL = {"mae_reduction": 0.964, "percent_better": 0.641, "epochs": 265, "sec
             "pretrained_mae_reduction": 0.920, "pretrained_percent_better": 0.545}
 
 
-def bench_toy(seed: int) -> str:
+def toy_run(seed: int) -> dict:
+    """Train on ``toy_train`` with ``TOY_OPTIONS`` and training seed ``seed``; score ``toy_test``."""
     from mindmeld_lfd.meld import MindMeld, MindMeldConfig
     from mindmeld_lfd.meld.evaluate import label_improvement, percent_better
     from mindmeld_lfd.meld.windows import make_windows
@@ -58,28 +64,44 @@ def bench_toy(seed: int) -> str:
     corrected = model.correct_windows(windows, np.stack([model.embeddings_[p] for p in windows.participant]))
     # the authors scored windows l..l+9 at their centre l+5: steps 5 .. len-6 of each trial
     centre = (windows.position >= 5) & (windows.position <= windows.length - 6)
-    result = label_improvement(windows.centre[centre], corrected[centre], windows.truth[centre])
     every = label_improvement(windows.centre, corrected, windows.truth)
-    better = percent_better(windows.centre[centre], corrected[centre], windows.truth[centre])
-    h = model.history_
-    met = result.improvement_mae >= ORIGINAL["mae_reduction"] and seconds < ORIGINAL["seconds"] / 10
-    return "\n".join([
-        "| implementation | test MAE reduction (window centres) | PERCENT Better | epochs | training time |",
-        "|---|---|---|---|---|",
-        f"| mindmeld-lfd (toy options, seed {seed}) | **{result.improvement_mae:.3f}** | {better:.3f} | {h.epochs} "
-        f"(best {h.best_epoch}) | **{seconds:.0f} s** |",
+    return {"seed": seed, "seconds": seconds, "epochs": model.history_.epochs, "best_epoch": model.history_.best_epoch,
+            "mae": label_improvement(windows.centre[centre], corrected[centre], windows.truth[centre]).improvement_mae,
+            "percent_better": percent_better(windows.centre[centre], corrected[centre], windows.truth[centre]),
+            "every_mae": every.improvement_mae, "every_mse": every.improvement_mse, "every_n": every.n}
+
+
+def bench_toy(seeds: list[int]) -> str:
+    """One row per training seed and the median (the target is checked on the median)."""
+    runs = []
+    for seed in seeds:
+        runs.append(toy_run(seed))
+        print(json.dumps(runs[-1]), flush=True)
+    mae = statistics.median(r["mae"] for r in runs)
+    seconds = statistics.median(r["seconds"] for r in runs)
+    met = mae >= ORIGINAL["mae_reduction"] and seconds < ORIGINAL["seconds"] / 10
+    lines = ["| implementation | test MAE reduction (window centres) | PERCENT Better | epochs | training time |",
+             "|---|---|---|---|---|"]
+    lines += [f"| mindmeld-lfd (toy options, training seed {r['seed']}) | {r['mae']:.3f} | {r['percent_better']:.3f} | "
+              f"{r['epochs']} (best {r['best_epoch']}) | {r['seconds']:.0f} s |" for r in runs]
+    if len(runs) > 1:
+        lines.append(f"| **mindmeld-lfd, median of {len(runs)} seeds** | **{mae:.3f}** | "
+                     f"{statistics.median(r['percent_better'] for r in runs):.3f} | | **{seconds:.0f} s** |")
+    lines += [
         f"| original (authors' code, same CPU class) | {ORIGINAL['mae_reduction']:.3f} | "
         f"{ORIGINAL['percent_better']:.3f} | {ORIGINAL['epochs']} | {ORIGINAL['seconds']:.0f} s |",
         f"| original, shipped pretrained model | {ORIGINAL['pretrained_mae_reduction']:.3f} | "
         f"{ORIGINAL['pretrained_percent_better']:.3f} | - | - |",
         "",
-        f"All {every.n} test steps (edges included): MAE reduction {every.improvement_mae:.3f}, MSE reduction "
-        f"{every.improvement_mse:.3f}. Training speed-up vs the original: {ORIGINAL['seconds'] / seconds:.1f}x.",
-        f"Targets (>= 0.964 and < 138.5 s): **{'met' if met else 'NOT met'}** "
-        f"(MAE {'ok' if result.improvement_mae >= 0.964 else 'short'}, time "
-        f"{'ok' if seconds < 138.5 else 'over'}).",
+        "All test steps (edges included), per seed: " + "; ".join(
+            f"seed {r['seed']}: MAE reduction {r['every_mae']:.3f}, MSE reduction {r['every_mse']:.3f}"
+            for r in runs) + f" ({runs[0]['every_n']} steps).",
+        f"Training speed-up vs the original (median time): {ORIGINAL['seconds'] / seconds:.1f}x.",
+        f"Targets on the median (>= 0.964 and < 138.5 s): **{'met' if met else 'NOT met'}** "
+        f"(MAE {'ok' if mae >= 0.964 else 'short'}, time {'ok' if seconds < 138.5 else 'over'}).",
         f"Toy options (the rest are the defaults): `{TOY_OPTIONS}`.",
-    ])
+    ]
+    return "\n".join(lines)
 
 
 def population(seed: int, n: int = 118, cache: Path = CACHE):
@@ -153,6 +175,79 @@ def bench_population(seed: int, overrides: dict | None = None) -> str:
             f"77-118 held out, 12 non-practice calibration tasks.\n\n{body}")
 
 
+def bench_replicates(seeds: list[int], overrides: dict | None = None) -> str:
+    """The population benchmark's accuracy on several independent population draws (seed s: population s,
+    training seed s; seed 1 is the defaults' validation population and is refused): one row per draw and
+    the mean, since one draw of 42 held-out people is a noisy estimate of the target."""
+    from mindmeld_lfd.meld import MindMeld, MindMeldConfig
+    from mindmeld_lfd.meld.report import evaluate_population
+
+    if 1 in seeds:
+        raise SystemExit("bench_meld: population seed 1 chose the defaults (bench.meld_defaults); leave it out")
+    rows = []
+    for seed in seeds:
+        dataset, styles, tasks = population(seed)
+        people = dataset.participants
+        train = dataset.subset(participants=people[:76], tasks=tasks)
+        test = dataset.subset(participants=people[76:], tasks=tasks)
+        started = time.perf_counter()
+        model = MindMeld(MindMeldConfig(seed=seed, progress=False).replace(**(overrides or {}))).fit(train)
+        fit_seconds = time.perf_counter() - started
+        report = evaluate_population(model, train, test, styles, amortized=False, dtw=False)
+        spearman = report.style_in_sample.set_index("style")["spearman"]
+        delay = styles.set_index("participant")["tau"]
+        rows.append({"seed": seed, "held_out": report.held_out.improvement_mae,
+                     "linear": personal_linear_baseline(test, model.config.half_width),
+                     "in_sample": report.in_sample.improvement_mae,
+                     "log_gain": float(spearman.get("log_gain", np.nan)), "tau": float(spearman.get("tau", np.nan)),
+                     "anticipating_train": int((delay.loc[people[:76]] < -0.1).sum()),
+                     "anticipating_test": int((delay.loc[people[76:]] < -0.1).sum()), "fit": fit_seconds})
+        print(json.dumps(rows[-1]), flush=True)
+    frame = pd.DataFrame(rows)
+    lines = ["| population seed | held-out MAE improvement | per-person linear filter, held-out | in-sample | "
+             "Spearman log gain / delay (training) | anticipating people (tau < -0.1 s), train / held-out | fit |",
+             "|---|---|---|---|---|---|---|"]
+    lines += [f"| {r.seed} | {r.held_out:.1%} | {r.linear:.1%} | {r.in_sample:.1%} | {r.log_gain:+.2f} / {r.tau:+.2f} | "
+              f"{r.anticipating_train} / {r.anticipating_test} | {r.fit:.0f} s |" for r in frame.itertuples()]
+    mean, spread = frame.mean(numeric_only=True), frame.std(numeric_only=True)
+    lines.append(f"| **mean of {len(frame)}** | **{mean.held_out:.1%}** (sd {spread.held_out:.1%}) | {mean.linear:.1%} | "
+                 f"**{mean.in_sample:.1%}** (sd {spread.in_sample:.1%}) | {mean.log_gain:+.2f} / {mean.tau:+.2f} | "
+                 f"| {mean.fit:.0f} s |")
+    met = lambda ok: "met" if ok else "**not met**"  # noqa: E731
+    lines += ["", f"Mean over the {len(frame)} draws: held-out >= 60 %: {met(mean.held_out >= 0.60)}; "
+                  f"in-sample >= 65 %: {met(mean.in_sample >= 0.65)}; |Spearman| >= 0.8 for log gain and delay: "
+                  f"{met(abs(mean.log_gain) >= 0.8 and abs(mean.tau) >= 0.8)}.",
+              "Each draw: 118 teachers from the default distribution, participants 1-76 train, 77-118 held out "
+              "(embedded from the first half of their tasks, scored on the rest). The per-person linear filter "
+              "(`personal_linear_baseline`: ridge regression of d on the person's own label window, fitted on the "
+              "same first half) uses no other person; it is the reference a population model has to beat."]
+    return "\n".join(lines)
+
+
+def personal_linear_baseline(test, half_width: int = 8, ridge: float = 0.1) -> float:
+    """Pooled held-out MAE improvement of a per-person linear filter: ``d_hat_t`` = ridge regression on the
+    masked window ``a_{t-Δ..t+Δ}``, its mask and a bias, fitted on the first half of the person's tasks
+    (sorted) and scored on the rest (the same split as MIND MELD's held-out evaluation). It uses no other
+    person: the reference a population model has to beat."""
+    from mindmeld_lfd.meld.windows import make_windows
+
+    windows = make_windows(test, half_width)
+    features = np.concatenate([windows.labels.reshape(len(windows), -1) * np.repeat(windows.mask, test.k, 1),
+                               windows.mask.astype(float), np.ones((len(windows), 1))], 1)
+    error_after = error_before = 0.0
+    for person in test.participants:
+        tasks = sorted(test.tasks(person))
+        rows = windows.participant == person
+        fit = rows & np.isin(windows.task, tasks[:len(tasks) // 2])
+        scored = rows & ~np.isin(windows.task, tasks[:len(tasks) // 2])
+        a = features[fit]
+        beta = np.linalg.solve(a.T @ a + ridge * np.eye(a.shape[1]), a.T @ windows.difference[fit])
+        corrected = windows.centre[scored] + features[scored] @ beta
+        error_after += np.abs(corrected - windows.truth[scored]).sum()
+        error_before += np.abs(windows.centre[scored] - windows.truth[scored]).sum()
+    return 1 - error_after / error_before
+
+
 COMMAND = ".venv/bin/python -m bench.bench_meld"
 
 
@@ -161,8 +256,13 @@ def main(argv=None) -> int:
     parser.add_argument("--toy", action="store_true")
     parser.add_argument("--population", action="store_true")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--toy-seeds", default="0,1,2", metavar="SEEDS",
+                        help="training seeds of --toy (comma-separated; default 0,1,2, about 100 s each)")
+    parser.add_argument("--replicates", default="", metavar="SEEDS",
+                        help="comma-separated population seeds (not 1) for the accuracy on several population "
+                             "draws (about 4 minutes each; a run without options uses 0,2,3)")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=JSON",
-                        help="override a MindMeldConfig field for --population (e.g. style_coupling='\"mlp\"'); "
+                        help="override a MindMeldConfig field for --population / --replicates (e.g. style_coupling='\"mlp\"'); "
                              "results are printed, not recorded in BENCHMARKS.md")
     args = parser.parse_args(argv)
     overrides = {}
@@ -172,20 +272,29 @@ def main(argv=None) -> int:
             overrides[key] = json.loads(value)
         except ValueError:
             overrides[key] = value
-    run_all = not (args.toy or args.population)
+    run_all = not (args.toy or args.population or args.replicates)
     if args.toy or run_all:
-        body = bench_toy(args.seed)
+        body = bench_toy([int(v) for v in args.toy_seeds.split(",") if v.strip()])
         print(body)
         record("meld_toy", "MIND MELD on the authors' toy data (issue 5)",
-               f"{COMMAND} --toy" + (f" --seed {args.seed}" if args.seed else ""), body)
+               f"{COMMAND} --toy" + (f" --toy-seeds {args.toy_seeds}" if args.toy_seeds != "0,1,2" else ""), body)
     if args.population or run_all:
         body = bench_population(args.seed, overrides)
         print(body)
         if overrides:
             print(f"(overrides {overrides}: not recorded)")
-            return 0
-        record("meld_population", "MIND MELD on a simulated population (issue 5)",
-               f"{COMMAND} --population" + (f" --seed {args.seed}" if args.seed else ""), body)
+        else:
+            record("meld_population", "MIND MELD on a simulated population (issue 5)",
+                   f"{COMMAND} --population" + (f" --seed {args.seed}" if args.seed else ""), body)
+    if args.replicates or run_all:
+        seeds = args.replicates or "0,2,3"
+        body = bench_replicates([int(v) for v in seeds.split(",") if v.strip()], overrides)
+        print(body)
+        if overrides:
+            print(f"(overrides {overrides}: not recorded)")
+        else:
+            record("meld_replicates", "MIND MELD on several population draws (issue 5)",
+                   f"{COMMAND} --replicates {seeds}", body)
     return 0
 
 
