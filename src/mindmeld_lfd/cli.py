@@ -380,6 +380,10 @@ def _add_meld_commands(sub) -> None:
     train.add_argument("--epochs", type=int, default=None, help="maximum epochs (default: the config's)")
     train.add_argument("--label-scale", type=float, default=None,
                        help="divide labels by this inside the network (default: their std; 540 for wheel degrees)")
+    train.add_argument("--virtual-people", type=int, default=0, metavar="N",
+                       help="N time-shifted, rescaled copies of every training person, used in training only "
+                            "(default 0; 1 took twice the time and gained 1-2.5 points held-out: "
+                            "docs/meld_defaults.md)")
     train.add_argument("--quiet", action="store_true", help="no progress bar")
     train.set_defaults(handler=_meld_train)
 
@@ -429,6 +433,8 @@ def _meld_train(args) -> int:
         changes["min_epochs"] = min(MindMeldConfig().min_epochs, args.epochs)
     if args.label_scale is not None:
         changes["label_scale"] = (args.label_scale,)
+    if args.virtual_people:
+        changes["virtual_people"] = args.virtual_people
     model = MindMeld(MindMeldConfig().replace(**changes)).fit(dataset)
     model.save(args.out)
     h = model.history_

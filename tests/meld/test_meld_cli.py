@@ -55,3 +55,16 @@ def test_cli_rejects_bad_datasets_with_one_line(trained, tmp_path, capsys):
     assert "unknown participant(s) ghost" in capsys.readouterr().err
     assert main(["evaluate", str(tmp_path), str(data)]) == 2
     assert "not a MIND MELD model" in capsys.readouterr().err
+
+
+def test_cli_train_with_virtual_people_and_a_bad_count(trained, tmp_path, capsys):
+    root, data = trained
+    assert main(["train", str(data), "--out", str(tmp_path / "v"), "--epochs", "2", "--quiet",
+                 "--virtual-people", "1"]) == 0
+    saved = json.loads((tmp_path / "v" / "config.json").read_text())
+    assert saved["config"]["virtual_people"] == 1
+    assert saved["participants"] == json.loads((root / "model" / "config.json").read_text())["participants"]
+    capsys.readouterr()
+    assert main(["train", str(data), "--out", str(tmp_path / "w"), "--virtual-people", "-1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "virtual_people" in err and len(err.splitlines()) == 1

@@ -24,6 +24,7 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import torch
 
 from mindmeld_lfd.errors import ConfigError, DatasetError, ModelError
@@ -90,6 +91,17 @@ class MindMeldConfig:
     f_theta sees it (in units of the N(0, 1) prior; 0 = off): a person is a small cloud in the embedding
     space rather than a point, so f_theta cannot memorise points and varies smoothly between people, which is
     where a new person's embedding lands."""
+    virtual_people: int = 0
+    """Virtual training participants per real one (0 = off): copies of each training person whose labels are
+    shifted in time by up to ``virtual_shift`` seconds either way and scaled by a gain of up to
+    ``exp(+-virtual_log_gain)`` (drawn once per copy), each with its own embedding, used in training only
+    (:mod:`mindmeld_lfd.meld.virtual`). They put training people where the population has few (anticipating
+    people, say). Multiplies the training time by ``1 + virtual_people``; 1 raised held-out improvement by
+    1-2.5 points at twice the time, and gave nothing at the same time (half the epochs): docs/meld_defaults.md."""
+    virtual_shift: float = 0.3
+    """Largest time shift of a virtual person, seconds (rounded to whole steps of the data's median dt)."""
+    virtual_log_gain: float = 0.3
+    """Largest |log| of a virtual person's gain factor."""
     max_epochs: int = 50
     patience: int = 10
     """Stop after this many epochs without improvement of the held-out L2."""
@@ -123,10 +135,12 @@ class MindMeldConfig:
                   ("hidden_size", self.hidden_size >= 1), ("head_size", self.head_size >= 1),
                   ("correction_weight", self.correction_weight > 0), ("prior_weight", self.prior_weight >= 0),
                   ("amortization_weight", self.amortization_weight >= 0), ("learning_rate", self.learning_rate > 0),
-                  ("embedding_learning_rate", self.embedding_learning_rate > 0),
-                  ("batch_size", self.batch_size >= 1), ("lr_schedule", self.lr_schedule in ("plateau", "cosine")), ("max_epochs", self.max_epochs >= 1),
-                  ("patience", self.patience >= 1),
-                  ("embedding_noise", self.embedding_noise >= 0), ("validation_fraction", 0 <= self.validation_fraction < 1),
+                  ("embedding_learning_rate", self.embedding_learning_rate > 0), ("batch_size", self.batch_size >= 1),
+                  ("lr_schedule", self.lr_schedule in ("plateau", "cosine")), ("max_epochs", self.max_epochs >= 1),
+                  ("patience", self.patience >= 1), ("embedding_noise", self.embedding_noise >= 0),
+                  ("virtual_people", self.virtual_people >= 0), ("virtual_shift", self.virtual_shift >= 0),
+                  ("virtual_log_gain", self.virtual_log_gain >= 0),
+                  ("validation_fraction", 0 <= self.validation_fraction < 1),
                   ("embed_steps", self.embed_steps >= 1), ("interaction_rank", self.interaction_rank >= 0),
                   ("style_coupling", self.style_coupling in ("mlp", "affine", "affine_residual", "quadratic")),
                   ("residual_penalty", self.residual_penalty >= 0), ("num_threads", self.num_threads >= 1)]
@@ -264,6 +278,18 @@ class MindMeld:
         states = dataset.table[self.state_columns_].to_numpy(float) if self.state_columns_ else np.zeros((1, 0))
         self.state_scale_ = np.maximum(states.std(0), 1e-8) if self.state_columns_ else np.ones(0)
 
+        real_participants = list(self.participants_)
+        if cfg.virtual_people:
+            from mindmeld_lfd.meld.virtual import virtual_participants
+
+            dt = dataset.table.groupby(["participant", "task"])["time"].diff().median()
+            shift_steps = int(round(cfg.virtual_shift / dt)) if np.isfinite(dt) and dt > 0 else 0
+            extra = virtual_participants(dataset, cfg.virtual_people, shift_steps, cfg.virtual_log_gain,
+                                         self.action_low_, self.action_high_, np.random.default_rng([cfg.seed, 1]))
+            dataset = CalibrationDataset(pd.concat([dataset.table, extra], ignore_index=True)
+                                         .sort_values(["participant", "task", "step"]).reset_index(drop=True),
+                                         dataset.k, dataset.source)
+            self.participants_ = list(dataset.participants)
         windows = self._windows(dataset)
         person = np.searchsorted(np.array(self.participants_), windows.participant)
         validation = self._validation_rows(windows, rng)
@@ -339,6 +365,10 @@ class MindMeld:
         self.network_ = network
         if cfg.refine_embeddings:
             self._refine_embeddings(windows.select(train_rows), p[torch.as_tensor(train_rows)])
+        if len(self.participants_) != len(real_participants):  # drop the virtual people's embeddings
+            keep = torch.as_tensor([self.participants_.index(q) for q in real_participants])
+            network.embeddings = torch.nn.Parameter(network.embeddings.detach()[keep], requires_grad=False)
+            self.participants_ = real_participants
         self.history_ = TrainingHistory(epochs=len(train_losses), best_epoch=best_epoch + 1,
                                         seconds=time.perf_counter() - started, train_loss=tuple(train_losses),
                                         validation_correction=tuple(val_losses))
