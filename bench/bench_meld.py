@@ -125,9 +125,10 @@ def population(seed: int, n: int = 118, cache: Path = CACHE):
     return dataset, pd.read_parquet(folder / "styles.parquet"), [t for t in dataset.tasks() if t not in practice]
 
 
-def bench_population(seed: int, overrides: dict | None = None) -> str:
+def fit_population(seed: int, overrides: dict | None = None):
+    """Population ``seed`` split into participants 1-76 (train) and 77-118 (held out), and MIND MELD fitted on
+    the first with training seed ``seed``: ``(model, fit_seconds, train, test, styles)``."""
     from mindmeld_lfd.meld import MindMeld, MindMeldConfig
-    from mindmeld_lfd.meld.report import evaluate_population, report_markdown, write_meld_report
 
     dataset, styles, tasks = population(seed)
     people = dataset.participants
@@ -135,7 +136,14 @@ def bench_population(seed: int, overrides: dict | None = None) -> str:
     test = dataset.subset(participants=people[76:], tasks=tasks)
     started = time.perf_counter()
     model = MindMeld(MindMeldConfig(seed=seed, progress=False).replace(**(overrides or {}))).fit(train)
-    fit_seconds = time.perf_counter() - started
+    return model, time.perf_counter() - started, train, test, styles
+
+
+def bench_population(seed: int, overrides: dict | None = None) -> str:
+    from mindmeld_lfd.meld.report import evaluate_population, report_markdown, write_meld_report
+
+    model, fit_seconds, train, test, styles = fit_population(seed, overrides)
+    people = train.participants
     report = evaluate_population(model, train, test, styles)
     write_meld_report(report, CACHE / "population_report", styles)
 
@@ -179,20 +187,13 @@ def bench_replicates(seeds: list[int], overrides: dict | None = None) -> str:
     """The population benchmark's accuracy on several independent population draws (seed s: population s,
     training seed s; seed 1 is the defaults' validation population and is refused): one row per draw and
     the mean, since one draw of 42 held-out people is a noisy estimate of the target."""
-    from mindmeld_lfd.meld import MindMeld, MindMeldConfig
     from mindmeld_lfd.meld.report import evaluate_population
 
     if 1 in seeds:
         raise SystemExit("bench_meld: population seed 1 chose the defaults (bench.meld_defaults); leave it out")
     rows = []
     for seed in seeds:
-        dataset, styles, tasks = population(seed)
-        people = dataset.participants
-        train = dataset.subset(participants=people[:76], tasks=tasks)
-        test = dataset.subset(participants=people[76:], tasks=tasks)
-        started = time.perf_counter()
-        model = MindMeld(MindMeldConfig(seed=seed, progress=False).replace(**(overrides or {}))).fit(train)
-        fit_seconds = time.perf_counter() - started
+        model, fit_seconds, train, test, styles = fit_population(seed, overrides)
         report = evaluate_population(model, train, test, styles, amortized=False, dtw=False)
         spearman = report.style_in_sample.set_index("style")["spearman"]
         delay = styles.set_index("participant")["tau"]
@@ -200,8 +201,8 @@ def bench_replicates(seeds: list[int], overrides: dict | None = None) -> str:
                      "linear": personal_linear_baseline(test, model.config.half_width),
                      "in_sample": report.in_sample.improvement_mae,
                      "log_gain": float(spearman.get("log_gain", np.nan)), "tau": float(spearman.get("tau", np.nan)),
-                     "anticipating_train": int((delay.loc[people[:76]] < -0.1).sum()),
-                     "anticipating_test": int((delay.loc[people[76:]] < -0.1).sum()), "fit": fit_seconds})
+                     "anticipating_train": int((delay.loc[train.participants] < -0.1).sum()),
+                     "anticipating_test": int((delay.loc[test.participants] < -0.1).sum()), "fit": fit_seconds})
         print(json.dumps(rows[-1]), flush=True)
     frame = pd.DataFrame(rows)
     lines = ["| population seed | held-out MAE improvement | per-person linear filter, held-out | in-sample | "
