@@ -382,7 +382,7 @@ def _add_meld_commands(sub) -> None:
                        help="divide labels by this inside the network (default: their std; 540 for wheel degrees)")
     train.add_argument("--virtual-people", type=int, default=0, metavar="N",
                        help="N time-shifted, rescaled copies of every training person, used in training only "
-                            "(default 0; 1 took twice the time and gained 1-2.5 points held-out: "
+                            "(default 0; 1 took twice the time and gained 1.1-3.4 points held-out: "
                             "docs/meld_defaults.md)")
     train.add_argument("--quiet", action="store_true", help="no progress bar")
     train.set_defaults(handler=_meld_train)

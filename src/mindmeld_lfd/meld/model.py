@@ -88,16 +88,17 @@ class MindMeldConfig:
     value to 1 % of it over ``max_epochs`` (per batch), which converges further in a fixed budget."""
     embedding_noise: float = 0.0
     """Standard deviation of Gaussian noise added to each training embedding in every training step before
-    f_theta sees it (in units of the N(0, 1) prior; 0 = off): a person is a small cloud in the embedding
-    space rather than a point, so f_theta cannot memorise points and varies smoothly between people, which is
-    where a new person's embedding lands."""
+    f_theta sees it (in units of the N(0, 1) prior; 0 = off): a person becomes a small cloud in the embedding
+    space rather than a point. 0.1 straightened the layout (log-gain Spearman 0.88 -> 0.94) at unchanged
+    population accuracy and cost the noise-free toy data 2.3 points (docs/meld_defaults.md)."""
     virtual_people: int = 0
     """Virtual training participants per real one (0 = off): copies of each training person whose labels are
     shifted in time by up to ``virtual_shift`` seconds either way and scaled by a gain of up to
     ``exp(+-virtual_log_gain)`` (drawn once per copy), each with its own embedding, used in training only
     (:mod:`mindmeld_lfd.meld.virtual`). They put training people where the population has few (anticipating
     people, say). Multiplies the training time by ``1 + virtual_people``; 1 raised held-out improvement by
-    1-2.5 points at twice the time, and gave nothing at the same time (half the epochs): docs/meld_defaults.md."""
+    1.1-3.4 points on four populations at twice the time, and gave nothing at the same time (half the epochs):
+    docs/meld_defaults.md."""
     virtual_shift: float = 0.3
     """Largest time shift of a virtual person, seconds (rounded to whole steps of the data's median dt)."""
     virtual_log_gain: float = 0.3
