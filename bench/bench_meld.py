@@ -79,7 +79,7 @@ def bench_toy(seeds: list[int]) -> str:
         print(json.dumps(runs[-1]), flush=True)
     mae = statistics.median(r["mae"] for r in runs)
     seconds = statistics.median(r["seconds"] for r in runs)
-    met = mae >= ORIGINAL["mae_reduction"] and seconds < ORIGINAL["seconds"] / 10
+    mae_ok, time_ok = mae >= ORIGINAL["mae_reduction"], seconds < ORIGINAL["seconds"] / 10
     lines = ["| implementation | test MAE reduction (window centres) | PERCENT Better | epochs | training time |",
              "|---|---|---|---|---|"]
     lines += [f"| mindmeld-lfd (toy options, training seed {r['seed']}) | {r['mae']:.3f} | {r['percent_better']:.3f} | "
@@ -97,8 +97,9 @@ def bench_toy(seeds: list[int]) -> str:
             f"seed {r['seed']}: MAE reduction {r['every_mae']:.3f}, MSE reduction {r['every_mse']:.3f}"
             for r in runs) + f" ({runs[0]['every_n']} steps).",
         f"Training speed-up vs the original (median time): {ORIGINAL['seconds'] / seconds:.1f}x.",
-        f"Targets on the median (>= 0.964 and < 138.5 s): **{'met' if met else 'NOT met'}** "
-        f"(MAE {'ok' if mae >= 0.964 else 'short'}, time {'ok' if seconds < 138.5 else 'over'}).",
+        f"Targets on the median (>= {ORIGINAL['mae_reduction']} and < {ORIGINAL['seconds'] / 10} s): "
+        f"**{'met' if mae_ok and time_ok else 'NOT met'}** (MAE {'ok' if mae_ok else 'short'}, time "
+        f"{'ok' if time_ok else 'over'}).",
         f"Toy options (the rest are the defaults): `{TOY_OPTIONS}`.",
     ]
     return "\n".join(lines)

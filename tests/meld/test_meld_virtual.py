@@ -1,7 +1,6 @@
 """Virtual training participants: shifted, rescaled copies of real ones (MindMeldConfig.virtual_people)."""
 
 import numpy as np
-import pandas as pd
 
 from mindmeld_lfd.meld import MindMeld
 from mindmeld_lfd.meld.virtual import VIRTUAL_MARK, virtual_participants
@@ -30,10 +29,13 @@ def test_a_virtual_person_is_a_shifted_rescaled_clipped_copy():
 
 def test_virtual_people_train_but_are_not_part_of_the_model(tmp_path):
     dataset = from_frame(gain_frame(), "gain.csv")
-    model = MindMeld(TINY.replace(virtual_people=1, max_epochs=3, min_epochs=3)).fit(dataset)
+    short = TINY.replace(max_epochs=3, min_epochs=3)
+    model = MindMeld(short.replace(virtual_people=1)).fit(dataset)
+    plain = MindMeld(short).fit(dataset)
     assert list(model.embeddings_) == dataset.participants
     assert model.network_.embeddings.shape == (len(dataset.participants), 2)
-    loaded = MindMeld.load(model.save(tmp_path / "m"))
-    labels = pd.Series(np.linspace(-0.5, 0.5, 20)).to_numpy()[:, None]
+    labels = np.linspace(-0.5, 0.5, 20)[:, None]
     w = model.embeddings_["p_mid"]
+    assert not np.allclose(model.correct(labels, w), plain.correct(labels, plain.embeddings_["p_mid"]))
+    loaded = MindMeld.load(model.save(tmp_path / "m"))
     assert np.array_equal(loaded.correct(labels, w), model.correct(labels, w))

@@ -85,18 +85,23 @@ def cross_validated_projection(embeddings: np.ndarray, target: np.ndarray, folds
     return predicted
 
 
+def styles_by_participant(styles: pd.DataFrame) -> pd.DataFrame:
+    """A copy of a styles frame indexed by participant name (str), with ``log_gain`` added when only
+    ``gain`` is there."""
+    styles = (styles.set_index("participant") if "participant" in styles.columns else styles).copy()
+    styles.index = styles.index.astype(str)
+    if "log_gain" not in styles.columns and "gain" in styles.columns:
+        styles["log_gain"] = np.log(styles["gain"].clip(lower=1e-12))
+    return styles
+
+
 def style_correlation(embeddings: dict[str, np.ndarray], styles: pd.DataFrame, columns=None, folds: int = 5,
                       seed: int = 0) -> pd.DataFrame:
     """Spearman (and Pearson) correlation between each style parameter and its cross-validated linear
     projection of the embedding; one row per style column (tidy frame)."""
     from scipy.stats import pearsonr, spearmanr
 
-    if "participant" in styles.columns:
-        styles = styles.set_index("participant")
-    styles = styles.copy()
-    styles.index = styles.index.astype(str)
-    if "log_gain" not in styles.columns and "gain" in styles.columns:
-        styles["log_gain"] = np.log(styles["gain"].clip(lower=1e-12))
+    styles = styles_by_participant(styles)
     names = [p for p in embeddings if p in styles.index]
     if columns is None:
         columns = [c for c in styles.columns if pd.api.types.is_numeric_dtype(styles[c])]

@@ -78,13 +78,10 @@ def plot_improvement_by_style(improvement: pd.DataFrame, styles: pd.DataFrame, p
     people well and where it does not (typically where few training people lie).
     """
     from mindmeld_lfd.figures import pyplot, save_figure
+    from mindmeld_lfd.meld.evaluate import styles_by_participant
 
     plt = pyplot()
-    styles = styles.set_index("participant") if "participant" in styles.columns else styles
-    styles = styles.copy()
-    styles.index = styles.index.astype(str)
-    if "log_gain" not in styles.columns and "gain" in styles.columns:
-        styles["log_gain"] = np.log(styles["gain"].clip(lower=1e-12))
+    styles = styles_by_participant(styles)
     columns = [c for c in columns if c in styles.columns]
     table = improvement.assign(participant=improvement["participant"].astype(str)).set_index("participant")
     table = table.join(styles[columns], how="inner")

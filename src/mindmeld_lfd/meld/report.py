@@ -98,10 +98,10 @@ def write_meld_report(report: MeldReport, out_dir, styles: pd.DataFrame | None =
     table = pd.concat([report.in_sample.participants, report.held_out.participants], ignore_index=True)
     table.to_csv(out / "improvement.csv", index=False)
     paths = {"figure": figure, "table": out / "improvement.csv", "markdown": out / "meld.md"}
+    by_style = None
     if styles is not None:
-        paths["by_style"] = plot_improvement_by_style(table, styles, out / "improvement_by_style.png")
-    (out / "meld.md").write_text(report_markdown(report, figure.name, paths.get("by_style") and
-                                                 paths["by_style"].name), encoding="utf-8")
+        by_style = paths["by_style"] = plot_improvement_by_style(table, styles, out / "improvement_by_style.png")
+    (out / "meld.md").write_text(report_markdown(report, figure.name, by_style and by_style.name), encoding="utf-8")
     return paths
 
 
