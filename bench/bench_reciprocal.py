@@ -1,17 +1,25 @@
-"""Benchmark: Reciprocal MIND MELD on the driving domain (issue 13's targets).
+"""Benchmark: Reciprocal MIND MELD on the driving domain (issue 13's targets), one column per MIND MELD model.
 
-Inputs: a run folder with a trained model and its calibration data, the unseen test people, their DTW
-style measures, their true styles and the task set (what ``mindmeld-lfd demo`` writes: ``model/``,
-``calibration.parquet``, ``test.parquet``, ``style_measures.parquet``, ``styles.parquet``, ``tasks/``).
+Inputs: a run folder with the calibration data, the unseen test people, their DTW style measures, their
+true styles and the task set (what ``mindmeld-lfd demo`` writes: ``calibration.parquet``, ``test.parquet``,
+``style_measures.parquet``, ``styles.parquet``, ``tasks/``) and one or more trained models
+(``--models default=runs/demo/model,semantic=DIR,paper=DIR``: the default MIND MELD, ``train --semantic``,
+``train --preset paper``). For each model:
 
-1. The coach on the calibration participants: ``w*`` (Eq. 1), both boundaries through it (categories
-   from the DTW measures; and from the true styles for comparison), Spearman(|eps|, |DTW|) and signed.
-2. ``coach`` on the unseen test people: does the advice direction (sign of eps_o/u) agree with the
-   true over/under tendency (sign of log g) for people with |log g| > 0.15?
-3. The simulated study: 27 learning teachers, 9 per condition, 4 rounds of the 12 non-practice tasks;
-   delta epsilon per condition, rm-ANOVA / one-way ANOVA + Tukey / Friedman, tracking Spearman.
+1. MIND MELD itself: label improvement (MAE) on the unseen people, embedded from half their tasks and
+   scored on the other half (what the package's extras over the paper's Eq. 2 buy).
+2. The coach on the calibration participants: ``w*`` (Eq. 1), both boundaries through it (categories from
+   the DTW measures), Spearman(|eps|, |DTW|); ``coach.json`` beside the model is used when there is one.
+3. ``coach`` on the unseen people: does the advice direction (sign of eps_o/u) agree with the true
+   over/under tendency (sign of log g) for people with |log g| > 0.15?
+4. The simulated study into a study store (``OUT/NAME/study.db``, 27 learning teachers, 9 per condition,
+   4 rounds of the 12 non-practice tasks) and its report read back from the store (``OUT/NAME/report``):
+   delta epsilon per condition, the ANOVA and Tukey p values, tracking Spearman.
+5. Why the "vs None" contrasts are weak or strong: the slope of signed eps on the true log-gain change,
+   the noise of a re-estimated eps around it, the true movement per condition, Cohen's d and the group
+   size a two-sample t test would need for 80 % power.
 
-Run: ``.venv/bin/python -m bench.bench_reciprocal --run runs/demo``.
+Run: ``.venv/bin/python -m bench.bench_reciprocal --run runs/demo --models default=runs/demo/model``.
 """
 
 from __future__ import annotations
@@ -30,19 +38,190 @@ def _say(*parts):
     print(time.strftime("%H:%M:%S"), *parts, flush=True)
 
 
-def main(argv=None) -> None:
-    from bench._record import record
+def _models(text: str) -> dict[str, Path]:
+    out = {}
+    for item in text.split(","):
+        name, _, path = item.partition("=")
+        out[name.strip()] = Path(path.strip())
+    return out
+
+
+def _why(rounds: pd.DataFrame, deltas: pd.DataFrame) -> dict:
+    """Effect vs noise (module docstring, 5.)."""
+    from statsmodels.stats.power import TTestIndPower
+
+    ordered = rounds.sort_values(["participant", "round"])
+    steps = ordered.groupby("participant")[["epsilon_over_under", "true_log_gain"]].diff().dropna()
+    slope, intercept = np.polyfit(steps["true_log_gain"], steps["epsilon_over_under"], 1)
+    noise = float(np.std(steps["epsilon_over_under"] - (slope * steps["true_log_gain"] + intercept), ddof=2))
+    true = ordered.groupby("participant").agg(
+        condition=("condition", "first"),
+        first=("true_log_gain", "first"),
+        last=("true_log_gain", "last"),
+    )
+    true["toward"] = true["first"].abs() - true["last"].abs()
+    d = deltas.set_index("participant")["delta_epsilon"]
+    out = {"slope": float(slope), "noise": noise, "true_toward": true.groupby("condition")["toward"].mean().to_dict()}
+    none = d[true["condition"] == "none"]
+    for condition in ("cooperative", "adversarial"):
+        other = d[true["condition"] == condition]
+        pooled = np.sqrt((other.var(ddof=1) + none.var(ddof=1)) / 2)
+        effect = float(abs(other.mean() - none.mean()) / pooled)
+        n = TTestIndPower().solve_power(effect_size=effect, alpha=0.05 / 3, power=0.8) if effect > 0 else np.inf
+        out[f"d_{condition}"] = effect
+        out[f"n_{condition}"] = float(n)
+    return out
+
+
+def bench_model(name, model_dir, run: Path, out: Path, args) -> dict:
+    from mindmeld_lfd.analysis.reciprocal import delta_epsilon, rounds_frame
+    from mindmeld_lfd.analysis.reciprocal_report import write_reciprocal_report
+    from mindmeld_lfd.analysis.study import from_store
     from mindmeld_lfd.meld import MindMeld
-    from mindmeld_lfd.reciprocal.boundaries import fit_semantic_axes
-    from mindmeld_lfd.reciprocal.coach import Coach, calibration_embeddings
+    from mindmeld_lfd.meld.evaluate import evaluate
+    from mindmeld_lfd.reciprocal.coach import COACH_FILE, Coach
     from mindmeld_lfd.reciprocal.figures import plot_semantic_space
-    from mindmeld_lfd.reciprocal.outcomes import delta_epsilon, outcome_tests, summarize_deltas
-    from mindmeld_lfd.reciprocal.study import ReciprocalStudyConfig, simulate_reciprocal_study
+    from mindmeld_lfd.reciprocal.runner import STORE_FILE, STUDY, run_reciprocal_study
+    from mindmeld_lfd.reciprocal.study import ReciprocalStudyConfig
+    from mindmeld_lfd.store import StudyStore
     from mindmeld_lfd.tasks.dataset import read_dataset
     from mindmeld_lfd.tasks.io import load_task_set
 
+    folder = out / name
+    folder.mkdir(parents=True, exist_ok=True)
+    model = MindMeld.load(model_dir)
+    calibration = read_dataset(run / "calibration.parquet")
+    calibration = calibration.subset(participants=[p for p in calibration.participants if p in model.participants_])
+    measures = pd.read_parquet(run / "style_measures.parquet")
+    styles = pd.read_parquet(run / "styles.parquet").set_index("participant")
+    test = read_dataset(run / "test.parquet")
+    row = {
+        "model": name,
+        "coupling": model.coupling_,
+        "preset": "paper" if model.config.refine_embeddings is False else "",
+    }
+    row["training_seconds"] = model.history_.seconds
+
+    t0 = time.process_time()
+    evaluation = evaluate(model, test, embed_tasks="half", membership="new")
+    row["improvement_unseen"] = float(evaluation.improvement_mae)
+    row["evaluate_cpu_seconds"] = time.process_time() - t0
+    _say(name, "unseen improvement", row["improvement_unseen"])
+
+    t0 = time.process_time()
+    if (Path(model_dir) / COACH_FILE).exists():
+        coach, row["coach_from"] = Coach.load(model_dir), "coach.json"
+    else:
+        coach = Coach(seed=args.seed).fit(
+            model, calibration, measures[measures.participant.isin(calibration.participants)]
+        )
+        row["coach_from"] = "fitted here"
+    row["coach_cpu_seconds"] = time.process_time() - t0
+    coach.save(folder / "coach.json")
+    row["w_star_correction"] = coach.predicted_correction_
+    row["spearman"] = coach.axes_.spearman
+    row["signed_spearman"] = coach.axes_.signed_spearman
+    from mindmeld_lfd.reciprocal.coach import calibration_embeddings
+
+    plot_semantic_space(coach.axes_, calibration_embeddings(model, calibration), measures, folder / "fig1.png")
+    _say(name, "coach", row["spearman"])
+
+    signs = []
+    for person, embedding in evaluation.embeddings.items():
+        eps = coach.epsilon(embedding.w)
+        signs.append((eps["over_under"], eps["delay"], styles.loc[person, "log_gain"], styles.loc[person, "delay"]))
+    unseen = pd.DataFrame(signs, columns=["eps_ou", "eps_delay", "log_gain", "delay"])
+    clear = unseen[unseen.log_gain.abs() > 0.15]
+    row["agree"], row["agree_n"] = float(np.mean(np.sign(clear.eps_ou) == np.sign(clear.log_gain))), len(clear)
+    clear = unseen[unseen.delay.abs() > 0.1]
+    row["agree_delay"], row["agree_delay_n"] = (
+        float(np.mean(np.sign(clear.eps_delay) == np.sign(clear.delay))),
+        len(clear),
+    )
+
+    tasks = list(load_task_set(run / "tasks").training_tasks)
+    config = ReciprocalStudyConfig(args.participants, args.rounds, args.dimensions, args.seed)
+    t0 = time.perf_counter()
+    run_reciprocal_study(
+        folder, model, coach, tasks, config, model_dir=model_dir, tasks_dir=run / "tasks", jobs=args.jobs
+    )
+    row["study_seconds"] = time.perf_counter() - t0
+    with StudyStore.open(folder / STORE_FILE) as store:
+        tables = from_store(store, STUDY)
+    summary = write_reciprocal_report(tables, folder / "report", command=f"bench_reciprocal ({name})")[
+        "reciprocal_study"
+    ]
+    tests = {t["name"]: t for t in summary["tests"]}
+    row["summary"] = summary
+    rounds = rounds_frame(tables.participants, tables.events, tables.embeddings)
+    deltas = delta_epsilon(rounds)
+    row["delta_sd"] = deltas.groupby("condition")["delta_epsilon"].std(ddof=1).to_dict()
+    key = "delta_epsilon_over_under: Tukey HSD (post hoc): delta eps_over_under: "
+    row["tukey"] = {pair: tests[key + pair]["p"] for pair in ("adversarial vs cooperative", "adversarial vs none",
+                                                              "cooperative vs none") if key + pair in tests}  # fmt: skip
+    row["rm"] = {
+        c: tests.get(f"epsilon_first_last_over_under: repeated-measures ANOVA: {c}: |eps_over_under| round 1 vs "
+                     f"round {args.rounds}", {}).get("p") for c in ("cooperative", "adversarial", "none")}  # fmt: skip
+    row["friedman"] = {
+        c: tests.get(f"dtw_friedman_over_under: Friedman: {c}: |dtw_over_under| round 1 vs round {args.rounds}",
+                     {}).get("p") for c in ("cooperative", "adversarial", "none")}  # fmt: skip
+    row["tracking"] = tests.get(
+        "tracking_over_under: Spearman: true change of true_log_gain ~ change of eps_over_under", {}
+    ).get("statistic")
+    row["why"] = _why(rounds, deltas)
+    _say(name, "study", summary["delta_epsilon"], row["tukey"])
+    (folder / "bench.json").write_text(json.dumps(row, indent=1, default=float) + "\n")
+    return row
+
+
+def _table(rows: list[dict], args) -> list[str]:
+    def cell(value, fmt="{:.3f}"):
+        return "—" if value is None or (isinstance(value, float) and np.isnan(value)) else fmt.format(value)
+
+    names = [r["model"] for r in rows]
+    lines = ["| measure | " + " | ".join(names) + " | target |", "|---|" + "---|" * len(names) + "---|"]
+
+    def add(label, values, target="—"):
+        lines.append(f"| {label} | " + " | ".join(values) + f" | {target} |")
+
+    add("style coupling", [r["coupling"] for r in rows])
+    add("MIND MELD training (s, as recorded)", [cell(r["training_seconds"], "{:.0f}") for r in rows])
+    add("label improvement (MAE) on unseen people, half tasks embedded", [cell(100 * r["improvement_unseen"], "{:.1f} %") for r in rows])  # fmt: skip
+    add("coach from", [r["coach_from"] for r in rows])
+    add("w* predicted mean \\|d_hat\\| (deg)", [cell(r["w_star_correction"], "{:.1f}") for r in rows], "near 0")
+    add("Spearman(\\|eps_o/u\\|, \\|DTW o/u\\|), calibration", [cell(r["spearman"]["over_under"]) for r in rows], ">= 0.9 (paper .84)")  # fmt: skip
+    add("same, signed", [cell(r["signed_spearman"]["over_under"]) for r in rows])
+    add("Spearman(\\|eps_delay\\|, \\|DTW delay\\|)", [cell(r["spearman"]["delay"]) for r in rows])
+    add("coach direction = sign(log g), unseen \\|log g\\| > 0.15", [f"{r['agree']:.1%} of {r['agree_n']}" for r in rows], ">= 90 %")  # fmt: skip
+    add("delay direction = sign(tau), unseen \\|tau\\| > 0.1 s", [f"{r['agree_delay']:.1%} of {r['agree_delay_n']}" for r in rows])  # fmt: skip
+    for c in ("cooperative", "adversarial", "none"):
+        add(f"delta eps_o/u {c}: mean (sd)", [f"{r['summary']['delta_epsilon'].get(c, np.nan):+.3f} ({r['delta_sd'].get(c, np.nan):.3f})" for r in rows],  # fmt: skip
+            {"cooperative": "> 0 (paper .33)", "adversarial": "< 0 (paper -.30)", "none": "≈ 0 (paper .01)"}[c])  # fmt: skip
+    add("one-way ANOVA p", [cell(r["summary"]["anova_p"], "{:.2g}") for r in rows], "< .001")
+    for pair, target in (("cooperative vs none", "< .05"), ("adversarial vs none", "< .05"), ("adversarial vs cooperative", "—")):  # fmt: skip
+        add(f"Tukey {pair} p", [cell(r["tukey"].get(pair), "{:.3g}") for r in rows], target)
+    for c in ("cooperative", "adversarial", "none"):
+        add(f"RM ANOVA \\|eps\\| round 1 vs {args.rounds}, {c}: p", [cell(r["rm"].get(c), "{:.3g}") for r in rows])
+    for c in ("cooperative", "adversarial", "none"):
+        add(f"Friedman \\|DTW o/u\\| round 1 vs {args.rounds}, {c}: p", [cell(r["friedman"].get(c), "{:.3g}") for r in rows])  # fmt: skip
+    add("tracking Spearman(true d log g, d eps)", [cell(r["tracking"]) for r in rows], ">= 0.8")
+    add("why: eps per unit log g (slope over round-to-round steps)", [cell(r["why"]["slope"]) for r in rows])
+    add("why: sd of a step's eps around that line (re-estimation noise)", [cell(r["why"]["noise"]) for r in rows])
+    for c in ("cooperative", "adversarial", "none"):
+        add(f"why: true \\|log g\\| moved toward 0, {c}", [cell(r["why"]["true_toward"].get(c)) for r in rows])
+    for c in ("cooperative", "adversarial"):
+        add(f"why: Cohen's d {c} vs none; n per group for 80 % power (alpha .05/3)",
+            [f"{r['why'][f'd_{c}']:.2f}; {r['why'][f'n_{c}']:.0f}" for r in rows])  # fmt: skip
+    add("simulated study wall (s)", [cell(r["study_seconds"], "{:.0f}") for r in rows])
+    return lines
+
+
+def main(argv=None) -> None:
+    from bench._record import record
+
     parser = argparse.ArgumentParser()
     parser.add_argument("--run", default="runs/demo")
+    parser.add_argument("--models", default=None, help="NAME=MODEL_DIR,... (default: default=RUN/model)")
     parser.add_argument("--out", default="runs/bench_reciprocal")
     parser.add_argument("--participants", type=int, default=27)
     parser.add_argument("--rounds", type=int, default=4)
@@ -52,110 +231,27 @@ def main(argv=None) -> None:
     parser.add_argument("--no-record", action="store_true")
     args = parser.parse_args(argv)
     run, out = Path(args.run), Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    models = _models(args.models or f"default={run / 'model'}")
     started = time.perf_counter()
-
-    model = MindMeld.load(run / "model")
-    calibration = read_dataset(run / "calibration.parquet")
-    calibration = calibration.subset(participants=[p for p in calibration.participants if p in model.participants_])
-    measures = pd.read_parquet(run / "style_measures.parquet")
-    styles = pd.read_parquet(run / "styles.parquet")
-    _say("loaded", len(calibration.participants), "calibration people;", model.config.style_coupling)
-
-    t0 = time.perf_counter()
-    coach = Coach(seed=args.seed).fit(model, calibration, measures[measures.participant.isin(calibration.participants)])
-    coach_seconds = time.perf_counter() - t0
-    coach.save(out / "coach.json")
-    embeddings = calibration_embeddings(model, calibration)
-    true_axes = fit_semantic_axes(embeddings, styles, coach.perfect_embedding_)
-    per_person = [
-        float(np.abs(model.predict_difference(s.labels, embeddings[s.participant])).mean())
-        for s in list(calibration.sequences())[:: max(1, len(calibration.participants) // 8)]
-    ]
-    _say("coach", coach.axes_.spearman, coach.axes_.signed_spearman, "w*", coach.perfect_embedding_)
-    plot_semantic_space(coach.axes_, embeddings, measures, out / "fig1_semantic_space.png")
-
-    test = read_dataset(run / "test.parquet")
-    truth = styles.set_index("participant")
-    rows = []
-    for person in test.participants:
-        w = model.embed(test.subset(participants=[person])).w
-        eps = coach.epsilon(w)
-        rows.append(
-            (person, eps["over_under"], eps["delay"], truth.loc[person, "log_gain"], truth.loc[person, "delay"])
-        )
-    unseen = pd.DataFrame(rows, columns=["participant", "eps_ou", "eps_delay", "log_gain", "delay"])
-    clear = unseen[unseen.log_gain.abs() > 0.15]
-    agree = float(np.mean(np.sign(clear.eps_ou) == np.sign(clear.log_gain)))
-    clear_delay = unseen[unseen.delay.abs() > 0.1]
-    agree_delay = float(np.mean(np.sign(clear_delay.eps_delay) == np.sign(clear_delay.delay)))
-    _say("unseen agreement", agree, len(clear), "delay", agree_delay, len(clear_delay))
-
-    tasks = list(load_task_set(run / "tasks").training_tasks)
-    config = ReciprocalStudyConfig(
-        participants=args.participants, rounds=args.rounds, dimensions=args.dimensions, seed=args.seed
-    )
-    t0 = time.perf_counter()
-    rounds, _ = simulate_reciprocal_study(model, coach, tasks, config, jobs=args.jobs)
-    study_seconds = time.perf_counter() - t0
-    rounds.to_parquet(out / "rounds.parquet", index=False)
-    dims = ("over_under", "delay") if args.dimensions == "both" else (args.dimensions,)
-    summaries = {d: summarize_deltas(delta_epsilon(rounds, d)) for d in dims}
-    tests = pd.concat([outcome_tests(rounds, d) for d in dims], ignore_index=True)
-    tests.to_csv(out / "tests.csv", index=False)
-    _say("study", {d: s["mean"].round(3).to_dict() for d, s in summaries.items()})
-    print(tests.to_string(), flush=True)
-
+    rows = [bench_model(name, path, run, out, args) for name, path in models.items()]
     lines = [
-        f"Run folder `{run}`: {len(calibration.participants)} calibration people, "
-        f"{len(test.participants)} unseen test people, model `{model.config.style_coupling}`, "
-        f"embedding dim {model.config.embedding_dim}. Total {time.perf_counter() - started:.0f} s wall "
-        f"(load {os.getloadavg()[0]:.1f} on the machine at the end).",
+        f"Run folder `{run}` (calibration and unseen people, tasks); models: "
+        + ", ".join(f"{n} = `{p}`" for n, p in models.items())
+        + f". Study: {args.participants} learning teachers (default distributions), {args.rounds} rounds, "
+        f"dimensions `{args.dimensions}`, seed {args.seed}, {args.jobs} processes, written to the study store and "
+        f"read back by the report. Total {time.perf_counter() - started:.0f} s wall, load "
+        f"{os.getloadavg()[0]:.1f} at the end.",
         "",
-        "| measure | value | target |",
-        "|---|---|---|",
-        f"| w* predicted mean \\|d_hat\\| (deg) | {coach.predicted_correction_:.2f} | near 0 |",
-        f"| sampled training people's mean \\|d_hat\\| at their own w (deg) | {np.mean(per_person):.2f} | — |",
-        f"| Spearman(\\|eps_o/u\\|, \\|DTW o/u\\|), calibration | {coach.axes_.spearman['over_under']:.3f} | >= 0.9 "
-        f"(paper .84) |",
-        f"| Spearman(eps_o/u, DTW o/u) signed | {coach.axes_.signed_spearman['over_under']:.3f} | — |",
-        f"| Spearman(\\|eps_delay\\|, \\|DTW delay\\|) | {coach.axes_.spearman['delay']:.3f} | — |",
-        f"| Spearman(eps_delay, DTW delay) signed | {coach.axes_.signed_spearman['delay']:.3f} | — |",
-        f"| same with true-style labels: \\|eps_o/u\\| vs \\|log g\\| | {true_axes.spearman['over_under']:.3f} | — |",
-        f"| boundary training accuracy o/u, delay | {coach.axes_.boundaries['over_under'].training_accuracy_:.2f}, "
-        f"{coach.axes_.boundaries['delay'].training_accuracy_:.2f} | — |",
-        f"| coach direction = sign(log g), unseen, \\|log g\\| > 0.15 | {agree:.1%} of {len(clear)} | >= 90 % |",
-        f"| delay direction = sign(tau), unseen, \\|tau\\| > 0.1 s | {agree_delay:.1%} of {len(clear_delay)} | — |",
-        f"| coach fit (w*, boundaries) | {coach_seconds:.0f} s | — |",
-        "",
-        f"Simulated study: {args.participants} learning teachers (default distributions), {args.rounds} rounds "
-        f"of {len(tasks)} tasks, dimensions `{args.dimensions}`, seed {args.seed}, {study_seconds:.0f} s wall "
-        f"with {args.jobs} processes.",
-        "",
-    ]
-    for d, s in summaries.items():
-        lines += [
-            f"Delta epsilon ({d}) = |eps_1| - |eps_{args.rounds}| per condition (target coop > 0, adv < 0, none ~ 0):"
-        ]
-        lines += ["", "| condition | mean | sd | n |", "|---|---|---|---|"]
-        lines += [f"| {c} | {r['mean']:+.3f} | {r['std']:.3f} | {int(r['n'])} |" for c, r in s.iterrows()]
-        lines += [""]
-    lines += ["| test | dimension | condition | statistic | df | p |", "|---|---|---|---|---|---|"]
-    lines += [
-        f"| {r.test} | {r.dimension} | {r.condition} | {r.statistic:.3f} | {r.df} | {r.p:.3g} |"
-        for r in tests.itertuples()
+        *_table(rows, args),
     ]
     body = "\n".join(lines)
     (out / "bench_reciprocal.md").write_text(body + "\n", encoding="utf-8")
-    (out / "summary.json").write_text(
-        json.dumps({"agree": agree, "spearman": coach.axes_.spearman, "seconds": study_seconds}, indent=1) + "\n"
-    )
     print(body, flush=True)
     if not args.no_record:
         record(
             "reciprocal",
-            "Reciprocal MIND MELD (coach, boundaries, simulated study)",
-            f".venv/bin/python -m bench.bench_reciprocal --run {run} --dimensions {args.dimensions}",
+            "Reciprocal MIND MELD (coach, boundaries, simulated study), per MIND MELD model",
+            f".venv/bin/python -m bench.bench_reciprocal --run {run} --models {args.models or 'default'}",
             body,
         )
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from reciprocal_fixtures import DT, smooth_truth
 
+from mindmeld_lfd.analysis.reciprocal import delta_epsilon, delta_epsilon_anova, tracking_spearman
 from mindmeld_lfd.errors import ConfigError
-from mindmeld_lfd.reciprocal.outcomes import delta_epsilon, outcome_tests, summarize_deltas
 from mindmeld_lfd.reciprocal.study import ReciprocalStudyConfig, assign_conditions, simulate_reciprocal_study
 from mindmeld_lfd.sim.scene import Goal, Pose, Scene
 from mindmeld_lfd.teachers.learning import LearnerDistribution
@@ -43,6 +43,7 @@ class _Rollout:
         self.step, self.time = np.arange(n), np.arange(n) * DT
         self.pose = np.zeros((n, 3))
         self.speed, self.wheel, self.command = np.full(n, 4.0), np.zeros(n), np.zeros(n)
+        self.length, self.duration, self.final_pose = n, n * DT, self.pose[-1]
 
 
 @dataclass
@@ -50,6 +51,7 @@ class _Task:
     name: str
     scene: Scene
     rollout: _Rollout
+    outcome: str = "timeout"
 
 
 TASKS = [_Task(f"task_{k:02d}", SCENE, _Rollout(smooth_truth(k, 40)[5:45])) for k in range(6)]
@@ -78,12 +80,9 @@ def test_feedback_moves_epsilon_the_way_each_condition_says(styled_model, styled
     assert len(rounds) == 48 and labels["round"].nunique() == 4
     assert rounds.loc[rounds["round"] == 4, "message"].isna().all()  # no feedback after the last round
     assert rounds.loc[rounds["condition"] == "none", "message"].isna().all()
-    summary = summarize_deltas(delta_epsilon(rounds))
-    assert summary.loc["cooperative", "mean"] > 0.1
-    assert summary.loc["adversarial", "mean"] < -0.1
-    assert abs(summary.loc["none", "mean"]) < 0.5 * min(
-        summary.loc["cooperative", "mean"], -summary.loc["adversarial", "mean"]
-    )
-    tests = outcome_tests(rounds).set_index(["test", "condition"])
-    assert tests.loc[("anova_delta_epsilon", "all"), "p"] < 0.05
-    assert tests.loc[("spearman_true_change_vs_epsilon_change", "all"), "statistic"] > 0.7
+    summary = delta_epsilon(rounds).groupby("condition")["delta_epsilon"].mean()
+    assert summary["cooperative"] > 0.1
+    assert summary["adversarial"] < -0.1
+    assert abs(summary["none"]) < 0.5 * min(summary["cooperative"], -summary["adversarial"])
+    assert delta_epsilon_anova(rounds)["p"].iloc[0] < 0.05
+    assert tracking_spearman(rounds)["statistic"].iloc[0] > 0.7

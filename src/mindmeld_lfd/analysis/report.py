@@ -241,6 +241,10 @@ def _conditions(trials: pd.DataFrame) -> dict:
 
 def write_report(tables: StudyTables, out_dir, *, command: str = "mindmeld-lfd report") -> dict:
     """Run every test on ``tables``, write the report folder, and return the JSON summary."""
+    if tables.kind == "reciprocal":
+        from mindmeld_lfd.analysis.reciprocal_report import write_reciprocal_report
+
+        return write_reciprocal_report(tables, out_dir, command=command)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     run = _Run(out, command)

@@ -15,8 +15,8 @@ STORE_FILE = "study.db"
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class StudyTables:
-    """A study's tables: evaluations (``trials``), ``participants``, ``embeddings``, ``surveys`` and the
-    calibration ``ticks`` (the frames of :class:`~mindmeld_lfd.store.StudyStore`'s readers)."""
+    """A study's tables: evaluations (``trials``), ``participants``, ``embeddings``, ``surveys``, the
+    calibration ``ticks`` and the ``events`` (the frames of :class:`~mindmeld_lfd.store.StudyStore`'s readers)."""
 
     name: str
     kind: str
@@ -27,15 +27,19 @@ class StudyTables:
     embeddings: pd.DataFrame
     surveys: pd.DataFrame
     ticks: pd.DataFrame
+    events: pd.DataFrame | None = None
 
 
 def choose_study(store, study: str | None) -> str:
-    """``study`` if given and stored, else the store's only MIND MELD study; a clear error otherwise."""
+    """``study`` if given and stored, else the store's only study, else its only MIND MELD study; a clear
+    error otherwise."""
     names = store.studies()
     if study is not None:
         if study not in names:
             raise AnalysisError(f"no study {study!r} in {store.url}; it has: {', '.join(names) or 'none'}")
         return study
+    if len(names) == 1:
+        return names[0]
     mindmeld = [n for n in names if store.study(n).kind == "mindmeld"]
     if len(mindmeld) == 1:
         return mindmeld[0]
@@ -60,6 +64,7 @@ def from_store(store, study: str | None = None) -> StudyTables:
             embeddings=store.embeddings(name),
             surveys=store.surveys(name),
             ticks=store.ticks(name, kind="calibration"),
+            events=store.events(name),
         )
     return tables
 
@@ -95,4 +100,5 @@ def from_export(directory: str | Path) -> StudyTables:
         embeddings=pd.read_parquet(path / "embeddings.parquet"),
         surveys=pd.read_parquet(path / "surveys.parquet"),
         ticks=ticks[ticks["kind"] == "calibration"].reset_index(drop=True),
+        events=pd.read_parquet(path / "events.parquet"),
     )

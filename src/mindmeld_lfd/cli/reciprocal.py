@@ -92,7 +92,9 @@ def add_simulate_commands(simulate) -> None:
     study = simulate.add_parser(
         "reciprocal-study", help="simulated Reciprocal MIND MELD study: learning teachers, 3 conditions, rounds"
     )
-    study.add_argument("--out", required=True, help="folder to write rounds.parquet, labels.parquet, results.json into")
+    study.add_argument(
+        "--out", required=True, help="study folder: study.db (the study store) and config.json; rerun to resume"
+    )
     study.add_argument("--model", required=True, help="model folder with coach.json (`train --semantic`)")
     study.add_argument("--calibration", default=None, help="the model's training data, when it has no coach.json")
     study.add_argument("--tasks", required=True, help="task-set folder (mindmeld-lfd tasks build)")
@@ -126,14 +128,16 @@ def _load_factory(spec: str):
 
 
 def _simulate_study(args) -> int:
-    import json
     import time
     from pathlib import Path
 
+    from mindmeld_lfd.analysis.reciprocal import delta_epsilon, rounds_frame
+    from mindmeld_lfd.errors import DatasetError
     from mindmeld_lfd.meld import MindMeld
     from mindmeld_lfd.reciprocal.coach import COACH_FILE, Coach
-    from mindmeld_lfd.reciprocal.outcomes import delta_epsilon, outcome_tests, summarize_deltas
-    from mindmeld_lfd.reciprocal.study import ReciprocalStudyConfig, simulate_reciprocal_study
+    from mindmeld_lfd.reciprocal.runner import STORE_FILE, STUDY, run_reciprocal_study
+    from mindmeld_lfd.reciprocal.study import ReciprocalStudyConfig
+    from mindmeld_lfd.store import StudyStore
     from mindmeld_lfd.tasks.dataset import read_dataset
     from mindmeld_lfd.tasks.io import load_task_set
 
@@ -144,35 +148,30 @@ def _simulate_study(args) -> int:
     factory = _load_factory(args.teacher_factory) if args.teacher_factory else None
     model = MindMeld.load(args.model)
     if args.calibration is None and not (Path(args.model) / COACH_FILE).exists():
-        from mindmeld_lfd.errors import DatasetError
-
         raise DatasetError(f"{args.model}: no {COACH_FILE}; give --calibration DATA or train with --semantic")
     coach = (
         Coach(seed=args.seed).fit(model, read_dataset(args.calibration)) if args.calibration else Coach.load(args.model)
     )
-    task_set = load_task_set(args.tasks)
-    tasks = list(task_set.training_tasks)
-    rounds, labels = simulate_reciprocal_study(model, coach, tasks, config, factory, jobs=max(1, args.jobs))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    rounds.to_parquet(out / "rounds.parquet", index=False)
-    labels.to_parquet(out / "labels.parquet", index=False)
-    dims = ("over_under", "delay") if args.dimensions == "both" else (args.dimensions,)
-    tests = [t for d in dims for t in outcome_tests(rounds, d).to_dict("records")]
-    summary = {d: summarize_deltas(delta_epsilon(rounds, d))["mean"].to_dict() for d in dims}
-    anova = next((t["p"] for t in tests if t["test"] == "anova_delta_epsilon"), None)
-    results = {
-        "reciprocal_study": {
-            "delta_epsilon": summary[dims[0]],
-            "delta_epsilon_by_dimension": summary,
-            "anova_p": anova,
-            "boundary_spearman": coach.axes_.spearman,
-            "tests": tests,
-        },
-        "config": {**config.to_dict(), "model": str(args.model), "tasks": str(args.tasks), "seconds": None},
-    }
-    results["config"]["seconds"] = time.perf_counter() - started
-    (out / "results.json").write_text(json.dumps(results, indent=1, default=float) + "\n", encoding="utf-8")
-    line = ", ".join(f"{c} {v:+.3f}" for c, v in summary[dims[0]].items())
-    print(f"wrote {len(rounds)} rounds of {args.participants} people to {out}/ (delta epsilon {dims[0]}: {line})")
+    tasks = list(load_task_set(args.tasks).training_tasks)
+    status = run_reciprocal_study(
+        args.out,
+        model,
+        coach,
+        tasks,
+        config,
+        model_dir=args.model,
+        tasks_dir=args.tasks,
+        teacher_factory=factory,
+        teacher_factory_spec=args.teacher_factory,
+        jobs=args.jobs,
+    )
+    with StudyStore.open(Path(args.out) / STORE_FILE) as store, store.snapshot():
+        rounds = rounds_frame(store.participants(STUDY), store.events(STUDY), store.embeddings(STUDY))
+    deltas = delta_epsilon(rounds).groupby("condition")["delta_epsilon"].mean()
+    line = ", ".join(f"{c} {v:+.3f}" for c, v in deltas.items())
+    people = status["participants"]
+    print(
+        f"{people['complete']} of {people['total']} participants complete in {args.out}/{STORE_FILE} "
+        f"({time.perf_counter() - started:.1f} s); delta epsilon over/under: {line}"
+    )
     return 0

@@ -6,10 +6,12 @@ import sys
 
 
 def add_commands(sub) -> None:
-    p = sub.add_parser("report", help="the MIND MELD study's tests, tables and figures (report.md, report.html)")
+    p = sub.add_parser(
+        "report", help="a study's tests, tables and figures (MIND MELD or Reciprocal; report.md, report.html)"
+    )
     p.add_argument("dir", help="study folder holding study.db (the study store)")
     p.add_argument("--out", required=True, help="folder for report.md, report.html, summary.json and figures/")
-    p.add_argument("--study", help="which study of the store (default: its only MIND MELD study)")
+    p.add_argument("--study", help="which study of the store (default: its only study, or its only MIND MELD study)")
     p.add_argument("--json", action="store_true", help="print the JSON summary instead of the report's path")
     p.set_defaults(handler=_report)
 
@@ -32,7 +34,7 @@ def _report(args) -> int:
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
-        skipped = summary["mindmeld_study"]["could_not_run"]
+        skipped = next(iter(summary.values()))["could_not_run"]  # mindmeld_study or reciprocal_study
         print(f"wrote {out / 'report.md'} and {out / 'report.html'}", file=sys.stdout)
         if skipped:
             print(f"{len(skipped)} test(s) could not run; see the report's last section", file=sys.stderr)

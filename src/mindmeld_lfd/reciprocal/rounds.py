@@ -16,6 +16,7 @@ import pandas as pd
 
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.reciprocal.coach import Coach
+from mindmeld_lfd.reciprocal.feedback import quartile_of
 from mindmeld_lfd.tasks.dataset import from_frame
 from mindmeld_lfd.teachers.population import record_teacher
 
@@ -28,6 +29,9 @@ ROUND_COLUMNS = (
     "amortized_epsilon_over_under",
     "amortized_epsilon_delay",
     "w",
+    "amortized_w",
+    "quartile_over_under",
+    "quartile_delay",
     "message",
     "true_log_gain",
     "true_delay",
@@ -65,6 +69,7 @@ def run_rounds(
     if rounds < 1:
         raise ConfigError(f"rounds must be >= 1, got {rounds}")
     advisor = coach.advisor(condition, dimensions)
+    edges = coach.advisor("none", "both").edges_  # the person's quartiles along both dimensions, spoken of or not
     rows, labels, previous = [], [], None
     for index in range(1, rounds + 1):
         style = getattr(teacher, "style", None)
@@ -86,6 +91,9 @@ def run_rounds(
                 "amortized_epsilon_over_under": amortized_epsilon["over_under"],
                 "amortized_epsilon_delay": amortized_epsilon["delay"],
                 "w": embedding.w.tolist(),
+                "amortized_w": amortized.w.tolist(),
+                "quartile_over_under": quartile_of(epsilon["over_under"], edges["over_under"]),
+                "quartile_delay": quartile_of(epsilon["delay"], edges["delay"]),
                 "message": None if advice is None else advice.message,
                 "true_log_gain": np.nan if style is None else style.log_gain,
                 "true_delay": np.nan if style is None else style.delay,

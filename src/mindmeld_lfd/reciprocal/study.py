@@ -67,8 +67,51 @@ def study_teacher(index: int, config: ReciprocalStudyConfig, truth: Truth) -> Le
     return LearningTeacher(style, learner, seed=noise, truth=truth)
 
 
+def true_style(index: int, config: ReciprocalStudyConfig) -> dict:
+    """Built-in participant ``index``'s ground truth as plain JSON: the style of round one and how it learns."""
+    seed = int(config.seed) & 0xFFFFFFFF
+    style = config.population.draw(np.random.default_rng([seed, 41, index]))
+    learner = config.learners.draw(np.random.default_rng([seed, 43, index]))
+    return {
+        **{k: float(v) for k, v in asdict(style).items()},
+        "log_gain": float(style.log_gain),
+        "learner": {k: float(v) for k, v in asdict(learner).items()},
+    }
+
+
+def task_truth(tasks) -> Truth:
+    """The privileged channel of a synthetic participant: each calibration task's optimal labels."""
+    return Truth(recorded={t.name: t.rollout.optimal_label for t in tasks})
+
+
+def run_participant(index: int, model, coach, tasks, config: ReciprocalStudyConfig, condition: str, factory=None):
+    """Participant ``index`` through every round in ``condition``
+    (:class:`~mindmeld_lfd.reciprocal.rounds.RoundsResult`)."""
+    truth = task_truth(tasks)
+    teacher = factory(index, truth) if factory else study_teacher(index, config, truth)
+    return run_rounds(
+        teacher,
+        participant_name(index),
+        tasks,
+        model,
+        coach,
+        condition,
+        config.dimensions,
+        config.rounds,
+        seed=config.seed * 100 + index,
+        measure_style=config.measure_style,
+    )
+
+
+def participant_name(index: int) -> str:
+    """The pseudonym of study participant ``index``: ``r001``, ``r002``, ..."""
+    return f"r{index + 1:03d}"
+
+
 def simulate_reciprocal_study(model, coach, tasks, config: ReciprocalStudyConfig, teacher_factory=None, jobs: int = 1):
-    """Run the study; returns ``(rounds frame, labels frame)`` (:data:`~mindmeld_lfd.reciprocal.rounds.ROUND_COLUMNS`).
+    """Run the study in memory; returns ``(rounds frame, labels frame)``
+    (:data:`~mindmeld_lfd.reciprocal.rounds.ROUND_COLUMNS`). :mod:`~mindmeld_lfd.reciprocal.runner` runs it into
+    the study store instead.
 
     ``tasks``: the calibration tasks of each round (objects with ``name``, ``scene``, ``rollout``).
     ``teacher_factory(index, truth) -> teacher`` replaces the learning teachers (``--teacher-factory``).
@@ -76,30 +119,14 @@ def simulate_reciprocal_study(model, coach, tasks, config: ReciprocalStudyConfig
     tasks = list(tasks)
     if not tasks:
         raise ConfigError("the study needs at least one calibration task per round")
-    truth = Truth(recorded={t.name: t.rollout.optimal_label for t in tasks})
     conditions = assign_conditions(config.participants, config.seed)
-
-    def one(index: int):
-        teacher = teacher_factory(index, truth) if teacher_factory else study_teacher(index, config, truth)
-        return run_rounds(
-            teacher,
-            f"r{index + 1:03d}",
-            tasks,
-            model,
-            coach,
-            conditions[index],
-            config.dimensions,
-            config.rounds,
-            seed=config.seed * 100 + index,
-            measure_style=config.measure_style,
-        )
-
+    args = [(i, model, coach, tasks, config, conditions[i], teacher_factory) for i in range(config.participants)]
     if jobs > 1:
         from joblib import Parallel, delayed
 
-        results = Parallel(n_jobs=jobs)(delayed(one)(i) for i in range(config.participants))
+        results = Parallel(n_jobs=jobs)(delayed(run_participant)(*a) for a in args)
     else:
-        results = [one(i) for i in range(config.participants)]
+        results = [run_participant(*a) for a in args]
     return (
         pd.concat([r.rounds for r in results], ignore_index=True),
         pd.concat([r.labels for r in results], ignore_index=True),

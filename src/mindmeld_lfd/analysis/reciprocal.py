@@ -1,0 +1,289 @@
+"""The Reciprocal MIND MELD study's statistics (Reciprocal Sec. V-a, Table II, Appendix), read from the store.
+
+The rounds frame (:func:`rounds_frame`, one row per participant and round) is rebuilt from three
+store tables: ``participants`` (the feedback condition, from ``condition_order``), ``events`` (one
+``reciprocal_round`` event per round: ``epsilon``, message, DTW measures, true style) and
+``embeddings`` (``round i``); a participant that was redone counts with its last run only. On it:
+
+* :func:`epsilon_first_vs_last`: per condition, ``|epsilon|`` at round 1 vs the last round, by
+  :func:`~mindmeld_lfd.analysis.repeated.repeated_measures` (Shapiro-Wilk, the repeated-measures ANOVA
+  -- with two levels ``F(1, n-1)`` is the paired t's square --, Friedman, both post hoc);
+* :func:`delta_epsilon_anova`: ``delta_epsilon = |epsilon_1| - |epsilon_last|`` (positive = moved toward
+  ``w*``) across the conditions: one-way ANOVA and Tukey's HSD (pingouin);
+* :func:`dtw_friedman`: per condition, Friedman's test of the DTW over/under (or delay) magnitude,
+  round 1 vs the last round (the Appendix's ``chi2(1)``);
+* :func:`tracking_spearman`: synthetic people only, Spearman between the true change of log gain (delay)
+  and the change of signed ``epsilon``: does the re-estimated embedding follow the person?
+
+Each returns a tidy frame (:data:`~mindmeld_lfd.analysis.results.RESULT_COLUMNS`).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pingouin as pg
+
+from mindmeld_lfd.analysis.repeated import repeated_measures
+from mindmeld_lfd.analysis.results import result_frame, result_row
+from mindmeld_lfd.errors import AnalysisError
+
+CONDITIONS = ("cooperative", "adversarial", "none")
+"""The paper's conditions, in its order."""
+FROM_STORE = {"cooperative": "cooperative", "adversarial": "adversarial", "no_feedback": "none"}
+"""The store's condition name -> the paper's."""
+ROUND_EVENT = "reciprocal_round"
+DIMENSIONS = ("over_under", "delay")
+MEASURE = {"over_under": "dtw_over_under", "delay": "dtw_delay"}
+TRUE_CHANGE = {"over_under": "true_log_gain", "delay": "true_delay"}
+
+
+def rounds_frame(participants: pd.DataFrame, events: pd.DataFrame, embeddings: pd.DataFrame) -> pd.DataFrame:
+    """One row per participant and round: ``participant``, ``condition`` (the paper's name), ``round``, the
+    event payload's fields and ``w`` (that round's embedding, when stored)."""
+    condition = {}
+    for row in participants.itertuples(index=False):
+        order = [c for c in str(row.condition_order).split(",") if c]
+        if len(order) == 1 and order[0] in FROM_STORE:
+            condition[row.participant] = FROM_STORE[order[0]]
+    rows = []
+    for row in _current_round_events(events).itertuples(index=False):
+        if row.participant not in condition:
+            raise AnalysisError(
+                f"participant {row.participant!r} has a {ROUND_EVENT} event but no feedback condition "
+                f"(condition_order should be one of {', '.join(FROM_STORE)})"
+            )
+        payload = json.loads(row.payload) if isinstance(row.payload, str) else dict(row.payload)
+        rows.append({"participant": row.participant, "condition": condition[row.participant], **payload})
+    frame = pd.DataFrame(rows)
+    if frame.empty:
+        raise AnalysisError(f"the study has no {ROUND_EVENT} events: no round of the reciprocal study was stored")
+    for column in frame.columns:
+        if column not in ("participant", "condition", "message"):
+            frame[column] = pd.to_numeric(frame[column], errors="coerce")
+    frame["round"] = frame["round"].astype(int)
+    vectors = {
+        (r.participant, int(r.source.split()[1])): list(r.vector)
+        for r in embeddings.itertuples(index=False)
+        if r.source.startswith("round ") and r.source.split()[1].isdigit() and len(r.source.split()) == 2
+    }
+    frame["w"] = [vectors.get((p, r)) for p, r in zip(frame["participant"], frame["round"], strict=True)]
+    return frame.sort_values(["participant", "round"]).reset_index(drop=True)
+
+
+def _current_round_events(events: pd.DataFrame) -> pd.DataFrame:
+    """The round events of each participant's last run: events survive a participant's reset (they are the
+    study's history), so those before its last ``begin`` event belong to a run that was redone."""
+    keep = []
+    for _, part in events.groupby("participant", sort=False):
+        begins = [i for i, kind in enumerate(part["kind"]) if kind == "begin"]
+        tail = part.iloc[begins[-1] + 1 :] if begins else part
+        keep.append(tail[tail["kind"] == ROUND_EVENT])
+    return pd.concat(keep) if keep else events.iloc[:0]
+
+
+def first_and_last(rounds: pd.DataFrame, column: str) -> pd.DataFrame:
+    """Per participant: ``condition``, ``first`` and ``last`` value of ``column`` (participants with both)."""
+    ordered = rounds.dropna(subset=[column]).sort_values(["participant", "round"])
+    grouped = ordered.groupby("participant")
+    out = pd.DataFrame(
+        {
+            "condition": grouped["condition"].first(),
+            "first_round": grouped["round"].first(),
+            "last_round": grouped["round"].last(),
+            "first": grouped[column].first(),
+            "last": grouped[column].last(),
+        }
+    )
+    last = int(rounds["round"].max())
+    return out[(out["first_round"] == 1) & (out["last_round"] == last)].drop(columns=["first_round", "last_round"])
+
+
+def delta_epsilon(rounds: pd.DataFrame, dimension: str = "over_under") -> pd.DataFrame:
+    """Per participant: ``condition``, ``epsilon_first``, ``epsilon_last`` (magnitudes), ``delta_epsilon`` and
+    ``signed_change`` (last minus first signed epsilon)."""
+    signed = first_and_last(rounds, f"epsilon_{dimension}")
+    out = pd.DataFrame(
+        {
+            "condition": signed["condition"],
+            "epsilon_first": signed["first"].abs(),
+            "epsilon_last": signed["last"].abs(),
+            "signed_change": signed["last"] - signed["first"],
+        }
+    )
+    out["delta_epsilon"] = out["epsilon_first"] - out["epsilon_last"]
+    return out.reset_index()
+
+
+def present(frame: pd.DataFrame) -> list[str]:
+    return [c for c in CONDITIONS if c in set(frame["condition"])]
+
+
+def _last_round(rounds: pd.DataFrame) -> int:
+    return int(rounds["round"].max())
+
+
+def epsilon_first_vs_last(rounds: pd.DataFrame, dimension: str = "over_under", conditions=None) -> pd.DataFrame:
+    """Per condition (default: every one present): ``|epsilon|`` round 1 vs the last round, the repeated-measures
+    family (module docstring). Each condition needs at least 4 participants with both rounds."""
+    last = _last_round(rounds)
+    data = rounds.assign(magnitude=rounds[f"epsilon_{dimension}"].abs())
+    data = data[data["round"].isin([1, last])]
+    parts = []
+    for condition in present(data) if conditions is None else list(conditions):
+        part = data[data["condition"] == condition]
+        both = int((part.groupby("participant")["round"].nunique() == 2).sum())
+        if both < 4:  # Shapiro-Wilk (pingouin) needs more than 3 values
+            raise AnalysisError(
+                f"|epsilon_{dimension}| round 1 vs {last} in {condition} needs at least 4 participants with both "
+                f"rounds; {both} have them"
+            )
+        frame = repeated_measures(
+            part, "magnitude", "round", "participant", [1, last], what=f"|epsilon_{dimension}| in {condition}"
+        )
+        frame["groups"] = f"{condition}: |eps_{dimension}| round " + frame["groups"].str.replace(
+            " vs ", " vs round ", regex=False
+        )
+        parts.append(frame)
+    if not parts:
+        raise AnalysisError("no condition has participants with rounds 1 and the last")
+    return pd.concat(parts, ignore_index=True)
+
+
+def delta_epsilon_anova(rounds: pd.DataFrame, dimension: str = "over_under") -> pd.DataFrame:
+    """One-way ANOVA of ``delta_epsilon`` across conditions, then Tukey's HSD for every pair."""
+    deltas = delta_epsilon(rounds, dimension)
+    conditions = present(deltas)
+    if len(conditions) < 2 or any((deltas["condition"] == c).sum() < 2 for c in conditions):
+        raise AnalysisError(
+            f"the one-way ANOVA of delta epsilon needs at least 2 conditions with 2 participants each; got "
+            f"{deltas['condition'].value_counts().to_dict()}"
+        )
+    anova = pg.anova(deltas, dv="delta_epsilon", between="condition", detailed=False).iloc[0]
+    name = f"delta eps_{dimension}"
+    rows = [
+        result_row(
+            "one-way ANOVA",
+            f"{name}: " + " vs ".join(conditions),
+            anova["F"],
+            anova["ddof1"],
+            anova["p_unc"],
+            df2=anova["ddof2"],
+            effect_size=anova["np2"],
+            effect_size_name="np2",
+            n=len(deltas),
+        )
+    ]
+    tukey = pg.pairwise_tukey(deltas, dv="delta_epsilon", between="condition", effsize="hedges")
+    for r in tukey.itertuples(index=False):
+        rows.append(
+            result_row(
+                "Tukey HSD (post hoc)",
+                f"{name}: {r.A} vs {r.B}",
+                r.T,
+                None,
+                r.p_tukey,
+                effect_size=r.hedges,
+                effect_size_name="hedges g",
+                n=int((deltas["condition"].isin([r.A, r.B])).sum()),
+                note=f"mean difference {r.diff:.6g} (SE {r.se:.6g}); p already family-wise (Tukey)",
+            )
+        )
+    return result_frame(rows)
+
+
+def dtw_friedman(rounds: pd.DataFrame, dimension: str = "over_under") -> pd.DataFrame:
+    """Per condition: Friedman's test of ``|DTW measure|`` round 1 vs the last round (Kendall's W beside it)."""
+    column = MEASURE[dimension]
+    if rounds[column].isna().all():
+        raise AnalysisError(f"no {column} in the rounds (the study ran without measuring the DTW style)")
+    last = _last_round(rounds)
+    data = rounds[rounds["round"].isin([1, last])].assign(magnitude=rounds[column].abs()).dropna(subset=["magnitude"])
+    rows = []
+    for condition in present(data):
+        part = data[data["condition"] == condition]
+        complete = part.groupby("participant")["round"].nunique()
+        part = part[part["participant"].isin(complete.index[complete == 2])]
+        if part["participant"].nunique() < 2:
+            continue
+        result = pg.friedman(part, dv="magnitude", within="round", subject="participant").iloc[0]
+        first = part.loc[part["round"] == 1, "magnitude"].mean()
+        final = part.loc[part["round"] == last, "magnitude"].mean()
+        rows.append(
+            result_row(
+                "Friedman",
+                f"{condition}: |{column}| round 1 vs round {last}",
+                result["Q"],
+                result["ddof1"],
+                result["p_unc"],
+                effect_size=result["W"],
+                effect_size_name="Kendall W",
+                n=part["participant"].nunique(),
+                note=f"mean {first:.6g} -> {final:.6g}",
+            )
+        )
+    if not rows:
+        raise AnalysisError(f"no condition has 2 participants with {column} at round 1 and round {last}")
+    return result_frame(rows)
+
+
+def tracking_spearman(rounds: pd.DataFrame, dimension: str = "over_under") -> pd.DataFrame:
+    """Spearman of the true style change (round 1 to last) vs the change of signed ``epsilon`` (synthetic people)."""
+    true = first_and_last(rounds, TRUE_CHANGE[dimension])
+    estimated = first_and_last(rounds, f"epsilon_{dimension}")
+    both = pd.DataFrame({"true": true["last"] - true["first"]}).join(
+        pd.DataFrame({"estimated": estimated["last"] - estimated["first"]}), how="inner"
+    )
+    if len(both) < 3:
+        raise AnalysisError(f"tracking needs the true {TRUE_CHANGE[dimension]} of at least 3 people; got {len(both)}")
+    result = pg.corr(both["true"], both["estimated"], method="spearman").iloc[0]
+    low, high = (float(v) for v in np.asarray(result["CI95"], float))
+    return result_frame(
+        [
+            result_row(
+                "Spearman",
+                f"true change of {TRUE_CHANGE[dimension]} ~ change of eps_{dimension}",
+                result["r"],
+                len(both) - 2,
+                result["p_val"],
+                effect_size=result["r"],
+                effect_size_name="rho",
+                ci_low=low,
+                ci_high=high,
+                n=len(both),
+            )
+        ]
+    )
+
+
+def change_per_round(rounds: pd.DataFrame, column: str) -> pd.DataFrame:
+    """Fig. 2 / Fig. 3's data: per condition and round, mean and SE of ``|column|_i - |column|_1``."""
+    data = rounds.dropna(subset=[column]).assign(magnitude=lambda f: f[column].abs())
+    first = data[data["round"] == 1].set_index("participant")["magnitude"]
+    data = data[data["participant"].isin(first.index)]
+    data = data.assign(change=data["magnitude"].to_numpy() - first.loc[data["participant"]].to_numpy())
+    out = data.groupby(["condition", "round"])["change"].agg(["mean", "std", "count"]).reset_index()
+    out["se"] = out["std"] / np.sqrt(out["count"])
+    order = {c: i for i, c in enumerate(CONDITIONS)}
+    return out.sort_values(["condition", "round"], key=lambda s: s.map(order) if s.name == "condition" else s)
+
+
+def table_two(rounds: pd.DataFrame, dimensions=("over_under",)) -> tuple[tuple, list]:
+    """Table II's objective rows: mean (SD) of ``delta_epsilon`` per condition and the one-way ANOVA's p."""
+    headers = ("metric", *[c.capitalize() if c != "none" else "None" for c in CONDITIONS], "p-value")
+    rows = []
+    for dimension in dimensions:
+        deltas = delta_epsilon(rounds, dimension)
+        cells = []
+        for condition in CONDITIONS:
+            values = deltas.loc[deltas["condition"] == condition, "delta_epsilon"]
+            cells.append(f"{values.mean():.2f} ({values.std(ddof=1):.2f})" if len(values) > 1 else "-")
+        try:
+            p = float(delta_epsilon_anova(rounds, dimension)["p"].iloc[0])
+            p_text = "p < .001" if p < 0.001 else f"p = {p:.3f}"
+        except AnalysisError:
+            p_text = "-"
+        rows.append([f"delta eps_{dimension}", *cells, p_text])
+    return headers, rows

@@ -1,0 +1,154 @@
+"""The Reciprocal MIND MELD study report: its tests, Fig. 2, Fig. 3 and Table II, from one study's tables.
+
+:func:`write_reciprocal_report` writes ``report.md``, ``report.html``, ``summary.json``
+(``{"reciprocal_study": {"delta_epsilon": {condition: mean}, "anova_p", "boundary_spearman", "tests": [...],
+...}}``) and ``figures/*.png``; ``mindmeld-lfd report DIR`` calls it for a study of kind ``reciprocal``.
+The dimensions reported are those the robot talked about (the study config's ``dimensions``); over/under
+(the paper's) is always among them.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+
+from mindmeld_lfd.analysis import reciprocal as stats
+from mindmeld_lfd.analysis.render import number, to_html, to_markdown
+from mindmeld_lfd.figures import pyplot, save_figure
+
+COLOURS = {"cooperative": "tab:green", "adversarial": "tab:red", "none": "tab:gray"}
+NAMES = {"cooperative": "Cooperative", "adversarial": "Adversarial", "none": "None"}
+PAPER_TABLE_TWO = ("0.33 (0.2)", "-0.30 (0.2)", "0.01 (0.2)", "p < .001")
+SUBJECTIVE = ("workload", "likeability", "intelligence", "delta trust", "delta fluency")
+
+
+def change_figure(changes: pd.DataFrame, path, ylabel: str, title: str) -> Path:
+    """Fig. 2 / Fig. 3: mean (SE bars) of a magnitude's change since round 1, per round and condition."""
+    plt = pyplot()
+    figure, ax = plt.subplots(figsize=(6.5, 4.2))
+    for condition, rows in changes.groupby("condition", sort=False):
+        ax.errorbar(rows["round"], rows["mean"], yerr=rows["se"].fillna(0), marker="o", capsize=3,
+                    color=COLOURS.get(condition), label=NAMES.get(condition, condition))  # fmt: skip
+    ax.axhline(0, color="black", lw=0.8)
+    ax.set_xticks(sorted(changes["round"].unique()))
+    ax.set_xlabel("round")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    figure.tight_layout()
+    return save_figure(figure, path)
+
+
+def _dimensions(config: dict) -> tuple[str, ...]:
+    return ("over_under", "delay") if config.get("dimensions") in ("both", "delay") else ("over_under",)
+
+
+def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd report") -> dict:
+    """Every test of the reciprocal study on ``tables`` (:class:`~mindmeld_lfd.analysis.study.StudyTables`)."""
+    from mindmeld_lfd.analysis.report import _Run
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    run = _Run(out, command)
+    dims = _dimensions(tables.config)
+    s = run.section("Reciprocal study")
+    rounds = run.attempt(
+        s, "the rounds of the study", lambda: stats.rounds_frame(tables.participants, tables.events, tables.embeddings)
+    )
+    coach = tables.config.get("coach", {})
+    spearman = coach.get("boundary_spearman", {})
+    deltas = {}
+    if rounds is not None:
+        counts = rounds.groupby("condition")["participant"].nunique()
+        s.text(
+            f"Study {tables.name!r} (seed {tables.seed}): {rounds['participant'].nunique()} participants "
+            f"({', '.join(f'{int(counts.get(c, 0))} {NAMES[c]}' for c in stats.CONDITIONS)}), "
+            f"{rounds['round'].max()} rounds, the robot spoke about {' and '.join(dims)}. Boundary Spearman "
+            f"(|eps| vs |DTW|, {coach.get('calibration_participants', '?')} calibration participants): "
+            + ", ".join(f"{d} {number(v, 3)}" for d, v in spearman.items())
+            + "."
+        )
+        for dim in dims:
+            deltas[dim] = run.attempt(s, f"delta epsilon ({dim})", lambda d=dim: stats.delta_epsilon(rounds, d))
+        s = run.section("Epsilon round 1 vs the last round, per condition (repeated-measures ANOVA)")
+        for dim in dims:
+            frames = [run.attempt(s, f"RM ANOVA of |eps_{dim}| in {c}",
+                                  lambda d=dim, c=c: stats.epsilon_first_vs_last(rounds, d, [c]))
+                      for c in stats.present(rounds)]  # fmt: skip
+            frames = [f for f in frames if f is not None]
+            run.record(s, f"epsilon_first_last_{dim}", pd.concat(frames, ignore_index=True) if frames else None)
+        s = run.section("Delta epsilon across conditions (one-way ANOVA, Tukey HSD)")
+        for dim in dims:
+            run.record(s, f"delta_epsilon_{dim}",
+                       run.attempt(s, f"ANOVA of delta eps_{dim}", lambda d=dim: stats.delta_epsilon_anova(rounds, d)))  # fmt: skip
+        s = run.section("Fig. 2: epsilon_i - epsilon_1 per round")
+        for dim in dims:
+            changes = stats.change_per_round(rounds, f"epsilon_{dim}")
+            run.figure(s, f"fig2_epsilon_change_{dim}",
+                       f"Fig. 2: mean (SE) of |eps_{dim}| at round i minus round 1, per condition.",
+                       lambda path, c=changes, d=dim: change_figure(c, path, f"|eps_{d}|(i) - |eps_{d}|(1)", "Fig. 2"))  # fmt: skip
+        s = run.section("Fig. 3 and Friedman: DTW over/under-correction per round")
+        for dim in dims:
+            column = stats.MEASURE[dim]
+            if rounds[column].notna().any():
+                changes = stats.change_per_round(rounds, column)
+                run.figure(s, f"fig3_dtw_change_{dim}",
+                           f"Fig. 3: mean (SE) of |{column}| at round i minus round 1 (DTW against the optimal labels).",
+                           lambda path, c=changes, k=column: change_figure(c, path, f"|{k}|(i) - |{k}|(1)", "Fig. 3"))  # fmt: skip
+            run.record(s, f"dtw_friedman_{dim}",
+                       run.attempt(s, f"Friedman of |{column}|", lambda d=dim: stats.dtw_friedman(rounds, d)))  # fmt: skip
+        s = run.section("Synthetic people: does epsilon follow the true change?")
+        if rounds["true_log_gain"].notna().any():
+            for dim in dims:
+                run.record(s, f"tracking_{dim}",
+                           run.attempt(s, f"tracking ({dim})", lambda d=dim: stats.tracking_spearman(rounds, d)))  # fmt: skip
+        else:
+            s.text("No true styles stored (people, or a --teacher-factory without them): nothing to compare.")
+        s = run.section("Table II (objective rows)")
+        headers, rows = stats.table_two(rounds, dims)
+        s.table(headers, rows + [["delta eps_over_under (paper)", *PAPER_TABLE_TWO]])
+    s = run.section("Table II (subjective rows)")
+    s.text(
+        "Workload, likeability, intelligence, delta trust and delta fluency come only from people's "
+        "questionnaires; a simulated study has none, so this report gives no subjective result."
+        if tables.surveys.empty
+        else f"{tables.surveys['participant'].nunique()} participants answered questionnaires; their Reciprocal "
+        "scoring is not implemented yet, so no subjective result is reported."
+    )
+    if run.skipped:
+        s = run.section("What could not run")
+        for message in run.skipped:
+            s.text(f"- {message}")
+    title = f"Reciprocal MIND MELD study report: {tables.name}"
+    (out / "report.md").write_text(to_markdown(title, run.sections), encoding="utf-8")
+    (out / "report.html").write_text(to_html(title, run.sections), encoding="utf-8")
+    by_dim = {
+        d: {c: float(f.loc[f["condition"] == c, "delta_epsilon"].mean()) for c in stats.present(f)}
+        for d, f in deltas.items()
+        if f is not None
+    }
+    anova = {
+        d: float(frame["p"].iloc[0])
+        for d in dims
+        if (frame := run.frames.get(f"delta_epsilon_{d}")) is not None and len(frame)
+    }
+    summary = {
+        "reciprocal_study": {
+            "study": tables.name,
+            "seed": tables.seed,
+            "dimensions": list(dims),
+            "delta_epsilon": by_dim.get("over_under", {}),
+            "anova_p": anova.get("over_under"),
+            "boundary_spearman": spearman.get("over_under"),
+            "delta_epsilon_by_dimension": by_dim,
+            "anova_p_by_dimension": anova,
+            "boundary_spearman_by_dimension": spearman,
+            "tests": run.tests,
+            "could_not_run": run.skipped,
+        }
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    return summary

@@ -1,0 +1,203 @@
+"""The simulated Reciprocal MIND MELD study into the study store: ``DIR/study.db`` and ``DIR/config.json``.
+
+What the store holds (the same tables as the MIND MELD study; no table of its own):
+
+* the study (kind ``reciprocal``), its config with the coach's summary (``w*``, the boundary normals,
+  the boundaries' Spearman on the calibration participants);
+* one participant per person (group ``test``), ``condition_order`` = its one feedback condition
+  (``cooperative``, ``adversarial``, ``no_feedback``: the store's name for the paper's None) and, for a
+  built-in synthetic person, ``true_style`` (the style of round one and the learner's parameters);
+* per round ``i`` and calibration task one trial (kind ``calibration``, condition as above, ``iteration = i``)
+  with every tick's label ``a_t`` and optimal label ``o_t``;
+* per round the re-estimated embedding (``embeddings``, source ``round i``, and ``round i amortized``);
+* per round one event (kind :data:`ROUND_EVENT`): ``epsilon`` per dimension (gradient and amortised),
+  the quartile, the message the robot spoke (None after the last round and in None), the DTW measures
+  of that round's labels and the synthetic person's true log gain and delay in that round.
+
+Participants are independent; with ``jobs > 1`` they are fanned out over processes and each one is
+written, in the parent, as it finishes: begun, its trials, embeddings and events, marked complete.
+A rerun with the same config skips the complete ones and redoes one that was cut off (every draw of a
+person comes from the study seed and their index, so the redo is the same person); another config in
+the same folder is refused.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+from datetime import UTC, datetime
+from pathlib import Path
+
+from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.reciprocal.study import (
+    ReciprocalStudyConfig,
+    assign_conditions,
+    participant_name,
+    run_participant,
+    true_style,
+)
+from mindmeld_lfd.store import (
+    EmbeddingRecord,
+    EventRecord,
+    ParticipantRecord,
+    StudyRecord,
+    StudyStore,
+)
+from mindmeld_lfd.study.calibration import trial_record
+
+STUDY = "reciprocal-study"
+STORE_FILE = "study.db"
+CONFIG_FILE = "config.json"
+ROUND_EVENT = "reciprocal_round"
+STORE_CONDITIONS = {"cooperative": "cooperative", "adversarial": "adversarial", "none": "no_feedback"}
+"""The paper's condition -> the store's name for it (``none`` there means "outside any condition")."""
+PAYLOAD_FIELDS = (
+    "round",
+    "epsilon_over_under",
+    "epsilon_delay",
+    "amortized_epsilon_over_under",
+    "amortized_epsilon_delay",
+    "quartile_over_under",
+    "quartile_delay",
+    "message",
+    "true_log_gain",
+    "true_delay",
+    "dtw_over_under",
+    "dtw_delay",
+)
+"""The fields of a round's event payload (a number is None where it is not known)."""
+
+
+def study_config(config: ReciprocalStudyConfig, coach, model_dir, tasks_dir, teacher_factory: str | None) -> dict:
+    """The study's config as stored (``DIR/config.json`` and the store's study config)."""
+    return {
+        "protocol": STUDY,
+        **config.to_dict(),
+        "model": str(model_dir),
+        "tasks": str(tasks_dir),
+        "teacher_factory": teacher_factory,
+        "coach": {
+            "perfect_embedding": [float(v) for v in coach.perfect_embedding_],
+            "predicted_correction": float(coach.predicted_correction_),
+            "normals": {d: [float(v) for v in b.normal_] for d, b in coach.axes_.boundaries.items()},
+            "boundary_spearman": {d: float(v) for d, v in coach.axes_.spearman.items()},
+            "boundary_signed_spearman": {d: float(v) for d, v in coach.axes_.signed_spearman.items()},
+            "labels_from": coach.labels_from_,
+            "calibration_participants": len(next(iter(coach.calibration_epsilon_.values()))),
+        },
+    }
+
+
+def _number(value):
+    value = None if value is None else float(value)
+    return None if value is None or not math.isfinite(value) else value
+
+
+def _write_config(directory: Path, wanted: dict) -> None:
+    path = directory / CONFIG_FILE
+    wanted = json.loads(json.dumps(wanted))
+    if path.is_file():
+        try:
+            stored = json.loads(path.read_text(encoding="utf-8"))
+        except ValueError as exc:
+            raise ConfigError(f"{path} is not valid JSON ({exc}); remove it or choose another --out folder") from None
+        if stored != wanted:
+            differ = sorted(k for k in set(stored) | set(wanted) if stored.get(k) != wanted.get(k))
+            raise ConfigError(
+                f"{directory} holds a reciprocal study with another config (differs in: {', '.join(differ)}); "
+                "rerun with the same options to resume it, or choose another --out folder"
+            )
+        return
+    path.write_text(json.dumps(wanted, indent=2) + "\n", encoding="utf-8")
+
+
+def round_events(participant: str, rounds) -> list[EventRecord]:
+    """One :data:`ROUND_EVENT` per row of a participant's rounds frame."""
+    events = []
+    for row in rounds.to_dict("records"):
+        payload = {name: _number(row.get(name)) for name in PAYLOAD_FIELDS if name not in ("round", "message")}
+        payload["round"] = int(row["round"])
+        payload["message"] = row["message"] if isinstance(row["message"], str) else None
+        for dimension in ("over_under", "delay"):
+            quartile = row.get(f"quartile_{dimension}")
+            payload[f"quartile_{dimension}"] = None if quartile is None else int(quartile)
+        events.append(EventRecord(participant, ROUND_EVENT, datetime.now(UTC), payload))
+    return events
+
+
+def record_participant(store: StudyStore, study: str, result, condition: str, tasks) -> None:
+    """Write one finished participant: trials, embeddings and events, then mark it complete."""
+    name = str(result.rounds["participant"].iloc[0])
+    _, status = store.participant(study, name)
+    store.begin_participant(study, name, reset=status == "in_progress")
+    by_name = {t.name: t for t in tasks}
+    for (round_index, task_name), part in result.labels.groupby(["round", "task"], sort=True):
+        part = part.sort_values("step")
+        now = datetime.now(UTC)
+        trial = trial_record(name, by_name[task_name], part["label_0"].to_numpy(float), now, now)
+        store.record_trial(study, replace(trial, condition=STORE_CONDITIONS[condition], iteration=int(round_index)))
+    for row in result.rounds.itertuples(index=False):
+        store.record_embedding(study, EmbeddingRecord(name, f"round {row.round}", tuple(row.w)))
+        store.record_embedding(study, EmbeddingRecord(name, f"round {row.round} amortized", tuple(row.amortized_w)))
+    for event in round_events(name, result.rounds):
+        store.record_event(study, event)
+    store.mark_complete(study, name)
+
+
+def run_reciprocal_study(
+    directory,
+    model,
+    coach,
+    tasks,
+    config: ReciprocalStudyConfig,
+    *,
+    model_dir="",
+    tasks_dir="",
+    teacher_factory=None,
+    teacher_factory_spec: str | None = None,
+    jobs: int = 1,
+) -> dict:
+    """Run (or resume) the study into ``directory``; return the store's status summary at the end."""
+    from mindmeld_lfd.store import status_summary
+
+    tasks = list(tasks)
+    if not tasks:
+        raise ConfigError("the study needs at least one calibration task per round")
+    if not (isinstance(jobs, int) and jobs >= 1):
+        raise ConfigError(f"--jobs must be an integer >= 1, got {jobs!r}")
+    directory = Path(directory)
+    if directory.exists() and not directory.is_dir():
+        raise ConfigError(f"--out {directory} is a file; give a folder (it is created if missing)")
+    directory.mkdir(parents=True, exist_ok=True)
+    stored = study_config(config, coach, model_dir, tasks_dir, teacher_factory_spec)
+    _write_config(directory, stored)
+    store = StudyStore.create(directory / STORE_FILE)
+    try:
+        store.add_study(StudyRecord(STUDY, "reciprocal", json.loads(json.dumps(stored)), int(config.seed)))
+        conditions = assign_conditions(config.participants, config.seed)
+        builtin = teacher_factory is None
+        store.add_participants(
+            STUDY,
+            [
+                ParticipantRecord(
+                    participant_name(i), "test", (STORE_CONDITIONS[c],), true_style(i, config) if builtin else None
+                )
+                for i, c in enumerate(conditions)
+            ],
+        )
+        complete = set(store.completed_participants(STUDY))
+        todo = [i for i in range(config.participants) if participant_name(i) not in complete]
+        args = [(i, model, coach, tasks, config, conditions[i], teacher_factory) for i in todo]
+        if jobs > 1 and len(args) > 1:
+            from joblib import Parallel, delayed
+
+            parallel = Parallel(n_jobs=min(jobs, len(args)), return_as="generator_unordered")
+            for result in parallel(delayed(run_participant)(*a) for a in args):
+                record_participant(store, STUDY, result, str(result.rounds["condition"].iloc[0]), tasks)
+        else:
+            for a in args:
+                record_participant(store, STUDY, run_participant(*a), a[5], tasks)
+        return status_summary(store, STUDY)
+    finally:
+        store.close()

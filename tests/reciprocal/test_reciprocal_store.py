@@ -1,0 +1,202 @@
+"""The reciprocal study in the study store, resumed, and its report: every statistic = the libraries on the export."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats
+from test_reciprocal_study import CLEAN, TASKS
+
+from mindmeld_lfd.analysis.reciprocal import delta_epsilon, rounds_frame
+from mindmeld_lfd.cli import main
+from mindmeld_lfd.errors import AnalysisError, ConfigError
+from mindmeld_lfd.reciprocal.runner import CONFIG_FILE, ROUND_EVENT, STORE_FILE, STUDY, run_reciprocal_study
+from mindmeld_lfd.reciprocal.study import ReciprocalStudyConfig, simulate_reciprocal_study, true_style
+from mindmeld_lfd.store import StudyStore
+from mindmeld_lfd.teachers.learning import LearnerDistribution
+
+pytestmark = pytest.mark.slow
+CONFIG = ReciprocalStudyConfig(
+    participants=12,
+    rounds=4,
+    seed=1,
+    population=CLEAN,
+    learners=LearnerDistribution(compliance_low=0.9, delay_drift=0.0),
+)
+
+
+@pytest.fixture(scope="module")
+def study_dir(tmp_path_factory, styled_model, styled_coach):
+    directory = tmp_path_factory.mktemp("reciprocal")
+    run_reciprocal_study(directory, styled_model, styled_coach, TASKS, CONFIG, jobs=1)
+    return directory
+
+
+@pytest.fixture(scope="module")
+def in_memory(styled_model, styled_coach):
+    return simulate_reciprocal_study(styled_model, styled_coach, TASKS, CONFIG)
+
+
+def _store_rounds(directory):
+    with StudyStore.open(directory / STORE_FILE) as store, store.snapshot():
+        return rounds_frame(store.participants(STUDY), store.events(STUDY), store.embeddings(STUDY))
+
+
+def test_the_store_holds_every_round_as_the_study_ran_it(study_dir, in_memory, styled_coach):
+    rounds, labels = in_memory
+    with StudyStore.open(study_dir / STORE_FILE) as store:
+        assert store.study(STUDY).kind == "reciprocal"
+        people = store.participants(STUDY).set_index("participant")
+        trials = store.trials(STUDY)
+        ticks = store.ticks(STUDY)
+        embeddings = store.embeddings(STUDY)
+        events = store.events(STUDY)
+    assert len(people) == 12 and (people["status"] == "complete").all()
+    by_condition = rounds.groupby("participant")["condition"].first()
+    stored = people["condition_order"].map({"no_feedback": "none"}).fillna(people["condition_order"])
+    assert stored.to_dict() == by_condition.to_dict()
+    style = json.loads(people.loc["r004", "true_style"])
+    assert style == true_style(3, CONFIG)
+    first = rounds[(rounds["participant"] == "r004") & (rounds["round"] == 1)].iloc[0]
+    assert style["log_gain"] == first["true_log_gain"] and style["delay"] == first["true_delay"]
+    assert len(trials) == 12 * 4 * len(TASKS) and set(trials["kind"]) == {"calibration"}
+    assert sorted(trials["iteration"].unique()) == [1, 2, 3, 4]
+    assert set(trials["condition"]) == {"cooperative", "adversarial", "no_feedback"}
+    merged = ticks.merge(
+        labels.rename(columns={"round": "iteration", "step": "tick"}), on=["participant", "iteration", "task", "tick"]
+    )
+    assert len(merged) == len(ticks) == len(labels)
+    np.testing.assert_array_equal(merged["label"], merged["label_0"])
+    np.testing.assert_array_equal(merged["optimal"], merged["truth_0"])
+    assert len(embeddings) == 12 * 4 * 2 and len(events[events["kind"] == ROUND_EVENT]) == 48
+    back = _store_rounds(study_dir).set_index(["participant", "round"])
+    expected = rounds.set_index(["participant", "round"]).loc[back.index]
+    for column in ("epsilon_over_under", "epsilon_delay", "true_log_gain", "dtw_over_under", "quartile_over_under"):
+        np.testing.assert_allclose(back[column], expected[column], rtol=1e-12, err_msg=column)
+    assert back["message"].fillna("").tolist() == expected["message"].fillna("").tolist()
+    np.testing.assert_allclose(np.stack(back["w"]), np.stack(expected["w"]), rtol=1e-12)
+    assert (json.loads((study_dir / CONFIG_FILE).read_text())["coach"]["boundary_spearman"]) == pytest.approx(
+        styled_coach.axes_.spearman
+    )
+
+
+def test_a_rerun_redoes_only_the_participant_cut_off(study_dir, styled_model, styled_coach):
+    before = _store_rounds(study_dir)
+    with StudyStore.open(study_dir / STORE_FILE) as store:
+        store.reset_participant(STUDY, "r005", force=True)  # as if cut off: nothing of it is left
+        store.begin_participant(STUDY, "r005")
+        assert len(store.trials(STUDY, participant="r005")) == 0
+    status = run_reciprocal_study(study_dir, styled_model, styled_coach, TASKS, CONFIG)
+    assert status["participants"]["complete"] == 12 and status["trials"]["calibration"] == 12 * 4 * len(TASKS)
+    after = _store_rounds(study_dir)
+    pd.testing.assert_frame_equal(before.drop(columns="w"), after.drop(columns="w"))
+    with pytest.raises(ConfigError, match="another config.*differs in: seed"):
+        run_reciprocal_study(study_dir, styled_model, styled_coach, TASKS, replace(CONFIG, seed=3))
+
+
+def _friedman_two_levels(first: np.ndarray, last: np.ndarray) -> tuple[float, float]:
+    ranks = np.apply_along_axis(stats.rankdata, 1, np.column_stack([first, last]))
+    n, k = ranks.shape
+    q = 12 / (n * k * (k + 1)) * float((ranks.sum(axis=0) ** 2).sum()) - 3 * n * (k + 1)
+    ties = sum(t * (t * t - 1) for row in ranks for t in np.unique(row, return_counts=True)[1])
+    q /= 1 - ties / (k * (k * k - 1) * n)  # tie correction, as scipy's friedmanchisquare does it for k >= 3
+    return q, float(stats.chi2.sf(q, k - 1))
+
+
+def test_every_statistic_of_the_report_is_the_library_on_the_export(study_dir, tmp_path, capsys):
+    assert main(["report", str(study_dir), "--out", str(tmp_path / "report"), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)["reciprocal_study"]
+    export_dir = tmp_path / "export"
+    assert main(["study", "export", str(study_dir), "--out", str(export_dir)]) == 0
+    people = pd.read_parquet(export_dir / "participants.parquet")
+    events = pd.read_parquet(export_dir / "events.parquet")
+    condition = dict(zip(people["participant"], people["condition_order"].replace({"no_feedback": "none"})))
+    rows, last_begin = [], {}
+    for p, kind, payload in zip(events["participant"], events["kind"], events["payload"]):  # in time order
+        if kind == "begin":  # r005 was redone: its first run's events stay in the history
+            rows = [r for r in rows if r["participant"] != p]
+            last_begin[p] = True
+        elif kind == ROUND_EVENT:
+            rows.append({"participant": p, "condition": condition[p], **json.loads(payload)})
+    assert len(rows) == 48 and len(last_begin) == 12
+    wide = pd.DataFrame(rows).pivot(index="participant", columns="round")
+    first, last = wide["epsilon_over_under"][1].abs(), wide["epsilon_over_under"][4].abs()
+    delta = first - last
+    tests = {t["name"]: t for t in summary["tests"]}
+    groups = {c: [p for p in wide.index if condition[p] == c] for c in ("cooperative", "adversarial", "none")}
+    checked = 0
+    for c, members in groups.items():
+        t, p = stats.ttest_rel(first[members], last[members])
+        row = tests[f"epsilon_first_last_over_under: repeated-measures ANOVA: {c}: |eps_over_under| round 1 vs round 4"]
+        assert row["statistic"] == pytest.approx(t**2, rel=1e-9) and row["p"] == pytest.approx(p, rel=1e-9)
+        q, p = _friedman_two_levels(wide["dtw_over_under"][1].abs()[members], wide["dtw_over_under"][4].abs()[members])
+        row = tests[f"dtw_friedman_over_under: Friedman: {c}: |dtw_over_under| round 1 vs round 4"]
+        assert row["statistic"] == pytest.approx(q, rel=1e-9) and row["p"] == pytest.approx(p, rel=1e-9)
+        assert summary["delta_epsilon"][c] == pytest.approx(delta[members].mean(), rel=1e-12)
+        checked += 3
+    samples = [delta[groups[c]].to_numpy() for c in ("adversarial", "cooperative", "none")]
+    f, p = stats.f_oneway(*samples)
+    row = tests["delta_epsilon_over_under: one-way ANOVA: delta eps_over_under: cooperative vs adversarial vs none"]
+    assert row["statistic"] == pytest.approx(f, rel=1e-9) and summary["anova_p"] == pytest.approx(p, rel=1e-9)
+    tukey = stats.tukey_hsd(*samples)
+    for (i, a), (j, b) in [((0, "adversarial"), (1, "cooperative")), ((0, "adversarial"), (2, "none")),
+                           ((1, "cooperative"), (2, "none"))]:  # fmt: skip
+        row = tests[f"delta_epsilon_over_under: Tukey HSD (post hoc): delta eps_over_under: {a} vs {b}"]
+        assert row["p"] == pytest.approx(tukey.pvalue[i, j], rel=1e-6, abs=1e-9)
+        checked += 1
+    true = wide["true_log_gain"][4] - wide["true_log_gain"][1]
+    rho, p = stats.spearmanr(true, wide["epsilon_over_under"][4] - wide["epsilon_over_under"][1])
+    row = tests["tracking_over_under: Spearman: true change of true_log_gain ~ change of eps_over_under"]
+    assert row["statistic"] == pytest.approx(rho, rel=1e-9) and row["p"] == pytest.approx(p, rel=1e-9)
+    assert checked == 12 and summary["could_not_run"] == []
+    # the feature, not just the plumbing: cooperative advice moved people toward w*, adversarial away
+    assert summary["delta_epsilon"]["cooperative"] > 0.1 > -0.1 > summary["delta_epsilon"]["adversarial"]
+    assert summary["boundary_spearman"] == pytest.approx(
+        json.loads((study_dir / CONFIG_FILE).read_text())["coach"]["boundary_spearman"]["over_under"]
+    )
+    report = (tmp_path / "report" / "report.md").read_text()
+    for figure in ("fig2_epsilon_change_over_under", "fig3_dtw_change_over_under"):
+        assert (tmp_path / "report" / "figures" / f"{figure}.png").stat().st_size > 5000
+        assert f"figures/{figure}.png" in report
+    assert "Table II (objective rows)" in report and "come only from people" in report
+    table = next(line for line in report.splitlines() if line.startswith("| delta eps_over_under |"))
+    cells = [c.strip() for c in table.strip("|").split("|")]
+    coop = delta[groups["cooperative"]]
+    assert cells[1] == f"{coop.mean():.2f} ({coop.std(ddof=1):.2f})"
+
+
+def test_a_round_event_without_a_condition_is_refused():
+    participants = pd.DataFrame({"participant": ["a"], "condition_order": [""]})
+    events = pd.DataFrame({"participant": ["a"], "kind": [ROUND_EVENT], "payload": ['{"round": 1}']})
+    embeddings = pd.DataFrame(columns=["participant", "source", "dimension", "vector"])
+    with pytest.raises(AnalysisError, match="participant 'a' has a reciprocal_round event but no feedback condition"):
+        rounds_frame(participants, events, embeddings)
+    with pytest.raises(AnalysisError, match="no reciprocal_round events"):
+        rounds_frame(participants, events.iloc[:0], embeddings)
+
+
+def test_delta_epsilon_is_first_minus_last_magnitude():
+    rounds = pd.DataFrame(
+        {
+            "participant": ["a", "a", "a", "b", "b", "b"],
+            "condition": ["cooperative"] * 3 + ["none"] * 3,
+            "round": [1, 2, 3] * 2,
+            "epsilon_over_under": [-0.8, 0.5, -0.2, 0.1, 0.3, -0.4],
+        }
+    )
+    out = delta_epsilon(rounds).set_index("participant")
+    assert out.loc["a", "delta_epsilon"] == pytest.approx(0.6)
+    assert out.loc["b", "delta_epsilon"] == pytest.approx(-0.3)
+    assert out.loc["b", "signed_change"] == pytest.approx(-0.5)
+
+
+def test_study_folder_is_checked(tmp_path, styled_model, styled_coach):
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(ConfigError, match="--out .*file is a file"):
+        run_reciprocal_study(tmp_path / "file", styled_model, styled_coach, TASKS, CONFIG)
+    with pytest.raises(ConfigError, match="--jobs must be an integer >= 1"):
+        run_reciprocal_study(tmp_path / "d", styled_model, styled_coach, TASKS, CONFIG, jobs=0)
