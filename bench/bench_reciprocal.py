@@ -228,12 +228,18 @@ def main(argv=None) -> None:
     parser.add_argument("--dimensions", default="over_under")
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--reuse", action="store_true", help="take OUT/NAME/bench.json where an earlier run wrote it")
     parser.add_argument("--no-record", action="store_true")
     args = parser.parse_args(argv)
     run, out = Path(args.run), Path(args.out)
     models = _models(args.models or f"default={run / 'model'}")
     started = time.perf_counter()
-    rows = [bench_model(name, path, run, out, args) for name, path in models.items()]
+    rows = [
+        json.loads((out / name / "bench.json").read_text())
+        if args.reuse and (out / name / "bench.json").is_file()
+        else bench_model(name, path, run, out, args)
+        for name, path in models.items()
+    ]
     lines = [
         f"Run folder `{run}` (calibration and unseen people, tasks); models: "
         + ", ".join(f"{n} = `{p}`" for n, p in models.items())

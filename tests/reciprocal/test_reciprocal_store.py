@@ -200,3 +200,11 @@ def test_study_folder_is_checked(tmp_path, styled_model, styled_coach):
         run_reciprocal_study(tmp_path / "file", styled_model, styled_coach, TASKS, CONFIG)
     with pytest.raises(ConfigError, match="--jobs must be an integer >= 1"):
         run_reciprocal_study(tmp_path / "d", styled_model, styled_coach, TASKS, CONFIG, jobs=0)
+
+
+def test_simulate_mistakes_are_one_line_and_status_2(tmp_path, capsys):
+    args = ["simulate", "reciprocal-study", "--out", str(tmp_path / "s"), "--tasks", str(tmp_path)]
+    assert main([*args, "--model", str(tmp_path / "no_model")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("mindmeld-lfd: error: ") and "not a MIND MELD model directory" in err[0]
+    assert not (tmp_path / "s").exists()  # nothing written before the inputs are known to be good
