@@ -62,6 +62,15 @@ def _why(rounds: pd.DataFrame, deltas: pd.DataFrame) -> dict:
     true["toward"] = true["first"].abs() - true["last"].abs()
     d = deltas.set_index("participant")["delta_epsilon"]
     out = {"slope": float(slope), "noise": noise, "true_toward": true.groupby("condition")["toward"].mean().to_dict()}
+    out["true_first"] = true.assign(first=true["first"].abs()).groupby("condition")["first"].mean().to_dict()
+    spoken = ordered[(ordered["condition"] == "cooperative") & ordered["message"].notna()]["message"]
+    out["keep_share"] = float(spoken.str.contains("Keep it up").mean()) if len(spoken) else float("nan")
+    from mindmeld_lfd.analysis.reciprocal import delta_epsilon_anova
+
+    for last in range(2, int(rounds["round"].max()) + 1):
+        tukey = delta_epsilon_anova(rounds[rounds["round"] <= last]).set_index("groups")["p"]
+        for pair in ("cooperative vs none", "adversarial vs none"):
+            out[f"tukey_{pair}_{last}"] = float(tukey[f"delta eps_over_under: {pair}"])
     none = d[true["condition"] == "none"]
     for condition in ("cooperative", "adversarial"):
         other = d[true["condition"] == condition]
@@ -71,6 +80,16 @@ def _why(rounds: pd.DataFrame, deltas: pd.DataFrame) -> dict:
         out[f"d_{condition}"] = effect
         out[f"n_{condition}"] = float(n)
     return out
+
+
+def _why_from_store(folder: Path) -> dict:
+    from mindmeld_lfd.analysis.reciprocal import delta_epsilon, rounds_frame
+    from mindmeld_lfd.reciprocal.runner import STORE_FILE, STUDY
+    from mindmeld_lfd.store import StudyStore
+
+    with StudyStore.open(folder / STORE_FILE) as store, store.snapshot():
+        rounds = rounds_frame(store.participants(STUDY), store.events(STUDY), store.embeddings(STUDY))
+    return _why(rounds, delta_epsilon(rounds))
 
 
 def bench_model(name, model_dir, run: Path, out: Path, args) -> dict:
@@ -208,10 +227,15 @@ def _table(rows: list[dict], args) -> list[str]:
     add("why: eps per unit log g (slope over round-to-round steps)", [cell(r["why"]["slope"]) for r in rows])
     add("why: sd of a step's eps around that line (re-estimation noise)", [cell(r["why"]["noise"]) for r in rows])
     for c in ("cooperative", "adversarial", "none"):
-        add(f"why: true \\|log g\\| moved toward 0, {c}", [cell(r["why"]["true_toward"].get(c)) for r in rows])
+        add(f"why: true \\|log g\\| at round 1 -> moved toward 0, {c}",
+            [f"{r['why']['true_first'].get(c, np.nan):.3f} -> {r['why']['true_toward'].get(c, np.nan):+.3f}" for r in rows])  # fmt: skip
+    add("why: share of Cooperative messages that are Q1's 'Keep it up' (no step)", [f"{r['why']['keep_share']:.0%}" for r in rows])  # fmt: skip
     for c in ("cooperative", "adversarial"):
         add(f"why: Cohen's d {c} vs none; n per group for 80 % power (alpha .05/3)",
             [f"{r['why'][f'd_{c}']:.2f}; {r['why'][f'n_{c}']:.0f}" for r in rows])  # fmt: skip
+    for last in range(2, args.rounds + 1):
+        add(f"why: Tukey p coop vs none / adv vs none, delta eps = round 1 - round {last}",
+            [f"{r['why'][f'tukey_cooperative vs none_{last}']:.3g} / {r['why'][f'tukey_adversarial vs none_{last}']:.3g}" for r in rows])  # fmt: skip
     add("simulated study wall (s)", [cell(r["study_seconds"], "{:.0f}") for r in rows])
     return lines
 
@@ -240,6 +264,8 @@ def main(argv=None) -> None:
         else bench_model(name, path, run, out, args)
         for name, path in models.items()
     ]
+    for row in rows:  # the diagnostics again from the stored study (cheap; reused rows get the current ones)
+        row["why"] = _why_from_store(out / row["model"])
     lines = [
         f"Run folder `{run}` (calibration and unseen people, tasks); models: "
         + ", ".join(f"{n} = `{p}`" for n, p in models.items())
