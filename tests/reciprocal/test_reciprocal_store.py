@@ -12,6 +12,7 @@ from scipy import stats
 from test_reciprocal_study import CLEAN, TASKS
 
 from mindmeld_lfd.analysis.reciprocal import delta_epsilon, rounds_frame
+from mindmeld_lfd.analysis.study import from_store
 from mindmeld_lfd.cli import main
 from mindmeld_lfd.errors import AnalysisError, ConfigError
 from mindmeld_lfd.reciprocal.runner import CONFIG_FILE, ROUND_EVENT, STORE_FILE, STUDY, run_reciprocal_study
@@ -208,3 +209,23 @@ def test_simulate_mistakes_are_one_line_and_status_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("mindmeld-lfd: error: ") and "not a MIND MELD model directory" in err[0]
     assert not (tmp_path / "s").exists()  # nothing written before the inputs are known to be good
+
+
+def test_both_dimensions_are_reported_when_the_robot_spoke_of_both(study_dir, tmp_path):
+    from mindmeld_lfd.analysis.reciprocal_report import write_reciprocal_report
+
+    with StudyStore.open(study_dir / STORE_FILE) as store:
+        tables = from_store(store)
+    both = replace(tables, config={**tables.config, "dimensions": "both"})
+    summary = write_reciprocal_report(both, tmp_path)["reciprocal_study"]
+    assert summary["dimensions"] == ["over_under", "delay"] and set(summary["anova_p_by_dimension"]) == {
+        "over_under",
+        "delay",
+    }
+    delay = {t["name"] for t in summary["tests"] if t["section"].endswith("_delay")}
+    assert "dtw_friedman_delay: Friedman: cooperative: |dtw_delay| round 1 vs round 4" in delay
+    assert (tmp_path / "figures" / "fig2_epsilon_change_delay.png").is_file()
+    # the fixture's learners have no delay drift and heard nothing about delay: said so, not a traceback
+    assert any("tracking (delay)" in m and "rank correlation is undefined" in m for m in summary["could_not_run"])
+    only = write_reciprocal_report(tables, tmp_path / "ou")["reciprocal_study"]
+    assert only["dimensions"] == ["over_under"] and not [t for t in only["tests"] if t["section"].endswith("_delay")]

@@ -238,8 +238,14 @@ def tracking_spearman(rounds: pd.DataFrame, dimension: str = "over_under") -> pd
     )
     if len(both) < 3:
         raise AnalysisError(f"tracking needs the true {TRUE_CHANGE[dimension]} of at least 3 people; got {len(both)}")
+    if both["true"].nunique() < 2 or both["estimated"].nunique() < 2:
+        raise AnalysisError(
+            f"tracking ({dimension}): the true change of {TRUE_CHANGE[dimension]} or of epsilon is the same for "
+            "every person (nobody was coached or drifted along it), so a rank correlation is undefined"
+        )
     result = pg.corr(both["true"], both["estimated"], method="spearman").iloc[0]
-    low, high = (float(v) for v in np.asarray(result["CI95"], float))
+    ci = np.atleast_1d(np.asarray(result["CI95"], float))
+    low, high = (float(ci[0]), float(ci[-1])) if ci.size == 2 else (np.nan, np.nan)
     return result_frame(
         [
             result_row(
