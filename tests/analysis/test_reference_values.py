@@ -166,3 +166,19 @@ def test_cronbach_alpha_matches_pingouin_docs_listwise():
     alpha, ci = cronbach_alpha(pg.read_dataset("cronbach_wide_missing"))
     assert abs(alpha - 0.8016949152542373) <= 1e-12
     assert ci == pytest.approx((0.581, 0.933), abs=5e-4)
+
+
+def test_repeated_measures_needs_four_participants_and_says_so():
+    """Three complete participants are refused with a clear message (pingouin's Shapiro-Wilk needs > 3)."""
+    from mindmeld_lfd.errors import AnalysisError
+
+    long = pd.DataFrame(
+        {"p": [1, 1, 2, 2, 3, 3, 4, 4], "c": ["a", "b"] * 4, "y": [1.0, 2.0, 2.0, 3.5, 4.0, 4.0, 3.0, 5.0]}
+    )
+    with pytest.raises(AnalysisError, match="at least 4 participants with every level"):
+        repeated_measures(long[long["p"] < 4], "y", "c", "p", ["a", "b"])
+    frame = repeated_measures(long, "y", "c", "p", ["a", "b"])
+    anova = frame[frame["test"] == "repeated-measures ANOVA"].iloc[0]
+    t = stats.ttest_rel(long[long.c == "b"].y, long[long.c == "a"].y)
+    assert anova["statistic"] == pytest.approx(t.statistic**2, rel=1e-9)
+    assert anova["p"] == pytest.approx(t.pvalue, rel=1e-9)

@@ -238,7 +238,7 @@ def test_too_few_participants_and_no_surveys(tmp_path, capsys):
     markdown = (tmp_path / "out" / "report.md").read_text()
     assert "No survey data in this study (a simulated study has none)" in markdown
     assert not [t for t in summary["mindmeld_study"]["tests"] if t["test"] == "Cronbach alpha"]
-    assert "needs at least 3 participants with every level" in markdown
+    assert "needs at least 4 participants with every level" in markdown
     assert any("repeated-measures ANOVA of final distance" in m for m in summary["mindmeld_study"]["could_not_run"])
 
 

@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 import pingouin as pg
 
-from mindmeld_lfd.analysis.repeated import repeated_measures
+from mindmeld_lfd.analysis.repeated import MIN_SUBJECTS, repeated_measures
 from mindmeld_lfd.analysis.results import result_frame, result_row
 from mindmeld_lfd.errors import AnalysisError
 
@@ -135,10 +135,10 @@ def epsilon_first_vs_last(rounds: pd.DataFrame, dimension: str = "over_under", c
     for condition in present(data) if conditions is None else list(conditions):
         part = data[data["condition"] == condition]
         both = int((part.groupby("participant")["round"].nunique() == 2).sum())
-        if both < 4:  # Shapiro-Wilk (pingouin) needs more than 3 values
+        if both < MIN_SUBJECTS:
             raise AnalysisError(
-                f"|epsilon_{dimension}| round 1 vs {last} in {condition} needs at least 4 participants with both "
-                f"rounds; {both} have them"
+                f"|epsilon_{dimension}| round 1 vs {last} in {condition} needs at least {MIN_SUBJECTS} participants "
+                f"with both rounds; {both} have them"
             )
         frame = repeated_measures(
             part, "magnitude", "round", "participant", [1, last], what=f"|epsilon_{dimension}| in {condition}"

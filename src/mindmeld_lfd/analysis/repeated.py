@@ -22,6 +22,8 @@ from mindmeld_lfd.analysis.results import holm, result_frame, result_row
 from mindmeld_lfd.errors import AnalysisError
 
 ALPHA = 0.05
+MIN_SUBJECTS = 4
+"""Fewest participants with every level: pingouin's Shapiro-Wilk check needs more than three values."""
 
 
 def complete_cases(data: pd.DataFrame, dv: str, within: str, subject: str, levels) -> tuple[pd.DataFrame, list]:
@@ -109,9 +111,9 @@ def repeated_measures(
     label = f" of {what}" if what else ""
     if len(levels) < 2:
         raise AnalysisError(f"the repeated-measures comparison{label} needs at least two levels, got {levels}")
-    if len(wide) < 3:
+    if len(wide) < MIN_SUBJECTS:
         raise AnalysisError(
-            f"the repeated-measures comparison{label} needs at least 3 participants with every level "
+            f"the repeated-measures comparison{label} needs at least {MIN_SUBJECTS} participants with every level "
             f"({', '.join(map(str, levels))}); {len(wide)} have all"
         )
     excluded = f"; left out (not every level): {', '.join(map(str, dropped))}" if dropped else ""
