@@ -24,7 +24,10 @@ def add_simulate_command(simulate) -> None:
     )
     p.add_argument("--iterations", type=int, default=d.iterations, help="iterations per condition (default: 12)")
     p.add_argument("--scene", default=d.scene, help="test scene (default: test_1)")
-    p.add_argument("--workers", type=int, default=1, help="local processes (default: 1)")
+    p.add_argument("--workers", type=int, default=1, help="processes (default: 1); with ray: a local cluster's CPUs")
+    p.add_argument(
+        "--backend", choices=("local", "ray"), default="local", help="local processes or Ray (the [ray] extra)"
+    )
     p.add_argument("--seed", type=int, default=d.seed, help="study seed (default: 0)")
     p.add_argument("--teacher-factory", default=None, help="FILE.py:NAME, NAME(participant_id, seed) -> Teacher")
     p.add_argument("--policy-epochs", type=int, default=d.policy_epochs, help="policy epochs per round (default: 30)")
@@ -34,7 +37,7 @@ def add_simulate_command(simulate) -> None:
     p.add_argument("--meld-epochs", type=int, default=d.meld_epochs, help="MIND MELD max epochs (default: 50)")
     p.add_argument("--time-limit", type=float, default=None, help="seconds per drive (default: the scene's)")
     p.add_argument("--tasks", default=None, help="calibration task-set folder (default: build the default set)")
-    p.add_argument("--cache-dir", default=None, help="label-oracle cache when building the task set")
+    p.add_argument("--cache-dir", default=None, help="label-oracle cache (default: the oracle's own cache folder)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(handler=_simulate_study)
 
@@ -103,6 +106,7 @@ def _simulate_study(args) -> int:
         progress=not args.no_progress,
         tasks=args.tasks,
         cache_dir=args.cache_dir,
+        backend=args.backend,
     )
     people = status["participants"]
     print(
@@ -112,12 +116,29 @@ def _simulate_study(args) -> int:
     return 0
 
 
+def _costs(store, name: str, directory) -> dict:
+    from pathlib import Path
+
+    from mindmeld_lfd.study.costs import cost_summary
+    from mindmeld_lfd.study.runner import MELD_DIR
+
+    marker = Path(directory) / MELD_DIR / "complete"
+    meld_fit = None
+    if marker.is_file():
+        fit = json.loads(marker.read_text(encoding="utf-8"))
+        meld_fit = {k: fit[k] for k in ("wall_s", "cpu_s") if k in fit} or None
+    return cost_summary(store.events(name), meld_fit)
+
+
 def _status(args) -> int:
     from mindmeld_lfd.analysis.study import choose_study, open_store_dir
     from mindmeld_lfd.store import status_summary
 
     with open_store_dir(args.dir) as store:
-        print(json.dumps(status_summary(store, choose_study(store, args.study)), indent=2))
+        name = choose_study(store, args.study)
+        status = status_summary(store, name)
+        status["costs"] = _costs(store, name, args.dir)
+    print(json.dumps(status, indent=2))
     return 0
 
 
@@ -129,6 +150,7 @@ def _summary(args) -> int:
         name = choose_study(store, args.study)
         with store.snapshot():
             summary = condition_summary(store.trials(name, kind="evaluation"), store.participants(name))
+            summary["costs"] = _costs(store, name, args.dir)
     if args.json:
         print(json.dumps(summary, indent=2))
         return 0
@@ -141,6 +163,10 @@ def _summary(args) -> int:
             f"{condition:<10} {row['participants']:>6} {row['goal_count_mean']:>10.2f} "
             f"{row['goal_rate_last']:>9.2f} {row['final_distance_mean']:>12.1f}"
         )
+    from mindmeld_lfd.study.costs import cost_table
+
+    print()
+    print("\n".join(cost_table(summary["costs"])))
     return 0
 
 

@@ -23,7 +23,8 @@ from __future__ import annotations
 
 import json
 import shutil
-from dataclasses import asdict, dataclass, fields, replace
+import time
+from dataclasses import asdict, dataclass, field, fields, replace
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -55,6 +56,7 @@ from mindmeld_lfd.store import (
     TrialRecord,
 )
 from mindmeld_lfd.study import calibration
+from mindmeld_lfd.study.costs import MeteredPolicy, metering, record_cost, section
 from mindmeld_lfd.study.counterbalance import condition_orders
 from mindmeld_lfd.study.teachers import make_teacher, participant_name, true_style
 from mindmeld_lfd.tasks.calibration import CalibrationTaskSet
@@ -197,12 +199,14 @@ def fit_mindmeld(store: StudyStore, config: StudyConfig, task_set: CalibrationTa
     directory = Path(directory)
     if (directory / "complete").is_file():
         return MindMeld.load(directory)
+    wall, cpu = time.perf_counter(), time.process_time()
     dataset = calibration_dataset(store, config.study, task_set, config.participants("calibration"))
     model = MindMeld(meld_config(config)).fit(dataset)
+    cost = {"wall_s": round(time.perf_counter() - wall, 3), "cpu_s": round(time.process_time() - cpu, 3)}
     partial = directory.with_name(directory.name + ".partial")
     shutil.rmtree(partial, ignore_errors=True)
     model.save(partial)
-    (partial / "complete").write_text(json.dumps({"participants": len(dataset.participants)}) + "\n")
+    (partial / "complete").write_text(json.dumps({"participants": len(dataset.participants), **cost}) + "\n")
     shutil.rmtree(directory, ignore_errors=True)
     partial.rename(directory)
     return model
@@ -256,10 +260,11 @@ class _KeptDemonstrations(Demonstrations):
 
 def _save_policy(store, config, directory: Path, participant, condition, iteration, policy: Policy) -> None:
     folder = directory / participant / f"{condition}-{iteration}"
-    policy.save(folder)
-    record = PolicyRecord.from_file(participant, condition, iteration, folder / "weights.pt")
-    relative = (folder / "weights.pt").relative_to(directory.parent)
-    store.record_policy(config.study, replace(record, path=str(relative)))
+    with section("store"):
+        policy.save(folder)
+        record = PolicyRecord.from_file(participant, condition, iteration, folder / "weights.pt")
+        relative = (folder / "weights.pt").relative_to(directory.parent)
+        store.record_policy(config.study, replace(record, path=str(relative)))
 
 
 @dataclass
@@ -274,6 +279,8 @@ class StudyContext:
     oracle: object
     model: object | None
     directory: Path
+    shared: dict = field(default_factory=dict)
+    """What one process computes once for all its participants (the oracle's own drive of the scene)."""
 
     def teacher(self, group: str, index: int):
         name = participant_name(group, index)
@@ -294,48 +301,61 @@ def run_calibration_participant(ctx: StudyContext, index: int) -> str:
     name = participant_name("calibration", index)
     _, status = ctx.store.participant(ctx.config.study, name)
     if status != "complete":
-        teacher = ctx.teacher("calibration", index)
-        calibration.run_calibration(ctx.store, ctx.config.study, name, teacher, ctx.task_set, seed=ctx.config.seed)
+        with metering() as meter:
+            teacher = ctx.teacher("calibration", index)
+            with section("calibration"):
+                calibration.run_calibration(
+                    ctx.store, ctx.config.study, name, teacher, ctx.task_set, seed=ctx.config.seed
+                )
+            record_cost(ctx.store, ctx.config.study, name, meter, "calibration")
     return name
 
 
 def run_test_participant(ctx: StudyContext, index: int) -> str:
     """Test participant ``index``: calibration tasks, embedding, initial demonstration, the three conditions in
-    its order, oracle-DAgger; a participant cut off before is redone from the start."""
-    store, config, scene, oracle = ctx.store, ctx.config, ctx.scene, ctx.oracle
-    study, name = config.study, participant_name("test", index)
-    (record, status) = store.participant(study, name)
+    its order, oracle-DAgger; a participant cut off before is redone from the start. Its costs are logged as a
+    ``cost`` event (:mod:`~mindmeld_lfd.study.costs`)."""
+    store, config = ctx.store, ctx.config
+    (record, status) = store.participant(config.study, participant_name("test", index))
     if status == "complete":
-        return name
+        return record.participant
     if ctx.model is None:
         raise ConfigError("the test group needs the trained MIND MELD model (fit_mindmeld first)")
-    store.begin_participant(study, name, reset=status == "in_progress")
+    with metering() as meter:
+        _run_test_participant(ctx, index, record, status, meter)
+    return record.participant
+
+
+def _record(ctx: StudyContext, trial: TrialRecord) -> None:
+    with section("store"):
+        ctx.store.record_trial(ctx.config.study, trial)
+
+
+def _run_test_participant(ctx: StudyContext, index: int, record, status: str, meter) -> None:
+    store, config, scene, oracle = ctx.store, ctx.config, ctx.scene, ctx.oracle
+    study, name = config.study, record.participant
+    with section("store"):
+        store.begin_participant(study, name, reset=status == "in_progress")
     teacher = ctx.teacher("test", index)
     for task in ctx.task_set.tasks:
         started = datetime.now(UTC)
-        labels = calibration.label_task(teacher, task, config.seed)
-        store.record_trial(study, calibration.trial_record(name, task, labels, started, datetime.now(UTC)))
-    person = calibration_dataset(store, study, ctx.task_set, [name], what=f"participant {name}")
-    embedding = ctx.model.embed(person)
-    store.record_embedding(study, EmbeddingRecord(name, "calibration", tuple(np.asarray(embedding.w, float))))
+        with section("calibration"):
+            labels = calibration.label_task(teacher, task, config.seed)
+        _record(ctx, calibration.trial_record(name, task, labels, started, datetime.now(UTC)))
+    with section("store"):
+        person = calibration_dataset(store, study, ctx.task_set, [name], what=f"participant {name}")
+    with section("meld"):
+        embedding = ctx.model.embed(person)
+    with section("store"):
+        store.record_embedding(study, EmbeddingRecord(name, "calibration", tuple(np.asarray(embedding.w, float))))
 
     lconfig, policies = config.learner_config(), ctx.directory / "policies"
     started = datetime.now(UTC)
-    initial, demo = demonstration_transitions(teacher, scene, lconfig, truth=oracle)
-    store.record_trial(
-        study,
-        _trial(
-            name,
-            "demonstration",
-            "none",
-            0,
-            scene.name,
-            demo,
-            started,
-            _ticks(demo, demo.commands, initial.optimal_labels),
-        ),
-    )
-    pi0 = Policy(config.policy_config(index)).fit(initial)
+    with section("rollouts"):
+        initial, demo = demonstration_transitions(teacher, scene, lconfig, truth=oracle)
+    ticks = _ticks(demo, demo.commands, initial.optimal_labels)
+    _record(ctx, _trial(name, "demonstration", "none", 0, scene.name, demo, started, ticks))
+    pi0 = MeteredPolicy(config.policy_config(index)).fit(initial)
     _save_policy(store, config, policies, name, "none", 0, pi0)
 
     for condition in (*record.condition_order, "oracle"):
@@ -349,39 +369,64 @@ def run_test_participant(ctx: StudyContext, index: int) -> str:
             learner = _oracle_learner(ctx, index, name, lconfig)
         for _ in range(config.iterations):
             started = datetime.now(UTC)
-            learner.round()
+            before = meter.totals()[0]
+            with section("rollouts"):
+                learner.round()
+            after = meter.totals()[0]
             n = len(learner.records_)
             run = learner.trajectories_[-1]
-            store.record_trial(study, _trial(name, "evaluation", condition, n, scene.name, run, started, _ticks(run)))
+            meter.rounds.append(
+                {
+                    "condition": condition,
+                    "iteration": n,
+                    "dataset_size": int(len(learner.dataset_)),
+                    "labels_added": int(learner.records_[-1].labels_added),
+                    "round_s": round(sum(after.values()) - sum(before.values()), 4),
+                    **{f"{k}_s": round(after[k] - before[k], 4) for k in ("policy_training", "oracle", "meld")},
+                }
+            )
+            _record(ctx, _trial(name, "evaluation", condition, n, scene.name, run, started, _ticks(run)))
             new = learner.dataset_.select(learner.dataset_.rounds == n)
             if condition == "bc":
                 drive = learner.collector.drive_
                 ticks = _ticks(drive, new.labels, new.optimal_labels)
-                store.record_trial(study, _trial(name, "demonstration", "bc", n, scene.name, drive, started, ticks))
+                _record(ctx, _trial(name, "demonstration", "bc", n, scene.name, drive, started, ticks))
             else:
                 corrected = new.labels if condition == "mindmeld" else None
                 ticks = _ticks(run, new.raw_labels, new.optimal_labels, corrected)
-                store.record_trial(study, _trial(name, "rollout", condition, n, scene.name, run, started, ticks))
+                _record(ctx, _trial(name, "rollout", condition, n, scene.name, run, started, ticks))
         _save_policy(store, config, policies, name, condition, config.iterations, learner.policy)
-    store.mark_complete(study, name)
-    return name
+    record_cost(store, study, name, meter, "test")
+    with section("store"):
+        store.mark_complete(study, name)
+
+
+def _oracle_drive(ctx: StudyContext, lconfig: LearnerConfig) -> CarTrajectory:
+    """The oracle's own drive of the scene: the same for every participant, so driven once per process."""
+    from mindmeld_lfd.expert.closed_loop import oracle_controller
+    from mindmeld_lfd.sim.rollout import rollout
+
+    key = ("oracle_drive", ctx.scene.name, lconfig.time_limit, lconfig.car, lconfig.camera)
+    if key not in ctx.shared:
+        with section("rollouts"):
+            (ctx.shared[key],) = rollout(
+                ctx.scene,
+                oracle_controller(ctx.oracle),
+                car=lconfig.car,
+                camera=lconfig.camera,
+                time_limit=lconfig.time_limit,
+            )
+    return ctx.shared[key]
 
 
 def _oracle_learner(ctx: StudyContext, index: int, name: str, lconfig: LearnerConfig) -> Learner:
     """Oracle-DAgger from the oracle's own drive of the scene (the optimal demonstrator's ``pi_0``)."""
-    from mindmeld_lfd.expert.closed_loop import oracle_controller
-    from mindmeld_lfd.sim.rollout import rollout
-
     started = datetime.now(UTC)
-    (own,) = rollout(
-        ctx.scene, oracle_controller(ctx.oracle), car=lconfig.car, camera=lconfig.camera, time_limit=lconfig.time_limit
-    )
+    own = _oracle_drive(ctx, lconfig)
     initial = Transitions.from_trajectory(own, own.commands, 0, optimal_labels=own.commands)
     ticks = _ticks(own, own.commands, own.commands)
-    ctx.store.record_trial(
-        ctx.config.study, _trial(name, "demonstration", "oracle", 0, ctx.scene.name, own, started, ticks)
-    )
-    policy = Policy(ctx.config.policy_config(index)).fit(initial)
+    _record(ctx, _trial(name, "demonstration", "oracle", 0, ctx.scene.name, own, started, ticks))
+    policy = MeteredPolicy(ctx.config.policy_config(index)).fit(initial)
     return oracle_dagger(ctx.scene, ctx.oracle, policy, initial, lconfig)
 
 

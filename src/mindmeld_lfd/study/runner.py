@@ -1,10 +1,13 @@
-"""The simulated-participant runner: participants fanned out over local processes (joblib/loky), resumable.
+"""The simulated-participant runner: participants fanned out over local processes (joblib/loky) or a Ray
+cluster (``backend="ray"``, the optional ``[ray]`` extra), resumable.
 
 ``run_study(DIR, config, workers=N)`` writes ``DIR/config.json`` and ``DIR/study.db``, the calibration
 task set (``DIR/tasks``, built once), the MIND MELD model (``DIR/meld``) and the saved policies
 (``DIR/policies``). The calibration group runs first, then MIND MELD is trained, then the test group.
 Each participant is one job: a worker opens the store itself and loads the tasks and the model from the
-folder (read-only; nothing is pickled but names and the config). One progress bar counts participants.
+folder (read-only; nothing is pickled but names and the config) and keeps them for every participant it runs: the
+oracle (its labels cached in memory and in ``cache_dir``), the MIND MELD model, the oracle's own drive. One
+progress bar counts participants.
 
 Resume: rerunning with the same config skips every participant already complete in the store and redoes
 the ones cut off (see :mod:`~mindmeld_lfd.study.mindmeld_study`); a different config in the same folder is
@@ -13,6 +16,7 @@ refused. The runner assumes it is the only one running the study in ``DIR``.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 from pathlib import Path
@@ -32,6 +36,7 @@ from mindmeld_lfd.study.mindmeld_study import (
 
 TASKS_DIR = "tasks"
 MELD_DIR = "meld"
+BACKENDS = ("local", "ray")
 
 
 def _write_config(directory: Path, config: StudyConfig) -> None:
@@ -71,11 +76,11 @@ def _task_set(directory: Path, config: StudyConfig, tasks=None, cache_dir=None):
 
 
 @functools.lru_cache(maxsize=2)
-def _context(directory: str, config_json: str, group: str) -> StudyContext:
+def _context(directory: str, config_json: str, group: str, cache_dir: str | None) -> StudyContext:
     """One process's view of the study for one group (cached: a worker runs several participants; the test
     group's view holds the MIND MELD model, which does not exist while the calibration group runs)."""
-    from mindmeld_lfd.expert.oracle import LabelOracle
     from mindmeld_lfd.sim.scene import get_scene
+    from mindmeld_lfd.study.costs import MeteredModel, MeteredOracle
     from mindmeld_lfd.tasks.io import load_task_set
 
     path = Path(directory)
@@ -85,24 +90,32 @@ def _context(directory: str, config_json: str, group: str) -> StudyContext:
     if group == "test":
         from mindmeld_lfd.meld import MindMeld
 
-        model = MindMeld.load(path / MELD_DIR)
+        model = MeteredModel(MindMeld.load(path / MELD_DIR))
     store = StudyStore.open(path / STORE_FILE)
-    return StudyContext(store, config, load_task_set(path / TASKS_DIR), scene, LabelOracle(scene), model, path)
+    oracle = MeteredOracle(scene, cache_dir=cache_dir)
+    return StudyContext(store, config, load_task_set(path / TASKS_DIR), scene, oracle, model, path)
 
 
-def _job(directory: str, config_json: str, group: str, index: int) -> str:
+def _job(directory: str, config_json: str, group: str, index: int, cache_dir: str | None = None) -> str:
     import torch
 
     torch.set_num_threads(1)
-    ctx = _context(directory, config_json, group)
+    ctx = _context(directory, config_json, group, cache_dir)
     if group == "calibration":
         return run_calibration_participant(ctx, index)
     return run_test_participant(ctx, index)
 
 
-def _run_jobs(directory: Path, config: StudyConfig, group: str, indices: list[int], workers: int, bar) -> None:
+def _run_jobs(directory: Path, config: StudyConfig, group: str, indices: list[int], workers: int, bar, **how) -> None:
     config_json = json.dumps(config.to_dict(), sort_keys=True)
-    args = [(str(directory), config_json, group, i) for i in indices]
+    cache_dir = None if how.get("cache_dir") is None else str(how["cache_dir"])
+    args = [(str(directory), config_json, group, i, cache_dir) for i in indices]
+    if how.get("backend") == "ray":
+        from mindmeld_lfd.study.ray_backend import run_ray_jobs
+
+        for _ in run_ray_jobs(_job, args, workers):
+            bar.update(1)
+        return
     if workers == 1 or len(args) <= 1:
         for a in args:
             _job(*a)
@@ -116,18 +129,32 @@ def _run_jobs(directory: Path, config: StudyConfig, group: str, indices: list[in
 
 
 def run_study(
-    directory, config: StudyConfig, workers: int = 1, progress: bool = True, tasks=None, cache_dir=None
+    directory,
+    config: StudyConfig,
+    workers: int = 1,
+    progress: bool = True,
+    tasks=None,
+    cache_dir=None,
+    backend: str = "local",
 ) -> dict:
     """Run (or resume) the study in ``directory``; return the store's status summary at the end.
 
     ``tasks``: the calibration task set (or its folder) on the first run (default: built from
-    ``config.task_seed``, oracle labels cached in ``cache_dir``)."""
+    ``config.task_seed``); ``cache_dir``: the label oracle's cache (default: its own default folder).
+    ``backend``: ``"local"`` (joblib/loky processes, or the calling process when ``workers`` is 1) or
+    ``"ray"`` (tasks on a Ray cluster: the one ``RAY_ADDRESS`` names, else a local one of ``workers`` CPUs)."""
     from tqdm.auto import tqdm
 
     from mindmeld_lfd.store import status_summary
 
     if not (isinstance(workers, int) and workers >= 1):
         raise ConfigError(f"--workers must be an integer >= 1, got {workers!r}")
+    if backend not in BACKENDS:
+        raise ConfigError(f"--backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    if backend == "ray":
+        from mindmeld_lfd.study.ray_backend import require_ray
+
+        require_ray()  # a missing extra fails here, before any work
     if config.teacher_factory is not None:
         from mindmeld_lfd.study.teachers import load_teacher_factory
 
@@ -141,10 +168,15 @@ def run_study(
     participants = store.participants(config.study)
     complete = set(participants.loc[participants["status"] == "complete", "participant"])
     total = config.calibration_participants + config.test_participants
-    with tqdm(total=total, initial=len(complete), desc="participants", unit="p", disable=not progress) as bar:
+    session = contextlib.nullcontext()
+    if backend == "ray":
+        from mindmeld_lfd.study.ray_backend import ray_session
+
+        session = ray_session(workers)  # one Ray start for both groups
+    with session, tqdm(total=total, initial=len(complete), desc="participants", unit="p", disable=not progress) as bar:
         for group in ("calibration", "test"):
             if group == "test":
                 fit_mindmeld(store, config, task_set, directory / MELD_DIR)
             todo = [i for i, p in enumerate(config.participants(group)) if p not in complete]
-            _run_jobs(directory, config, group, todo, workers, bar)
+            _run_jobs(directory, config, group, todo, workers, bar, backend=backend, cache_dir=cache_dir)
     return status_summary(store, config.study)
