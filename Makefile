@@ -5,8 +5,9 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DEV_STAMP := $(VENV)/.installed-dev
 BENCH_STAMP := $(VENV)/.installed-bench
+RAY_STAMP := $(VENV)/.installed-ray
 
-.PHONY: demo demo-quick lint test test-fast bench docs clean
+.PHONY: demo demo-quick lint test test-fast bench docs clean install-ray reproduce
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -23,6 +24,13 @@ $(DEV_STAMP): pyproject.toml $(STAMP)
 $(BENCH_STAMP): pyproject.toml $(STAMP)
 	$(BIN)/pip install --quiet -e '.[bench]'
 	touch $@
+
+# the optional Ray backend of the study runner (CI installs it so its test runs)
+$(RAY_STAMP): pyproject.toml $(STAMP)
+	$(BIN)/pip install --quiet -e '.[ray]'
+	touch $@
+
+install-ray: $(RAY_STAMP)
 
 demo: $(STAMP)
 	$(BIN)/mindmeld-lfd demo --out runs/demo

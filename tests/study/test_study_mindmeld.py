@@ -2,6 +2,7 @@
 
 import hashlib
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -182,3 +183,79 @@ def test_status_and_export_commands_read_the_study_folder(study, tmp_path, capsy
         trials.columns
     )
     assert len(pd.read_parquet(tmp_path / "export" / "participants.parquet")) == 6
+
+
+@pytest.mark.slow
+def test_every_participant_logs_its_cost_breakdown(study, capsys):
+    from mindmeld_lfd.study.costs import SECTIONS, participant_costs
+
+    root, config, store = study
+    frame = participant_costs(store.events(config.study)).set_index("participant")
+    assert sorted(frame.index) == ["c001", "c002", "c003", "c004", "t001", "t002"]
+    wall = frame[[f"wall_{s}" for s in SECTIONS]]
+    assert (wall.sum(axis=1) - frame["total_wall"]).abs().max() < 1e-3  # the sections add up to the total
+    for p in ("t001", "t002"):
+        row = frame.loc[p]
+        # the test group trains policies, asks the oracle, drives, embeds / corrects and writes the store
+        for s in ("policy_training", "oracle", "rollouts", "meld", "store", "calibration"):
+            assert row[f"wall_{s}"] > 0 and row[f"cpu_{s}"] > 0, (p, s)
+    calibration = frame[frame["group"] == "calibration"]
+    assert (calibration["wall_calibration"] > 0).all() and (calibration["wall_policy_training"] == 0).all()
+    events = store.events(config.study)
+    payload = json.loads(events[(events["kind"] == "cost") & (events["participant"] == "t001")]["payload"].iloc[-1])
+    rounds = payload["rounds"]
+    assert sorted((r["condition"], r["iteration"]) for r in rounds) == sorted(
+        (c, n) for c in ("bc", "dagger", "mindmeld", "oracle") for n in (1, 2)
+    )
+    for condition in ("bc", "dagger", "mindmeld", "oracle"):
+        first, second = (r for r in rounds if r["condition"] == condition)
+        assert second["dataset_size"] == first["dataset_size"] + second["labels_added"]
+    assert sum(r["policy_training_s"] for r in rounds) < payload["wall_s"]["policy_training"]  # + pi_0's fits
+    assert all(r["meld_s"] > 0 for r in rounds if r["condition"] == "mindmeld")
+    assert all(r["meld_s"] == 0 for r in rounds if r["condition"] != "mindmeld")
+    # summary --json and status carry the means per group, and MIND MELD's training time
+    assert main(["study", "summary", str(root / "out"), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)["costs"]
+    assert summary["groups"]["test"]["participants"] == 2
+    assert summary["groups"]["test"]["wall_s"]["policy_training"] == pytest.approx(
+        frame.loc[["t001", "t002"], "wall_policy_training"].mean(), abs=1e-3
+    )
+    assert summary["meld_fit"]["wall_s"] > 0 and summary["meld_fit"]["cpu_s"] > 0
+    assert main(["study", "status", str(root / "out")]) == 0
+    assert json.loads(capsys.readouterr().out)["costs"] == summary
+    assert main(["study", "summary", str(root / "out")]) == 0
+    assert "policy_training" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_the_ray_backend_gives_the_local_backends_results(study, tmp_path):
+    pytest.importorskip("ray", reason="the [ray] extra is not installed (pip install 'mindmeld-lfd[ray]')")
+    root, config, store = study
+    (tmp_path / "factory.py").write_text(FACTORY)
+    ray_config = tiny_config(teacher_factory=f"{tmp_path / 'factory.py'}:make")
+    run_study(tmp_path / "out", ray_config, workers=2, progress=False, tasks=root / "out" / "tasks", backend="ray")
+    other = StudyStore.open(tmp_path / "out" / "study.db")
+    key = ["participant", "kind", "condition", "iteration", "task"]
+    columns = [*key, "goal_reached", "collided", "final_distance", "steps"]
+    local = store.trials(config.study)[columns].sort_values(key).reset_index(drop=True)
+    remote = other.trials(config.study)[columns].sort_values(key).reset_index(drop=True)
+    assert len(remote) == 132
+    assert local.equals(remote)
+    ticks = ["participant", "condition", "iteration", "tick", "label", "optimal", "corrected"]
+    a = store.ticks(config.study, kind="rollout")[ticks].sort_values(ticks[:4]).reset_index(drop=True)
+    b = other.ticks(config.study, kind="rollout")[ticks].sort_values(ticks[:4]).reset_index(drop=True)
+    assert a.equals(b)
+    # the Ray workers ran the test participants (processes other than this one) and logged their costs
+    events = other.events(config.study)
+    pids = {json.loads(p)["pid"] for p in events[events["kind"] == "cost"]["payload"]}
+    assert len(pids) >= 1 and os.getpid() not in pids
+
+
+def test_backend_ray_without_ray_is_one_line_and_status_2(tmp_path, capsys, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    code = main(["simulate", "mindmeld-study", "--out", str(tmp_path / "o"), "--backend", "ray"])
+    assert code == 2
+    assert "pip install 'mindmeld-lfd[ray]'" in capsys.readouterr().err
+    assert not (tmp_path / "o" / "study.db").exists()
