@@ -8,7 +8,10 @@
 5. ``meld``: MIND MELD is meta-trained on the calibration teachers (practice
    tasks left out), the test teachers are embedded from the first half of their
    tasks, and labels are corrected and scored on the other half.
-6. ``runs/demo/report.md`` with the figures and the numbers, and ``config.json``.
+6. ``study``: a small simulated MIND MELD study (:mod:`mindmeld_lfd.study.demo_study`): a few test
+   participants x BC / DAgger / MIND MELD-DAgger for a few iterations; P(goal) and final distance
+   per iteration per condition.
+7. ``runs/demo/report.md`` with the figures and the numbers, and ``config.json``.
 
 Everything here is simulated: the "people" are synthetic teachers whose styles
 are drawn from documented distributions (:mod:`mindmeld_lfd.teachers.style_model`).
@@ -25,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.study.demo_study import DemoStudy
 
 
 @dataclass(frozen=True)
@@ -39,10 +43,19 @@ class DemoConfig:
     scene: str = "calibration_2"
     """Scene of the scripted drive."""
     quick: bool = False
+    study: DemoStudy | None = DemoStudy()
+    """The small simulated MIND MELD study (None: left out)."""
 
     @classmethod
     def quick_config(cls, seed: int = 0) -> DemoConfig:
-        return cls(seed=seed, calibration_participants=16, test_participants=8, max_epochs=25, quick=True)
+        return cls(
+            seed=seed,
+            calibration_participants=16,
+            test_participants=8,
+            max_epochs=25,
+            quick=True,
+            study=DemoStudy(test_participants=3, iterations=2),
+        )
 
     def __post_init__(self) -> None:
         if self.calibration_participants < 4:
@@ -120,11 +133,11 @@ def run_demo(config: DemoConfig, out_dir="runs/demo", cache_dir=None) -> dict:
     timings: dict[str, float] = {}
     started = time.perf_counter()
 
-    _say(f"[1/5] sim: scripted drive through {config.scene}")
+    _say(f"[1/6] sim: scripted drive through {config.scene}")
     drive = _scripted_drive(config, out)
     timings["sim"] = time.perf_counter() - started
 
-    _say("[2/5] tasks: 16 calibration rollouts with RRT* + MPC optimal labels (cached after the first run)")
+    _say("[2/6] tasks: 16 calibration rollouts with RRT* + MPC optimal labels (cached after the first run)")
     t = time.perf_counter()
     task_set = build_task_set(CalibrationConfig(seed=config.seed), cache_dir=cache_dir)
     write_task_set(task_set, out / "tasks")
@@ -133,7 +146,7 @@ def run_demo(config: DemoConfig, out_dir="runs/demo", cache_dir=None) -> dict:
     timings["tasks"] = time.perf_counter() - t
 
     _say(
-        f"[3/5] teachers: {config.calibration_participants} calibration + {config.test_participants} "
+        f"[3/6] teachers: {config.calibration_participants} calibration + {config.test_participants} "
         f"test synthetic teachers label the tasks"
     )
     t = time.perf_counter()
@@ -150,7 +163,7 @@ def run_demo(config: DemoConfig, out_dir="runs/demo", cache_dir=None) -> dict:
     plot_teachers(cal_frame, cal_styles, out / "teachers.png")
     timings["teachers"] = time.perf_counter() - t
 
-    _say("[4/5] style: DTW over/under-correction and delay of every teacher")
+    _say("[4/6] style: DTW over/under-correction and delay of every teacher")
     t = time.perf_counter()
     measured = measure_dataset(from_frame(pd.concat([cal_frame, test_frame], ignore_index=True), "all teachers"))
     measured.to_parquet(out / "style_measures.parquet", index=False)
@@ -165,7 +178,7 @@ def run_demo(config: DemoConfig, out_dir="runs/demo", cache_dir=None) -> dict:
     }
     timings["style"] = time.perf_counter() - t
 
-    _say("[5/5] meld: meta-train MIND MELD, embed the test teachers, correct and score their labels")
+    _say("[5/6] meld: meta-train MIND MELD, embed the test teachers, correct and score their labels")
     t = time.perf_counter()
     training_tasks = [name for name in calibration.tasks() if name not in practice]
     train = calibration.subset(tasks=training_tasks)
@@ -183,6 +196,19 @@ def run_demo(config: DemoConfig, out_dir="runs/demo", cache_dir=None) -> dict:
     meld = evaluate_population(model, train, test.subset(tasks=training_tasks), styles=styles)
     written = write_meld_report(meld, out, styles=styles)
     timings["meld_evaluate"] = time.perf_counter() - t
+
+    study = None
+    if config.study is not None:
+        from mindmeld_lfd.study.demo_study import run_demo_study
+
+        spec = config.study
+        _say(
+            f"[6/6] study: a small simulated MIND MELD study, {spec.calibration_participants} + "
+            f"{spec.test_participants} participants, {spec.iterations} iterations per condition"
+        )
+        t = time.perf_counter()
+        study = run_demo_study(spec, out, config.seed, out / "tasks", cache_dir=cache_dir)
+        timings["study"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - started
 
     summary = {
@@ -205,6 +231,7 @@ def run_demo(config: DemoConfig, out_dir="runs/demo", cache_dir=None) -> dict:
             "embedding_vs_true_style_held_out": meld.style_held_out.to_dict(orient="records"),
             "embedding_vs_dtw_style_training": meld.dtw_in_sample.to_dict(orient="records"),
         },
+        "study": study,
         "timings_s": {k: round(v, 2) for k, v in timings.items()},
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
@@ -214,6 +241,7 @@ def run_demo(config: DemoConfig, out_dir="runs/demo", cache_dir=None) -> dict:
 
 def _report(summary: dict, meld, figure_name: str, by_style_name: str) -> str:
     from mindmeld_lfd.meld.report import report_markdown
+    from mindmeld_lfd.study.demo_study import report_section
 
     config, timings = summary["config"], summary["timings_s"]
     per_person = meld.held_out.participants.sort_values("participant")
@@ -263,6 +291,7 @@ def _report(summary: dict, meld, figure_name: str, by_style_name: str) -> str:
         "",
         *table,
         "",
+        *(report_section(summary["study"]) if summary.get("study") else []),
         "## Time",
         ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()),
         "",
