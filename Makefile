@@ -35,6 +35,18 @@ install-ray: $(RAY_STAMP)
 demo: $(STAMP)
 	$(BIN)/mindmeld-lfd demo --out runs/demo
 
+# The simulated MIND MELD study at paper scale (76 + 42 participants, 12 iterations, test_1, seed 0) and its
+# report; resumable (rerun continues a cut-off run); prints the time. docs/study.md has what it costs.
+REPRODUCE ?= runs/reproduce
+WORKERS ?= 2
+reproduce: $(STAMP)
+	@start=$$(date +%s); \
+	$(BIN)/mindmeld-lfd simulate mindmeld-study --out $(REPRODUCE)/study --participants 76,42 --iterations 12 \
+		--scene test_1 --seed 0 --workers $(WORKERS) && \
+	$(BIN)/mindmeld-lfd study summary $(REPRODUCE)/study && \
+	$(BIN)/mindmeld-lfd report $(REPRODUCE)/study --out $(REPRODUCE)/report && \
+	echo "make reproduce: $$(( $$(date +%s) - start )) s; report in $(REPRODUCE)/report/report.md"
+
 demo-quick: $(STAMP)
 	$(BIN)/mindmeld-lfd demo --quick --out runs/demo
 

@@ -38,6 +38,8 @@ from mindmeld_lfd.study.mindmeld_study import StudyConfig
 
 LIGHT = {"policy_epochs": 3, "policy_min_updates": 60}
 """The light policy training of the linearity runs (the default is 30 epochs, >= 600 Adam steps)."""
+PAIRS = (("a", "local"), ("a", "ray"), ("b", "ray"), ("b", "local"))
+"""The Ray comparison's runs, in order (ABBA)."""
 PAPER = {"calibration": 76, "test": 42, "iterations": 12, "meld_epochs": 50}
 
 
@@ -137,6 +139,20 @@ def extrapolate(probe: dict, runs: dict, workers: int, kind: str = "cpu") -> dic
     }
 
 
+def _ray_pairs(root: Path, n: int, args) -> list[dict] | None:
+    """Local, ray, ray, local back to back (a load that drifts weighs on both alike); None without Ray."""
+    import importlib.util
+
+    if importlib.util.find_spec("ray") is None:
+        print("ray not installed: the Ray runs are skipped")
+        return None
+    pairs = []
+    for ab, backend in PAIRS:
+        pairs.append(_run(root / f"{backend}-{n}-{ab}", args.calibration, n, args, backend=backend))
+        print(f"{backend}, {n} test participants: {pairs[-1]['wall']:.1f} s", flush=True)
+    return pairs
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="6,12,24", help="test participants of the linearity runs")
@@ -144,7 +160,8 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, default=2)
     parser.add_argument("--meld-epochs", type=int, default=5)
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--no-ray", action="store_true", help="skip the Ray run")
+    parser.add_argument("--no-ray", action="store_true", help="skip the Ray runs")
+    parser.add_argument("--only-ray", action="store_true", help="only the Ray comparison's runs (then the report)")
     parser.add_argument("--out", default=None, help="folder for the runs (default: a temporary one)")
     parser.add_argument("--report-only", action="store_true", help="re-read the runs in --out, run nothing")
     args = parser.parse_args()
@@ -159,25 +176,22 @@ def main() -> None:
     if not (args.tasks / "tasks.json").exists():
         write_task_set(build_task_set(CalibrationConfig(seed=0)), args.tasks)
     runs = {}
-    if args.report_only:
-        ray = _reread(root / f"ray-{sizes[0]}") if (root / f"ray-{sizes[0]}").is_dir() else None
+    if args.only_ray:
+        _ray_pairs(root, sizes[0], args)
+    if args.report_only or args.only_ray:
+        names = [f"{b}-{sizes[0]}-{ab}" for ab, b in PAIRS]
+        ray = [_reread(root / n) for n in names] if all((root / n).is_dir() for n in names) else None
         probe = _reread(root / "probe")
         probe["calibration_people"], probe["meld_epochs"] = 4, args.meld_epochs
         runs = {n: _reread(root / f"local-{n}") for n in sizes}
-        print(_report(args, sizes, runs, ray, probe, os.getloadavg(), os.getloadavg()))
+        body = _report(args, sizes, runs, ray, probe, load_before, os.getloadavg())
+        print(body)
+        record("study", "Simulated MIND MELD study at scale (issue 11 / 12)", "python -m bench.bench_study", body)
         return
     for n in sizes:
         runs[n] = _run(root / f"local-{n}", args.calibration, n, args)
         print(f"{n} test participants: {runs[n]['wall']:.1f} s", flush=True)
-    ray = None
-    if not args.no_ray:
-        import importlib.util
-
-        if importlib.util.find_spec("ray") is None:
-            print("ray not installed: the Ray run is skipped")
-        else:
-            ray = _run(root / f"ray-{sizes[0]}", args.calibration, sizes[0], args, backend="ray")
-            print(f"ray, {sizes[0]} test participants: {ray['wall']:.1f} s", flush=True)
+    ray = None if args.no_ray else _ray_pairs(root, sizes[0], args)
     probe = _run(root / "probe", 4, 1, args, training={}, workers=1)
     probe["calibration_people"], probe["meld_epochs"] = 4, args.meld_epochs
     load_after = os.getloadavg()
@@ -194,6 +208,44 @@ def _breakdown(costs: pd.DataFrame) -> list[str]:
         wall, cpu = test[f"wall_{s}"].mean(), test[f"cpu_{s}"].mean()
         lines.append(f"| {s} | {wall:.2f} | {cpu:.2f} | {wall / total:.0%} |")
     lines.append(f"| **total** | {total:.2f} | {test['total_cpu'].mean():.2f} | |")
+    return lines
+
+
+def _efficiency(run: dict, workers: int) -> float:
+    """The test phase's wall over its participants' wall divided among the workers (1 = no orchestration cost)."""
+    test = run["costs"][run["costs"]["group"] == "test"]
+    return run["phases"]["test"] / (test["total_wall"].sum() / workers)
+
+
+def _ray_lines(args, n: int, pairs: list[dict]) -> list[str]:
+    backends = [b for _, b in PAIRS]
+    lines = [
+        f"**Ray vs local** ({n} test participants, {args.workers} workers / CPUs, one machine; runs back to back in "
+        "the order local, ray, ray, local):",
+        "",
+        "| backend | run wall s | start-up + setup s | test phase wall s | test phase / (participants' wall / workers) "
+        "| CPU s per test participant |",
+        "|---|---|---|---|---|---|",
+    ]
+    for backend, r in zip(backends, pairs, strict=True):
+        test = r["costs"][r["costs"]["group"] == "test"]
+        setup = r["wall"] - r["phases"]["calibration"] - r["meld_fit"]["wall_s"] - r["phases"]["test"]
+        lines.append(
+            f"| {backend} | {r['wall']:.1f} | {setup:.1f} | {r['phases']['test']:.1f} | "
+            f"{_efficiency(r, args.workers):.3f} | {test['total_cpu'].mean():.2f} |"
+        )
+    mean = {b: np.mean([r["wall"] for bb, r in zip(backends, pairs, strict=True) if bb == b]) for b in ("local", "ray")}
+    eff = {
+        b: np.mean([_efficiency(r, args.workers) for bb, r in zip(backends, pairs, strict=True) if bb == b])
+        for b in ("local", "ray")
+    }
+    lines += [
+        "",
+        f"Run wall, mean of two: ray {mean['ray']:.1f} s vs local {mean['local']:.1f} s "
+        f"({mean['ray'] / mean['local'] - 1:+.0%}); the test phase's orchestration factor ray {eff['ray']:.3f} vs "
+        f"local {eff['local']:.3f} ({eff['ray'] / eff['local'] - 1:+.1%}; this ratio is measured within each run, "
+        "so the machine's load weighs less on it than on the walls).",
+    ]
     return lines
 
 
@@ -238,14 +290,7 @@ def _report(args, sizes, runs, ray, probe, load_before, load_after) -> str:
         *_breakdown(runs[sizes[-1]]["costs"]),
     ]
     if ray is not None:
-        local = runs[sizes[0]]
-        lines += [
-            "",
-            f"**Ray vs local** ({sizes[0]} test participants, {args.workers} workers / CPUs, one machine): run wall "
-            f"ray {ray['wall']:.1f} s vs local {local['wall']:.1f} s ({ray['wall'] / local['wall'] - 1:+.0%}); "
-            f"test phase {ray['phases']['test']:.1f} vs {local['phases']['test']:.1f} s "
-            f"({ray['phases']['test'] / local['phases']['test'] - 1:+.0%}).",
-        ]
+        lines += ["", *_ray_lines(args, sizes[0], ray)]
     e = extrapolate(probe, runs[sizes[-1]], args.workers, "cpu")
     w = extrapolate(probe, runs[sizes[-1]], args.workers, "wall")
     test = probe["costs"][probe["costs"]["group"] == "test"].iloc[0]
