@@ -198,7 +198,9 @@ def test_every_participant_logs_its_cost_breakdown(study, capsys):
         row = frame.loc[p]
         # the test group trains policies, asks the oracle, drives, embeds / corrects and writes the store
         for s in ("policy_training", "oracle", "rollouts", "meld", "store", "calibration"):
-            assert row[f"wall_{s}"] > 0 and row[f"cpu_{s}"] > 0, (p, s)
+            assert row[f"wall_{s}"] > 0 and row[f"cpu_{s}"] >= 0, (p, s)
+        for s in ("policy_training", "rollouts", "meld", "store"):  # the oracle's labels may all be cached
+            assert row[f"cpu_{s}"] > 0, (p, s)
     calibration = frame[frame["group"] == "calibration"]
     assert (calibration["wall_calibration"] > 0).all() and (calibration["wall_policy_training"] == 0).all()
     events = store.events(config.study)

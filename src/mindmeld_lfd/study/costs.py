@@ -73,10 +73,10 @@ class CostMeter:
         wall, cpu = self.totals()
         return {
             "group": group,
-            "wall_s": {k: round(v, 4) for k, v in wall.items()},
-            "cpu_s": {k: round(v, 4) for k, v in cpu.items()},
-            "total_wall_s": round(sum(wall.values()), 4),
-            "total_cpu_s": round(sum(cpu.values()), 4),
+            "wall_s": {k: round(v, 6) for k, v in wall.items()},
+            "cpu_s": {k: round(v, 6) for k, v in cpu.items()},
+            "total_wall_s": round(sum(wall.values()), 6),
+            "total_cpu_s": round(sum(cpu.values()), 6),
             "rounds": self.rounds,
             "pid": os.getpid(),
         }
