@@ -5,8 +5,9 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DEV_STAMP := $(VENV)/.installed-dev
 BENCH_STAMP := $(VENV)/.installed-bench
+RAY_STAMP := $(VENV)/.installed-ray
 
-.PHONY: demo demo-quick lint test test-fast bench docs clean
+.PHONY: demo demo-quick lint test test-fast bench docs clean install-ray reproduce
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -24,8 +25,27 @@ $(BENCH_STAMP): pyproject.toml $(STAMP)
 	$(BIN)/pip install --quiet -e '.[bench]'
 	touch $@
 
+# the optional Ray backend of the study runner (CI installs it so its test runs)
+$(RAY_STAMP): pyproject.toml $(STAMP)
+	$(BIN)/pip install --quiet -e '.[ray]'
+	touch $@
+
+install-ray: $(RAY_STAMP)
+
 demo: $(STAMP)
 	$(BIN)/mindmeld-lfd demo --out runs/demo
+
+# The simulated MIND MELD study at paper scale (76 + 42 participants, 12 iterations, test_1, seed 0) and its
+# report; resumable (rerun continues a cut-off run); prints the time. docs/study.md has what it costs.
+REPRODUCE ?= runs/reproduce
+WORKERS ?= 2
+reproduce: $(STAMP)
+	@start=$$(date +%s); \
+	$(BIN)/mindmeld-lfd simulate mindmeld-study --out $(REPRODUCE)/study --participants 76,42 --iterations 12 \
+		--scene test_1 --seed 0 --workers $(WORKERS) && \
+	$(BIN)/mindmeld-lfd study summary $(REPRODUCE)/study && \
+	$(BIN)/mindmeld-lfd report $(REPRODUCE)/study --out $(REPRODUCE)/report && \
+	echo "make reproduce: $$(( $$(date +%s) - start )) s; report in $(REPRODUCE)/report/report.md"
 
 demo-quick: $(STAMP)
 	$(BIN)/mindmeld-lfd demo --quick --out runs/demo
