@@ -1,11 +1,13 @@
-"""MIND MELD benchmarks (issue 5).
+"""MIND MELD benchmarks (issues 5 and 15).
 
 ``--toy``: the original authors' toy experiment (40 synthetic subjects): train on
-``toy_train``, evaluate on ``toy_test`` (same subjects, new trajectories, so the
-learned embeddings are used), scored on window centres like the authors; beside
-the original implementation's 0.964 after 265 epochs in 1,385 s (pretrained 0.920).
-Each seed runs twice: with the toy-specific options in ``TOY_OPTIONS`` and with the package
-defaults (``MindMeldConfig()``, nothing overridden: what ``mindmeld-lfd train`` gives a user).
+``toy_train`` with the package defaults (``MindMeldConfig()``, what ``mindmeld-lfd train``
+gives a user), evaluate on ``toy_test`` (same subjects, new trajectories, so the learned
+embeddings are used), scored on window centres like the authors; beside the original
+(``--peer DIR``, run as a separate process in the same run with the same threads,
+:mod:`bench.meld_peer`), as a time-to-quality ratio. ``--toy-options`` adds the
+toy-specific ``TOY_OPTIONS`` per seed. ``--full-peer``: the original trained to 0.964 once,
+for its epochs to quality (about 20 minutes idle).
 
 ``--population``: a simulated population (issue 4's default style distribution:
 noise, lag, dead-band included), 76 training and 42 held-out participants on the
@@ -23,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -32,6 +35,18 @@ import numpy as np
 import pandas as pd
 
 from bench._record import record
+from bench.meld_peer import (
+    DEFAULT_PEER,
+    FULL_RUN,
+    TARGET,
+    full_run,
+    load_full_run,
+    pace,
+    peer_script,
+    read_log,
+    run_peer,
+    save_full_run,
+)
 from mindmeld_lfd.meld.baseline import personal_linear_baseline
 
 TOY = Path(__file__).resolve().parents[2] / "shared" / "data" / "toy_mindmeld"
@@ -51,19 +66,13 @@ TOY_OPTIONS = {
     "min_window_passes": 0,
     "style_coupling": "mlp",
 }
-ORIGINAL = {
-    "mae_reduction": 0.964,
-    "percent_better": 0.641,
-    "epochs": 265,
-    "seconds": 1385.0,
-    "pretrained_mae_reduction": 0.920,
-    "pretrained_percent_better": 0.545,
-}
+ORIGINAL_PRETRAINED = {"mae_reduction": 0.920, "percent_better": 0.545}
+"""The authors' shipped pretrained toy model, as they report it (not rerun here)."""
 
 
 def toy_run(seed: int, options: dict | None = None) -> dict:
     """Train on ``toy_train`` with ``options`` (default ``TOY_OPTIONS``; ``{}`` = the package defaults) and
-    training seed ``seed``; score ``toy_test``."""
+    training seed ``seed``; score ``toy_test``. ``seconds`` is the fit's wall time, ``cpu`` its CPU time."""
     from mindmeld_lfd.meld import MindMeld, MindMeldConfig
     from mindmeld_lfd.meld.evaluate import label_improvement, percent_better
     from mindmeld_lfd.meld.windows import make_windows
@@ -72,9 +81,9 @@ def toy_run(seed: int, options: dict | None = None) -> dict:
     train = read_dataset(TOY / "toy_train.parquet")
     test = read_dataset(TOY / "toy_test.parquet")
     config = MindMeldConfig(seed=seed, progress=False, **(TOY_OPTIONS if options is None else options))
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
     model = MindMeld(config).fit(train)
-    seconds = time.perf_counter() - started
+    seconds, cpu = time.perf_counter() - started, time.process_time() - cpu
     windows = make_windows(test, config.half_width)
     corrected = model.correct_windows(windows, np.stack([model.embeddings_[p] for p in windows.participant]))
     # the authors scored windows l..l+9 at their centre l+5: steps 5 .. len-6 of each trial
@@ -86,8 +95,10 @@ def toy_run(seed: int, options: dict | None = None) -> dict:
         "coupling": model.coupling_,
         "selection": None if model.selection_ is None else model.selection_.describe(),
         "seconds": seconds,
+        "cpu": cpu,
         "epochs": model.history_.epochs,
         "best_epoch": model.history_.best_epoch,
+        "batch_size": model.schedule_["batch_size"],
         "mae": label_improvement(windows.centre[centre], corrected[centre], windows.truth[centre]).improvement_mae,
         "percent_better": percent_better(windows.centre[centre], corrected[centre], windows.truth[centre]),
         "every_mae": every.improvement_mae,
@@ -99,7 +110,7 @@ def toy_run(seed: int, options: dict | None = None) -> dict:
 def _toy_rows(runs: list[dict], what: str) -> list[str]:
     lines = [
         f"| mindmeld-lfd ({what}, training seed {r['seed']}; {r['coupling']} coupling) | {r['mae']:.3f} | "
-        f"{r['percent_better']:.3f} | {r['epochs']} (best {r['best_epoch']}) | {r['seconds']:.0f} s |"
+        f"{r['percent_better']:.3f} | {r['epochs']} (best {r['best_epoch']}) | {r['seconds']:.1f} s | {r['cpu']:.1f} s |"
         for r in runs
     ]
     if len(runs) > 1:
@@ -107,53 +118,116 @@ def _toy_rows(runs: list[dict], what: str) -> list[str]:
             f"| **mindmeld-lfd ({what}), median of {len(runs)} seeds** | "
             f"**{statistics.median(r['mae'] for r in runs):.3f}** | "
             f"{statistics.median(r['percent_better'] for r in runs):.3f} | | "
-            f"**{statistics.median(r['seconds'] for r in runs):.0f} s** |"
+            f"**{statistics.median(r['seconds'] for r in runs):.1f} s** | "
+            f"**{statistics.median(r['cpu'] for r in runs):.1f} s** |"
         )
     return lines
 
 
-def bench_toy(seeds: list[int]) -> str:
-    """Per training seed one row with ``TOY_OPTIONS`` and one with the package defaults (``MindMeldConfig()``,
-    nothing overridden, as ``mindmeld-lfd train`` uses), and their medians (the targets are checked on them)."""
-    runs = {"toy options": [], "defaults": []}
+def bench_toy(seeds: list[int], peer: Path, threads: int, peer_epochs: int, toy_options: bool) -> str:
+    """The package defaults (``MindMeldConfig()``, nothing overridden but the thread count, as ``mindmeld-lfd
+    train`` uses) per training seed, beside the original run in the same process tree with the same threads:
+    its cost per epoch measured now (``peer_epochs`` epochs before and after our fits), times the epochs it
+    needs to reach 0.964 (from ``--full-peer``); with ``toy_options`` also ``TOY_OPTIONS`` per seed."""
+    peer_script(peer)  # a missing peer is said before anything runs
+    full = load_full_run()
+    if full.epochs_to_target is None:
+        raise SystemExit(f"bench_meld: the recorded full run of the original never reached {full.target}")
+    load_start = os.getloadavg()
+    before = run_peer(peer, peer_epochs, threads)
+    runs = {"defaults": []}
+    if toy_options:
+        runs["toy options"] = []
+    from mindmeld_lfd.meld import MindMeldConfig
+
+    threads_option = {} if threads == MindMeldConfig().num_threads else {"num_threads": threads}
     for seed in seeds:
-        for what, options in (("toy options", None), ("defaults", {})):
-            runs[what].append(toy_run(seed, options))
-            print(json.dumps(runs[what][-1]), flush=True)
+        runs["defaults"].append(toy_run(seed, dict(threads_option)))
+        print(json.dumps(runs["defaults"][-1]), flush=True)
+        if toy_options:
+            runs["toy options"].append(toy_run(seed, {**TOY_OPTIONS, **threads_option}))
+            print(json.dumps(runs["toy options"][-1]), flush=True)
+    after = run_peer(peer, peer_epochs, threads)
+    load_end = os.getloadavg()
+    now = pace([before, after])
+    peer_seconds = full.epochs_to_target * now.seconds
+    peer_cpu = None if now.cpu is None else full.epochs_to_target * now.cpu
     lines = [
-        "| implementation | test MAE reduction (window centres) | PERCENT Better | epochs | training time |",
-        "|---|---|---|---|---|",
+        "| implementation | test MAE reduction (window centres) | PERCENT Better | epochs | time to quality (wall) "
+        "| (CPU) |",
+        "|---|---|---|---|---|---|",
     ]
     for what, done in runs.items():
         lines += _toy_rows(done, what)
+    peer_last = after[-1]
     lines += [
-        f"| original (authors' code, same CPU class) | {ORIGINAL['mae_reduction']:.3f} | "
-        f"{ORIGINAL['percent_better']:.3f} | {ORIGINAL['epochs']} | {ORIGINAL['seconds']:.0f} s |",
-        f"| original, shipped pretrained model | {ORIGINAL['pretrained_mae_reduction']:.3f} | "
-        f"{ORIGINAL['pretrained_percent_better']:.3f} | - | - |",
+        f"| original (authors' code, this run: {now.epochs} epochs measured, {now.seconds:.2f} s / epoch wall, "
+        + (f"{now.cpu:.2f} s CPU" if now.cpu is not None else "CPU unknown")
+        + f"; x {full.epochs_to_target} epochs to {full.target} from the full run of {full.date}) | "
+        f"{full.final_mae_reduction:.3f} | | {full.epochs_to_target} | {peer_seconds:.0f} s | "
+        + (f"{peer_cpu:.0f} s |" if peer_cpu is not None else "- |"),
+        f"| original, shipped pretrained model (authors' figure) | {ORIGINAL_PRETRAINED['mae_reduction']:.3f} | "
+        f"{ORIGINAL_PRETRAINED['percent_better']:.3f} | - | - | - |",
+        "",
+        f"Same run, same machine, {threads} torch thread(s) on both sides; load average (1/5/15 min) "
+        f"{'/'.join(f'{v:.1f}' for v in load_start)} at the start, {'/'.join(f'{v:.1f}' for v in load_end)} at "
+        f"the end. The original's time to quality = its epochs to {full.target} in the full run x its cost per "
+        f"epoch measured in this run ({peer_epochs} epochs before our fits and {peer_epochs} after; its test MAE "
+        f"reduction after {peer_last.epoch} epochs: {peer_last.mae_reduction:.3f}); ours = the whole fit (pilot, "
+        "training to early stopping, embedding refinement) with the quality it ended at. CPU figures hold better "
+        "than wall figures on a loaded machine.",
         "",
     ]
     for what, done in runs.items():
         mae = statistics.median(r["mae"] for r in done)
-        seconds = statistics.median(r["seconds"] for r in done)
-        mae_ok, time_ok = mae >= ORIGINAL["mae_reduction"], seconds < ORIGINAL["seconds"] / 10
+        wall = peer_seconds / statistics.median(r["seconds"] for r in done)
+        cpu = None if peer_cpu is None else peer_cpu / statistics.median(r["cpu"] for r in done)
+        worst = min(r["mae"] for r in done)
         lines += [
-            f"**{what}**: all test steps (edges included), per seed: "
+            f"**{what}**: time-to-quality ratio (original / ours, medians): **{wall:.1f}x** wall"
+            + (f", **{cpu:.1f}x** CPU" if cpu is not None else "")
+            + f"; median test MAE reduction {mae:.3f} (target >= {TARGET}: {'met' if mae >= TARGET else 'NOT met'}),"
+            f" lowest seed {worst:.3f} (target >= 0.955: {'met' if worst >= 0.955 else 'NOT met'}); ratio target "
+            f">= 15x (goal 25x): {'met' if min(wall, cpu or wall) >= 15 else 'NOT met'} on "
+            + ("the lower of wall and CPU." if cpu is not None else "wall time."),
+            "All test steps (edges included), per seed: "
             + "; ".join(
-                f"seed {r['seed']}: MAE reduction {r['every_mae']:.3f}, MSE reduction {r['every_mse']:.3f}"
+                f"seed {r['seed']}: MAE reduction {r['every_mae']:.3f}, MSE reduction {r['every_mse']:.3f}, "
+                f"batch {r['batch_size']}"
                 for r in done
             )
-            + f" ({done[0]['every_n']} steps). Training speed-up vs the original (median time): "
-            f"{ORIGINAL['seconds'] / seconds:.1f}x. Targets on the median (>= {ORIGINAL['mae_reduction']} and "
-            f"< {ORIGINAL['seconds'] / 10} s): **{'met' if mae_ok and time_ok else 'NOT met'}** (MAE "
-            f"{'ok' if mae_ok else 'short'}, time {'ok' if time_ok else 'over'}).",
+            + f" ({done[0]['every_n']} steps).",
         ]
         selections = [f"seed {r['seed']}: {r['selection']}" for r in done if r["selection"]]
         if selections:
             lines.append("Coupling chosen by the defaults (`style_coupling='auto'`): " + "; ".join(selections) + ".")
         lines.append("")
-    lines.append(f"Toy options (the rest are the defaults): `{TOY_OPTIONS}`; defaults: `MindMeldConfig()`.")
+    if toy_options:
+        lines.append(f"Toy options (the rest are the defaults): `{TOY_OPTIONS}`.")
+    lines.append("Defaults: `MindMeldConfig()`" + (f" with `num_threads={threads}`." if threads_option else "."))
     return "\n".join(lines)
+
+
+def bench_full_peer(peer: Path, threads: int, log: Path | None, from_log: Path | None) -> str:
+    """Train the original until 0.964 (at most 400 epochs; or read such a run's saved output) and keep the
+    epochs it needed in :data:`~bench.meld_peer.FULL_RUN`."""
+    if from_log is not None:
+        lines, source, load = read_log(from_log), f"saved output {from_log.name} of run_toy.py", None
+    else:
+        lines = run_peer(peer, 400, threads, target=TARGET, log=log)
+        source, load = f"run_toy.py --epochs 400 --target {TARGET} --threads {threads}", os.getloadavg()
+    run = full_run(lines, threads, 0, TARGET, source, load)
+    save_full_run(run)
+    reached = f"epoch {run.epochs_to_target}" if run.epochs_to_target else f"not reached in {lines[-1].epoch} epochs"
+    curve = ", ".join(f"{line.epoch}: {line.mae_reduction:.3f}" for line in lines if line.epoch % 10 == 0)
+    return (
+        f"The original (authors' model and training step, `{source}`, seed 0, {threads} thread(s)), {run.date}: "
+        f"test MAE reduction >= {TARGET} at **{reached}** ({run.final_mae_reduction:.4f}), after "
+        f"{run.seconds_to_target:.0f} s of training on this machine that day"
+        + (f" (load average at the end {'/'.join(f'{v:.1f}' for v in load)})" if load else "")
+        + f". Test MAE reduction every 10 epochs: {curve}. `--toy` multiplies the epochs by the cost per epoch it "
+        f"measures in its own run; the figures are kept in `bench/{FULL_RUN.name}`."
+    )
 
 
 def _labels_version() -> str:
@@ -353,8 +427,33 @@ def main(argv=None) -> int:
         "--toy-seeds",
         default="0,1,2",
         metavar="SEEDS",
-        help="training seeds of --toy (comma-separated; default 0,1,2, about 100 s each)",
+        help="training seeds of --toy (comma-separated; default 0,1,2)",
     )
+    parser.add_argument(
+        "--peer",
+        type=Path,
+        default=DEFAULT_PEER,
+        metavar="DIR",
+        help="folder of the original MIND MELD toy model and its run_toy.py (default ../shared/peers/"
+        "mindmeld_original beside the repository); --toy runs it beside ours",
+    )
+    parser.add_argument("--threads", type=int, default=1, help="torch threads of both implementations (default 1)")
+    parser.add_argument(
+        "--peer-epochs", type=int, default=3, help="epochs of the original --toy times before and after our fits"
+    )
+    parser.add_argument(
+        "--full-peer",
+        action="store_true",
+        help="train the original until test MAE reduction 0.964 (about 20 minutes idle) and record its epochs",
+    )
+    parser.add_argument("--full-peer-log", type=Path, metavar="FILE", help="with --full-peer: keep its output here")
+    parser.add_argument(
+        "--full-peer-from",
+        type=Path,
+        metavar="FILE",
+        help="with --full-peer: record a run already made (the saved output of run_toy.py --target 0.964)",
+    )
+    parser.add_argument("--toy-options", action="store_true", help="--toy also trains with TOY_OPTIONS per seed")
     parser.add_argument(
         "--replicates",
         default="",
@@ -378,14 +477,36 @@ def main(argv=None) -> int:
             overrides[key] = json.loads(value)
         except ValueError:
             overrides[key] = value
-    run_all = not (args.toy or args.population or args.replicates)
-    if args.toy or run_all:
-        body = bench_toy([int(v) for v in args.toy_seeds.split(",") if v.strip()])
+    if args.threads < 1 or args.peer_epochs < 2:
+        parser.error("--threads must be >= 1 and --peer-epochs >= 2")
+    run_all = not (args.toy or args.population or args.replicates or args.full_peer)
+    if args.full_peer:
+        body = bench_full_peer(args.peer, args.threads, args.full_peer_log, args.full_peer_from)
         print(body)
         record(
+            "meld_original",
+            "The original MIND MELD toy model trained to 0.964 (issue 15)",
+            f"{COMMAND} --full-peer" + (f" --threads {args.threads}" if args.threads != 1 else ""),
+            body,
+        )
+    if args.toy or run_all:
+        body = bench_toy(
+            [int(v) for v in args.toy_seeds.split(",") if v.strip()],
+            args.peer,
+            args.threads,
+            args.peer_epochs,
+            args.toy_options,
+        )
+        print(body)
+        options = (
+            (f" --toy-seeds {args.toy_seeds}" if args.toy_seeds != "0,1,2" else "")
+            + (f" --threads {args.threads}" if args.threads != 1 else "")
+            + (" --toy-options" if args.toy_options else "")
+        )
+        record(
             "meld_toy",
-            "MIND MELD on the authors' toy data (issue 5)",
-            f"{COMMAND} --toy" + (f" --toy-seeds {args.toy_seeds}" if args.toy_seeds != "0,1,2" else ""),
+            "MIND MELD on the authors' toy data, beside the original (issues 5, 15)",
+            f"{COMMAND} --toy{options}",
             body,
         )
     if args.population or run_all:
