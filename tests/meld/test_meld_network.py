@@ -131,3 +131,30 @@ def test_windows_equal_a_step_by_step_reference(lengths, half_width, k, seed):
         start += n
     rows, real = window_rows(np.array(lengths), half_width)
     assert np.array_equal(real, mask) and rows.shape == mask.shape
+
+
+def test_one_pass_of_q_phi_over_both_row_sets_equals_two_passes():
+    """The training step runs q_phi once over [z, d_hat] and [z.detach(), d]: same values and gradients as two."""
+    from mindmeld_lfd.meld.training import _recreations
+
+    shape = NetworkShape(k=2, half_width=3, embedding_dim=2, hidden_size=4, head_size=8)
+    net = MeldNetwork(shape, n_participants=3, generator=torch.Generator().manual_seed(0))
+    window, mask = sequence_windows(np.random.default_rng(1).normal(size=(40, 2)), 3)
+    d = torch.as_tensor(np.random.default_rng(2).normal(size=(40, 2)), dtype=torch.float32)
+    grads = []
+    for joint in (True, False):
+        net.zero_grad()
+        z = net.encoder(torch.as_tensor(window, dtype=torch.float32), torch.as_tensor(mask))
+        d_hat = net.prediction(z, net.embeddings[torch.zeros(40, dtype=torch.long)])
+        if joint:
+            mean, log_variance, (a_mean, a_log_variance) = _recreations(net, z, d_hat, d, True)
+        else:
+            mean, log_variance = net.recreation(z, d_hat)
+            a_mean, a_log_variance = net.recreation(z.detach(), d)
+        (mean.sum() + 2 * log_variance.sum() + 3 * a_mean.sum() + 4 * a_log_variance.sum()).backward()
+        grads.append({n: p.grad.clone() for n, p in net.named_parameters() if p.grad is not None})
+        grads[-1]["values"] = torch.cat([mean, log_variance, a_mean, a_log_variance], 1).detach()
+    assert grads[0].keys() == grads[1].keys() and len(grads[0]) > 10
+    for name in grads[0]:
+        assert torch.allclose(grads[0][name], grads[1][name], atol=1e-5), name
+    assert _recreations(net, z, d_hat, d, False)[2] is None

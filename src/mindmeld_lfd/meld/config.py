@@ -109,7 +109,10 @@ class MindMeldConfig:
     run (up to four times ``max_epochs``), so a small data set is trained about as long as a large one;
     0 = at most ``max_epochs`` (:meth:`schedule`)."""
     patience: int = 10
-    """Stop after this many epochs without improvement of the held-out L2."""
+    """Stop after this many epochs without improvement of the (smoothed) held-out L2."""
+    stopping_window: int = 3
+    """Early stopping watches the median of the held-out L2 of the last this many epochs, so one noisy epoch
+    does not stop a run (1 = the raw curve; :class:`~mindmeld_lfd.meld.training.EarlyStopping`)."""
     validation_fraction: float = 0.15
     """Share of each participant's tasks held out for early stopping (at least one if they have two)."""
     min_epochs: int = 10
@@ -152,6 +155,7 @@ class MindMeldConfig:
             ("min_updates_per_epoch", self.min_updates_per_epoch >= 0),
             ("min_window_passes", self.min_window_passes >= 0),
             ("patience", self.patience >= 1),
+            ("stopping_window", self.stopping_window >= 1),
             ("embedding_noise", self.embedding_noise >= 0),
             ("virtual_people", self.virtual_people >= 0),
             ("virtual_shift", self.virtual_shift >= 0),

@@ -81,18 +81,35 @@ def validation_score(network: MeldNetwork, inputs: TrainingInputs, rows: torch.T
 
 
 class EarlyStopping:
-    """Keeps the state of the best validation score; says when ``patience`` epochs brought no improvement."""
+    """Keeps the state of the best validation score; says when the smoothed validation curve has stopped
+    improving.
 
-    def __init__(self, patience: int, min_epochs: int, tolerance: float = 1e-4):
-        self.patience, self.min_epochs, self.tolerance = patience, min_epochs, tolerance
+    The curve is smoothed by the median of the last ``window`` epochs, so one unusually good (or bad) epoch
+    neither sets a mark the next ``patience`` epochs must beat nor resets the count: training stops once the
+    smoothed score has not improved by ``tolerance`` (relative) for ``patience`` epochs, and not before
+    ``min_epochs``. ``window = 1`` is the raw curve. The state kept is that of the best raw epoch.
+    """
+
+    def __init__(self, patience: int, min_epochs: int, tolerance: float = 1e-4, window: int = 3):
+        self.patience, self.min_epochs, self.tolerance, self.window = patience, min_epochs, tolerance, window
         self.best, self.best_epoch, self.best_state = math.inf, 0, None
+        self.scores: list[float] = []
+        self.best_smoothed, self.best_smoothed_epoch = math.inf, 0
+
+    def smoothed(self) -> float:
+        """The median of the last ``window`` scores."""
+        return float(np.median(self.scores[-self.window :]))
 
     def update(self, epoch: int, score: float, network: torch.nn.Module) -> bool:
         """Record an epoch's score; True when training should stop."""
-        if score < self.best * (1 - self.tolerance):
+        self.scores.append(score)
+        if score < self.best:
             self.best, self.best_epoch = score, epoch
             self.best_state = {k: v.detach().clone() for k, v in network.state_dict().items()}
-        return epoch + 1 >= self.min_epochs and epoch - self.best_epoch >= self.patience
+        smoothed = self.smoothed()
+        if smoothed < self.best_smoothed * (1 - self.tolerance):
+            self.best_smoothed, self.best_smoothed_epoch = smoothed, epoch
+        return epoch + 1 >= self.min_epochs and epoch - self.best_smoothed_epoch >= self.patience
 
 
 def semantic_loss(network: MeldNetwork, targets: torch.Tensor, people: torch.Tensor) -> torch.Tensor:
@@ -102,6 +119,16 @@ def semantic_loss(network: MeldNetwork, targets: torch.Tensor, people: torch.Ten
     known = torch.isfinite(wanted)
     error = torch.where(known, network.semantic(network.embeddings[people]) - torch.nan_to_num(wanted), 0.0)
     return (error**2).sum() / known.sum().clamp(min=1)
+
+
+def _recreations(network: MeldNetwork, z, d_hat, d, amortize: bool):
+    """``q_phi(z, d_hat)`` (Eq. 3) and, with ``amortize``, ``q_phi(z.detach(), d)`` (the amortization term)
+    from one pass of q_phi over both sets of rows."""
+    if not amortize:
+        return (*network.recreation(z, d_hat), None)
+    mean, log_variance = network.recreation(torch.cat([z, z.detach()]), torch.cat([d_hat, d]))
+    n = len(z)
+    return mean[:n], log_variance[:n], (mean[n:], log_variance[n:])
 
 
 def _schedules(optimizer, cfg: MindMeldConfig, n_train: int):
@@ -148,11 +175,12 @@ class Training:
             [
                 {"params": [q for n, q in network.named_parameters() if n != "embeddings"], "lr": cfg.learning_rate},
                 {"params": [network.embeddings], "lr": cfg.embedding_learning_rate},
-            ]
+            ],
+            fused=True,  # one kernel for all parameters: the unfused step cost ~5 % of an epoch
         )
         self.anneal, self.plateau = _schedules(self.optimizer, cfg, len(train_rows))
         self.scored = torch.as_tensor(held_out_rows if len(held_out_rows) else train_rows)
-        self.stopping = EarlyStopping(cfg.patience, cfg.min_epochs)
+        self.stopping = EarlyStopping(cfg.patience, cfg.min_epochs, window=cfg.stopping_window)
         self.train_losses: list[float] = []
         self.val_losses: list[float] = []
         self.done = False
@@ -195,8 +223,7 @@ class Training:
                 w if cfg.embedding_noise == 0 else w + cfg.embedding_noise * torch.randn(w.shape, generator=generator)
             )
             d_hat, residual = network.prediction.parts(z, seen)
-            mean, log_variance = network.recreation(z, d_hat)
-            amortized = network.recreation(z.detach(), d[rows]) if cfg.amortization_weight > 0 else None
+            mean, log_variance, amortized = _recreations(network, z, d_hat, d[rows], cfg.amortization_weight > 0)
             loss = meld_loss(
                 d_hat,
                 d[rows],
