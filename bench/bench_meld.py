@@ -268,22 +268,22 @@ def population(seed: int, n: int = 118, cache: Path = CACHE):
 
 def fit_population(seed: int, overrides: dict | None = None):
     """Population ``seed`` split into participants 1-76 (train) and 77-118 (held out), and MIND MELD fitted on
-    the first with training seed ``seed``: ``(model, fit_seconds, train, test, styles)``."""
+    the first with training seed ``seed``: ``(model, fit_seconds, fit_cpu_seconds, train, test, styles)``."""
     from mindmeld_lfd.meld import MindMeld, MindMeldConfig
 
     dataset, styles, tasks = population(seed)
     people = dataset.participants
     train = dataset.subset(participants=people[:76], tasks=tasks)
     test = dataset.subset(participants=people[76:], tasks=tasks)
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
     model = MindMeld(MindMeldConfig(seed=seed, progress=False).replace(**(overrides or {}))).fit(train)
-    return model, time.perf_counter() - started, train, test, styles
+    return model, time.perf_counter() - started, time.process_time() - cpu, train, test, styles
 
 
 def bench_population(seed: int, overrides: dict | None = None) -> str:
     from mindmeld_lfd.meld.report import evaluate_population, report_markdown, write_meld_report
 
-    model, fit_seconds, train, test, styles = fit_population(seed, overrides)
+    model, fit_seconds, fit_cpu, train, test, styles = fit_population(seed, overrides)
     people = train.participants
     report = evaluate_population(model, train, test, styles)
     write_meld_report(report, CACHE / "population_report", styles)
@@ -326,9 +326,11 @@ def bench_population(seed: int, overrides: dict | None = None) -> str:
             f"{rho(report.style_in_sample, 'tau'):+.3f}",
         ),
         (
-            "training 76 x 12 within 180 s",
-            fit_seconds <= 180,
-            f"{fit_seconds:.0f} s ({model.history_.epochs} epochs, best {model.history_.best_epoch}"
+            "training 76 x 12 within 90 s on 2 cores (issue 15; was 180 s)",
+            fit_seconds <= 90,
+            f"{fit_seconds:.0f} s wall, {fit_cpu:.0f} s CPU, load average "
+            f"{'/'.join(f'{v:.1f}' for v in os.getloadavg())} ({model.history_.epochs} epochs, best "
+            f"{model.history_.best_epoch}"
             + (f"; {model.selection_.pilot_epochs} pilot epochs of the other coupling" if model.selection_ else "")
             + ")",
         ),
@@ -360,7 +362,7 @@ def bench_replicates(seeds: list[int], overrides: dict | None = None) -> str:
         raise SystemExit("bench_meld: population seed 1 chose the defaults (bench.meld_defaults); leave it out")
     rows = []
     for seed in seeds:
-        model, fit_seconds, train, test, styles = fit_population(seed, overrides)
+        model, fit_seconds, _, train, test, styles = fit_population(seed, overrides)
         report = evaluate_population(model, train, test, styles, amortized=False, dtw=False)
         spearman = report.style_in_sample.set_index("style")["spearman"]
         delay = styles.set_index("participant")["tau"]
