@@ -158,3 +158,26 @@ def test_one_pass_of_q_phi_over_both_row_sets_equals_two_passes():
     for name in grads[0]:
         assert torch.allclose(grads[0][name], grads[1][name], atol=1e-5), name
     assert _recreations(net, z, d_hat, d, False)[2] is None
+
+
+@pytest.mark.parametrize("coupling", ["mlp", "affine", "affine_residual", "quadratic"])
+@pytest.mark.parametrize("rank", [0, 3])
+def test_prediction_at_fixed_encodings_equals_the_network(coupling, rank):
+    """``f_theta.at(z)(w)`` (what the embedding solvers call) is ``f_theta(z, w)``, value and gradient in w."""
+    shape = NetworkShape(
+        k=2, half_width=3, embedding_dim=2, hidden_size=4, head_size=8, interaction_rank=rank, style_coupling=coupling
+    )
+    net = MeldNetwork(shape, n_participants=3, generator=torch.Generator().manual_seed(3))
+    window, mask = sequence_windows(np.random.default_rng(4).normal(size=(50, 2)), 3)
+    with torch.no_grad():
+        z = net.encoder(torch.as_tensor(window, dtype=torch.float32), torch.as_tensor(mask))
+    predict = net.prediction.at(z)
+    for w in (torch.tensor([0.3, -1.2]), torch.randn(50, 2, generator=torch.Generator().manual_seed(5))):
+        a, b = w.clone().requires_grad_(True), w.clone().requires_grad_(True)
+        full, partial = net.prediction(z, a), predict(b)
+        assert partial.shape == full.shape == (50, 2)
+        assert torch.allclose(full, partial, atol=1e-6)
+        (full**2).sum().backward()
+        (partial**2).sum().backward()
+        assert torch.allclose(a.grad, b.grad, rtol=1e-4, atol=1e-6)
+        assert float(a.grad.abs().sum()) > 0

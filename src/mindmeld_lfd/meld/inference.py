@@ -2,7 +2,8 @@
 the amortized ``w`` of q_phi, and the refinement of the training embeddings after meta-training.
 
 Pure functions over tensors: ``z`` are encodings ``E_phi'(a_{t-Δ..t+Δ})`` ``(N, h)``, ``d`` the true
-differences ``(o - a) / scale`` ``(N, k)``, ``prediction`` the network ``f_theta(z, w)``.
+differences ``(o - a) / scale`` ``(N, k)``, ``prediction`` the network ``f_theta(z, w)`` (its
+:meth:`~mindmeld_lfd.meld.network.PredictionNetwork.at` evaluates it for fixed ``z``).
 """
 
 from __future__ import annotations
@@ -39,8 +40,10 @@ def lbfgs(parameters: list[torch.Tensor], steps: int) -> torch.optim.LBFGS:
 def gradient_embedding(prediction, z: torch.Tensor, d: torch.Tensor, starts: list[torch.Tensor], steps: int):
     """Minimise Eq. 4, ``mean (f_theta(z, w) - d)^2``, over ``w`` from each start; the best ``(w, loss)``."""
 
+    predict = prediction.at(z)
+
     def objective(w):
-        return ((prediction(z, w) - d) ** 2).mean()
+        return ((predict(w) - d) ** 2).mean()
 
     best_w, best_loss = None, math.inf
     for start in starts:
@@ -64,7 +67,8 @@ def gradient_embedding(prediction, z: torch.Tensor, d: torch.Tensor, starts: lis
 def best_fitting_row(prediction, z: torch.Tensor, d: torch.Tensor, table: torch.Tensor) -> torch.Tensor:
     """The row of an embedding table with the lowest Eq. 4 loss on ``(z, d)`` (a multistart point)."""
     with torch.no_grad():
-        losses = torch.stack([((prediction(z, w) - d) ** 2).mean() for w in table])
+        predict = prediction.at(z)
+        losses = torch.stack([((predict(w) - d) ** 2).mean() for w in table])
     return table[int(torch.argmin(losses))].clone()
 
 
@@ -73,9 +77,10 @@ def laplace_covariance(prediction, z: torch.Tensor, d: torch.Tensor, w: torch.Te
     log-likelihood of the residuals (noise variance = ``loss``) plus the N(0, 1) prior, at ``w``; eigenvalues
     floored at 1 so it is never less certain than the prior."""
     noise_variance = max(loss, 1e-8)
+    predict = prediction.at(z)
 
     def negative_log_posterior(v):
-        return ((prediction(z, v) - d) ** 2).sum() / (2 * noise_variance) + 0.5 * (v**2).sum()
+        return ((predict(v) - d) ** 2).sum() / (2 * noise_variance) + 0.5 * (v**2).sum()
 
     hessian = torch.autograd.functional.hessian(negative_log_posterior, w.double().float()).double().numpy()
     hessian = 0.5 * (hessian + hessian.T)
@@ -107,10 +112,11 @@ def refine_embeddings(prediction, table: torch.Tensor, z: torch.Tensor, d: torch
     counts = torch.bincount(person, minlength=len(table)).clamp_min(1).float()
     refined = table.detach().clone().requires_grad_(True)
     optimizer = lbfgs([refined], steps)
+    predict = prediction.at(z)
 
     def closure():
         optimizer.zero_grad()
-        per_row = ((prediction(z, refined[person]) - d) ** 2).mean(1)
+        per_row = ((predict(refined[person]) - d) ** 2).mean(1)
         loss = (torch.zeros(len(counts)).index_add(0, person, per_row) / counts).sum()
         loss.backward()
         return loss

@@ -164,6 +164,35 @@ class PredictionNetwork(nn.Module):
         residual = self.residual_net(torch.cat([z, w], dim=-1))
         return b + (loading @ w.unsqueeze(-1)).squeeze(-1) + residual, residual
 
+    def at(self, z: torch.Tensor):
+        """``w -> f_theta(z, w)`` for fixed encodings ``z``, with everything that depends on ``z`` alone computed
+        once (b(z) and B(z), the bilinear basis, the ``z`` part of the first layer of each MLP over ``[z, w]``):
+        what the embedding solvers evaluate many times with the networks frozen. Equal to ``self(z, w)`` up to
+        float rounding, gradients in ``w`` included (none reach the networks through the parts computed once);
+        ``w`` is ``(d,)`` or ``(N, d)``."""
+        if self.coupling == "mlp":
+            mlp = _PartialMlp(self.net, z)
+            with torch.no_grad():
+                basis = self.basis(z).view(-1, self.k, self.rank) if self.rank else None
+
+            def predict(w):
+                out = mlp(w)
+                if basis is not None:
+                    out = out + (basis * self.style(w).view(-1, self.k, self.rank)).sum(-1)
+                return out
+
+            return predict
+        with torch.no_grad():
+            b, loading = self.affine_terms(z)
+        residual = _PartialMlp(self.residual_net, z) if self.residual_net is not None else None
+
+        def predict(w):
+            features = self.style_features(w if w.dim() == 2 else w.unsqueeze(0))
+            out = b + (loading @ features.expand(len(b), -1).unsqueeze(-1)).squeeze(-1)
+            return out + residual(w) if residual is not None else out
+
+        return predict
+
     def forward(self, z: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
         if w.dim() == 1:
             w = w.expand(z.shape[0], -1)
@@ -177,6 +206,19 @@ class PredictionNetwork(nn.Module):
             product = self.basis(z) * self.style(w)
             out = out + product.view(-1, self.k, self.rank).sum(-1)
         return out
+
+
+class _PartialMlp:
+    """An MLP of :func:`_mlp` over ``[z, w]`` with ``z`` fixed: its first layer's ``z`` half applied once."""
+
+    def __init__(self, mlp: nn.Sequential, z: torch.Tensor):
+        first = mlp[0]
+        self.rest, self.w_weight = mlp[1:], first.weight[:, z.shape[1] :]
+        with torch.no_grad():
+            self.z_part = nn.functional.linear(z, first.weight[:, : z.shape[1]], first.bias)
+
+    def __call__(self, w: torch.Tensor) -> torch.Tensor:
+        return self.rest(self.z_part + nn.functional.linear(w, self.w_weight))
 
 
 class RecreationNetwork(nn.Module):
