@@ -29,6 +29,7 @@ import os
 import statistics
 import sys
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +40,8 @@ from bench.meld_peer import (
     DEFAULT_PEER,
     FULL_RUN,
     TARGET,
+    FullRun,
+    PeerEpoch,
     full_run,
     load_full_run,
     pace,
@@ -124,31 +127,54 @@ def _toy_rows(runs: list[dict], what: str) -> list[str]:
     return lines
 
 
-def bench_toy(seeds: list[int], peer: Path, threads: int, peer_epochs: int, toy_options: bool) -> str:
+TOY_MEASURED = CACHE / "toy_side_by_side.json"
+"""What ``--toy`` measured, kept until ``--toy-record`` can render it (when ``--full-peer`` was still running)."""
+
+
+def measure_toy(seeds: list[int], peer: Path, threads: int, peer_epochs: int, toy_options: bool, jobs: int) -> dict:
     """The package defaults (``MindMeldConfig()``, nothing overridden but the thread count, as ``mindmeld-lfd
-    train`` uses) per training seed, beside the original run in the same process tree with the same threads:
-    its cost per epoch measured now (``peer_epochs`` epochs before and after our fits), times the epochs it
-    needs to reach 0.964 (from ``--full-peer``); with ``toy_options`` also ``TOY_OPTIONS`` per seed."""
-    peer_script(peer)  # a missing peer is said before anything runs
-    full = load_full_run()
-    if full.epochs_to_target is None:
-        raise SystemExit(f"bench_meld: the recorded full run of the original never reached {full.target}")
-    load_start = os.getloadavg()
-    before = run_peer(peer, peer_epochs, threads)
-    runs = {"defaults": []}
-    if toy_options:
-        runs["toy options"] = []
+    train`` uses) per training seed, beside the original run as a separate process with the same threads: its
+    cost per epoch measured now (``peer_epochs`` epochs before and after our fits); with ``toy_options`` also
+    ``TOY_OPTIONS`` per seed; ``jobs`` > 1 fits the seeds in that many processes at once."""
+    from concurrent.futures import ProcessPoolExecutor
+
     from mindmeld_lfd.meld import MindMeldConfig
 
+    peer_script(peer)  # a missing peer is said before anything runs
+    load_start = os.getloadavg()
+    before = run_peer(peer, peer_epochs, threads)
     threads_option = {} if threads == MindMeldConfig().num_threads else {"num_threads": threads}
-    for seed in seeds:
-        runs["defaults"].append(toy_run(seed, dict(threads_option)))
-        print(json.dumps(runs["defaults"][-1]), flush=True)
-        if toy_options:
-            runs["toy options"].append(toy_run(seed, {**TOY_OPTIONS, **threads_option}))
-            print(json.dumps(runs["toy options"][-1]), flush=True)
+    plans = [("defaults", seed, dict(threads_option)) for seed in seeds]
+    if toy_options:
+        plans += [("toy options", seed, {**TOY_OPTIONS, **threads_option}) for seed in seeds]
+    runs = {what: [] for what, _, _ in plans}
+    with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
+        for (what, _, _), result in zip(plans, pool.map(toy_run, *zip(*[(s, o) for _, s, o in plans])), strict=True):
+            runs[what].append(result)
+            print(json.dumps(result), flush=True)
     after = run_peer(peer, peer_epochs, threads)
-    load_end = os.getloadavg()
+    measured = {
+        "runs": runs,
+        "peer": [[asdict(line) for line in lines] for lines in (before, after)],
+        "threads": threads,
+        "peer_epochs": peer_epochs,
+        "jobs": jobs,
+        "load": [list(load_start), list(os.getloadavg())],
+        "toy_options": toy_options,
+    }
+    TOY_MEASURED.parent.mkdir(parents=True, exist_ok=True)
+    TOY_MEASURED.write_text(json.dumps(measured))
+    return measured
+
+
+def render_toy(measured: dict, full: FullRun) -> str:
+    """The side-by-side table and ratios of what :func:`measure_toy` measured, with the original's epochs to
+    quality from its full run."""
+    if full.epochs_to_target is None:
+        raise SystemExit(f"bench_meld: the recorded full run of the original never reached {full.target}")
+    runs, threads, peer_epochs, jobs = measured["runs"], measured["threads"], measured["peer_epochs"], measured["jobs"]
+    before, after = ([PeerEpoch(**line) for line in lines] for lines in measured["peer"])
+    load_start, load_end = measured["load"]
     now = pace([before, after])
     peer_seconds = full.epochs_to_target * now.seconds
     peer_cpu = None if now.cpu is None else full.epochs_to_target * now.cpu
@@ -169,7 +195,9 @@ def bench_toy(seeds: list[int], peer: Path, threads: int, peer_epochs: int, toy_
         f"| original, shipped pretrained model (authors' figure) | {ORIGINAL_PRETRAINED['mae_reduction']:.3f} | "
         f"{ORIGINAL_PRETRAINED['percent_better']:.3f} | - | - | - |",
         "",
-        f"Same run, same machine, {threads} torch thread(s) on both sides; load average (1/5/15 min) "
+        f"Same run, same machine, {threads} torch thread(s) on both sides"
+        + (f" (our {sum(len(v) for v in runs.values())} fits in {jobs} processes at once)" if jobs > 1 else "")
+        + "; load average (1/5/15 min) "
         f"{'/'.join(f'{v:.1f}' for v in load_start)} at the start, {'/'.join(f'{v:.1f}' for v in load_end)} at "
         f"the end. The original's time to quality = its epochs to {full.target} in the full run x its cost per "
         f"epoch measured in this run ({peer_epochs} epochs before our fits and {peer_epochs} after; its test MAE "
@@ -202,9 +230,9 @@ def bench_toy(seeds: list[int], peer: Path, threads: int, peer_epochs: int, toy_
         if selections:
             lines.append("Coupling chosen by the defaults (`style_coupling='auto'`): " + "; ".join(selections) + ".")
         lines.append("")
-    if toy_options:
+    if measured["toy_options"]:
         lines.append(f"Toy options (the rest are the defaults): `{TOY_OPTIONS}`.")
-    lines.append("Defaults: `MindMeldConfig()`" + (f" with `num_threads={threads}`." if threads_option else "."))
+    lines.append("Defaults: `MindMeldConfig()`" + (f" with `num_threads={threads}`." if threads != 1 else "."))
     return "\n".join(lines)
 
 
@@ -456,6 +484,12 @@ def main(argv=None) -> int:
         help="with --full-peer: record a run already made (the saved output of run_toy.py --target 0.964)",
     )
     parser.add_argument("--toy-options", action="store_true", help="--toy also trains with TOY_OPTIONS per seed")
+    parser.add_argument("--jobs", type=int, default=1, help="--toy: fit this many seeds at once (processes)")
+    parser.add_argument(
+        "--toy-record",
+        action="store_true",
+        help="write the last --toy measurements (runs/bench_meld/toy_side_by_side.json) into BENCHMARKS.md",
+    )
     parser.add_argument(
         "--replicates",
         default="",
@@ -481,7 +515,7 @@ def main(argv=None) -> int:
             overrides[key] = value
     if args.threads < 1 or args.peer_epochs < 2:
         parser.error("--threads must be >= 1 and --peer-epochs >= 2")
-    run_all = not (args.toy or args.population or args.replicates or args.full_peer)
+    run_all = not (args.toy or args.population or args.replicates or args.full_peer or args.toy_record)
     if args.full_peer:
         body = bench_full_peer(args.peer, args.threads, args.full_peer_log, args.full_peer_from)
         print(body)
@@ -492,18 +526,31 @@ def main(argv=None) -> int:
             body,
         )
     if args.toy or run_all:
-        body = bench_toy(
+        measure_toy(
             [int(v) for v in args.toy_seeds.split(",") if v.strip()],
             args.peer,
             args.threads,
             args.peer_epochs,
             args.toy_options,
+            args.jobs,
         )
+    if args.toy or run_all or args.toy_record:
+        if not TOY_MEASURED.is_file():
+            raise SystemExit(f"bench_meld: {TOY_MEASURED} is missing; run --toy first")
+        measured = json.loads(TOY_MEASURED.read_text())
+        if not FULL_RUN.is_file():
+            raise SystemExit(
+                f"bench_meld: the measurements are in {TOY_MEASURED}; once --full-peer has recorded the original's "
+                "epochs to 0.964, `--toy-record` writes them into BENCHMARKS.md"
+            )
+        body = render_toy(measured, load_full_run())
         print(body)
+        seeds = ",".join(str(r["seed"]) for r in measured["runs"]["defaults"])
         options = (
-            (f" --toy-seeds {args.toy_seeds}" if args.toy_seeds != "0,1,2" else "")
-            + (f" --threads {args.threads}" if args.threads != 1 else "")
-            + (" --toy-options" if args.toy_options else "")
+            (f" --toy-seeds {seeds}" if seeds != "0,1,2" else "")
+            + (f" --threads {measured['threads']}" if measured["threads"] != 1 else "")
+            + (f" --jobs {measured['jobs']}" if measured["jobs"] != 1 else "")
+            + (" --toy-options" if measured["toy_options"] else "")
         )
         record(
             "meld_toy",
