@@ -170,14 +170,14 @@ def measure_toy(seeds: list[int], peer: Path, threads: int, peer_epochs: int, to
 def render_toy(measured: dict, full: FullRun) -> str:
     """The side-by-side table and ratios of what :func:`measure_toy` measured, with the original's epochs to
     quality from its full run."""
-    if full.epochs_to_target is None:
-        raise SystemExit(f"bench_meld: the recorded full run of the original never reached {full.target}")
     runs, threads, peer_epochs, jobs = measured["runs"], measured["threads"], measured["peer_epochs"], measured["jobs"]
     before, after = ([PeerEpoch(**line) for line in lines] for lines in measured["peer"])
     load_start, load_end = measured["load"]
     now = pace([before, after])
-    peer_seconds = full.epochs_to_target * now.seconds
-    peer_cpu = None if now.cpu is None else full.epochs_to_target * now.cpu
+    epochs = full.epochs_to_target or full.epochs_run  # not reached: the epochs run so far, a lower bound
+    bound = "" if full.epochs_to_target else ">= "
+    peer_seconds = epochs * now.seconds
+    peer_cpu = None if now.cpu is None else epochs * now.cpu
     lines = [
         "| implementation | test MAE reduction (window centres) | PERCENT Better | epochs | time to quality (wall) "
         "| (CPU) |",
@@ -189,9 +189,10 @@ def render_toy(measured: dict, full: FullRun) -> str:
     lines += [
         f"| original (authors' code, this run: {now.epochs} epochs measured, {now.seconds:.2f} s / epoch wall, "
         + (f"{now.cpu:.2f} s CPU" if now.cpu is not None else "CPU unknown")
-        + f"; x {full.epochs_to_target} epochs to {full.target} from the full run of {full.date}) | "
-        f"{full.final_mae_reduction:.3f} | | {full.epochs_to_target} | {peer_seconds:.0f} s | "
-        + (f"{peer_cpu:.0f} s |" if peer_cpu is not None else "- |"),
+        + f"; x {bound}{epochs} epochs to {full.target} from the full run of {full.date}"
+        + ("" if full.epochs_to_target else f", which had reached {full.final_mae_reduction:.3f} when recorded")
+        + f") | {full.final_mae_reduction:.3f} | | {bound}{epochs} | {bound}{peer_seconds:.0f} s | "
+        + (f"{bound}{peer_cpu:.0f} s |" if peer_cpu is not None else "- |"),
         f"| original, shipped pretrained model (authors' figure) | {ORIGINAL_PRETRAINED['mae_reduction']:.3f} | "
         f"{ORIGINAL_PRETRAINED['percent_better']:.3f} | - | - | - |",
         "",
@@ -212,11 +213,11 @@ def render_toy(measured: dict, full: FullRun) -> str:
         cpu = None if peer_cpu is None else peer_cpu / statistics.median(r["cpu"] for r in done)
         worst = min(r["mae"] for r in done)
         lines += [
-            f"**{what}**: time-to-quality ratio (original / ours, medians): **{wall:.1f}x** wall"
-            + (f", **{cpu:.1f}x** CPU" if cpu is not None else "")
+            f"**{what}**: time-to-quality ratio (original / ours, medians): **{bound}{wall:.1f}x** wall"
+            + (f", **{bound}{cpu:.1f}x** CPU" if cpu is not None else "")
             + f"; median test MAE reduction {mae:.3f} (target >= {TARGET}: {'met' if mae >= TARGET else 'NOT met'}),"
             f" lowest seed {worst:.3f} (target >= 0.955: {'met' if worst >= 0.955 else 'NOT met'}); ratio target "
-            f">= 15x (goal 25x): {'met' if min(wall, cpu or wall) >= 15 else 'NOT met'} on "
+            f">= 15x (goal 25x): {'met' if min(wall, cpu or wall) >= 15 else 'NOT shown' if bound else 'NOT met'} on "
             + ("the lower of wall and CPU." if cpu is not None else "wall time."),
             "All test steps (edges included), per seed: "
             + "; ".join(
@@ -246,7 +247,11 @@ def bench_full_peer(peer: Path, threads: int, log: Path | None, from_log: Path |
         source, load = f"run_toy.py --epochs 400 --target {TARGET} --threads {threads}", os.getloadavg()
     run = full_run(lines, threads, 0, TARGET, source, load)
     save_full_run(run)
-    reached = f"epoch {run.epochs_to_target}" if run.epochs_to_target else f"not reached in {lines[-1].epoch} epochs"
+    reached = (
+        f"epoch {run.epochs_to_target}"
+        if run.epochs_to_target
+        else f"not reached in the {lines[-1].epoch} epochs run (recorded before the run reached it)"
+    )
     curve = ", ".join(f"{line.epoch}: {line.mae_reduction:.3f}" for line in lines if line.epoch % 10 == 0)
     return (
         f"The original (authors' model and training step, `{source}`, seed 0, {threads} thread(s)), {run.date}: "

@@ -154,6 +154,8 @@ class FullRun:
     target: float
     epochs_to_target: int | None
     """First epoch with test MAE reduction >= target (None: not reached within the run)."""
+    epochs_run: int
+    """Epochs the run had made when it was recorded (a lower bound of the epochs to target when not reached)."""
     seconds_to_target: float
     """The peer's training time up to that epoch (or the whole run), on the machine and load of that day."""
     final_mae_reduction: float
@@ -170,6 +172,7 @@ def full_run(lines: list[PeerEpoch], threads: int, seed: int, target: float, sou
         seed,
         target,
         reached.epoch if reached else None,
+        lines[-1].epoch,
         last.seconds,
         last.mae_reduction,
         tuple(round(v, 2) for v in load) if load else None,
