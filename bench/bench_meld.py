@@ -241,7 +241,8 @@ def bench_full_peer(peer: Path, threads: int, log: Path | None, from_log: Path |
     """Train the original until 0.964 (at most 400 epochs; or read such a run's saved output) and keep the
     epochs it needed in :data:`~bench.meld_peer.FULL_RUN`."""
     if from_log is not None:
-        lines, source, load = read_log(from_log), f"saved output {from_log.name} of run_toy.py", None
+        lines, load = read_log(from_log), None
+        source = f"run_toy.py --epochs 400 --target {TARGET} --threads {threads}, its saved output {from_log.name}"
     else:
         lines = run_peer(peer, 400, threads, target=TARGET, log=log)
         source, load = f"run_toy.py --epochs 400 --target {TARGET} --threads {threads}", os.getloadavg()

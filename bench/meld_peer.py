@@ -157,7 +157,7 @@ class FullRun:
     epochs_run: int
     """Epochs the run had made when it was recorded (a lower bound of the epochs to target when not reached)."""
     seconds_to_target: float
-    """The peer's training time up to that epoch (or the whole run), on the machine and load of that day."""
+    """The peer's training time up to that epoch (not reached: up to its best epoch), on that day's machine."""
     final_mae_reduction: float
     load_average: tuple[float, float, float] | None
     source: str
@@ -165,7 +165,7 @@ class FullRun:
 
 def full_run(lines: list[PeerEpoch], threads: int, seed: int, target: float, source: str, load=None) -> FullRun:
     reached = next((line for line in lines if line.mae_reduction >= target), None)
-    last = reached or lines[-1]
+    last = reached or max(lines, key=lambda line: line.mae_reduction)  # not reached: its best so far
     return FullRun(
         dt.date.today().isoformat(),
         threads,
