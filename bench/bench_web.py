@@ -129,53 +129,84 @@ def load(tasks: Path, task_set, bots: int, seconds: float, tmp: Path) -> dict:
     }
 
 
-def kills(tasks: Path, task_set, repetitions: int, tmp: Path) -> dict:
+def kills(tasks: Path, task_set, repetitions: int, tmp: Path, budget: float = 1800.0, lanes: int = 2) -> dict:
+    """``repetitions`` SIGKILLs of a server at time scale 40, each while a bot is mid-trial, within ``budget`` s.
+
+    ``lanes`` bots run at once; each lane takes the next participant of a pool when its participant
+    completes, so the kills never run out of trials to interrupt. After every kill: ``PRAGMA
+    integrity_check``, and every trial committed before the kill must still be there, unchanged.
+    """
     db = tmp / "kill.db"
     server = Server(db, tasks, 40.0)
     server.start()
-    links = Experimenter(server.url, TOKEN).create_participants(2)
-    teachers = bot_teachers(2, 1, task_set)
+    pool = max(lanes, repetitions // 4 + lanes)
+    links = Experimenter(server.url, TOKEN).create_participants(pool)
+    teachers = bot_teachers(pool, 1, task_set)
+    deadline = time.monotonic() + budget
     results: list = []
-    thread = threading.Thread(
-        target=lambda: results.extend(
-            asyncio.run(run_bots(server.url, links, teachers, reconnect_for=60.0, deadline=time.monotonic() + 600))
-        ),  # fmt: skip
-        daemon=True,
-    )
+
+    async def lane(j: int):
+        for k in range(j, pool, lanes):
+            if time.monotonic() > deadline:
+                return
+            (result,) = await run_bots(
+                server.url, [links[k]], [teachers[k]], reconnect_for=120.0, deadline=deadline
+            )  # fmt: skip
+            results.append(result)
+
+    async def all_lanes():
+        await asyncio.gather(*(lane(j) for j in range(lanes)))
+
+    thread = threading.Thread(target=lambda: asyncio.run(all_lanes()), daemon=True)
     thread.start()
-    done_at_kill, integrity, restarts = [], [], []
+    rng = np.random.default_rng(0)
     headers = {"Authorization": f"Bearer {TOKEN}"}
-    for i in range(repetitions):
-        target = 1 + i * (14 // max(1, repetitions))
-        end = time.monotonic() + 60
+    done_at_kill, integrity, restarts, changed, mid_trial = [], [], [], 0, 0
+    before: dict = {}
+    done = 0
+    for _ in range(repetitions):
+        if time.monotonic() > deadline - 60:
+            break
+        at_tick = int(rng.integers(3, 80))
+        end = time.monotonic() + 30
         while time.monotonic() < end:
             try:
                 rows = httpx.get(server.url + "/api/participants", headers=headers, timeout=2, trust_env=False).json()
-                if all(p["done"] >= target and (p["tick"] or 0) >= 3 for p in rows["participants"]):
+                if any((p["tick"] or 0) >= at_tick for p in rows["participants"]):
+                    mid_trial += 1
                     break
             except httpx.HTTPError:
                 pass
-            time.sleep(0.02)
+            time.sleep(0.01)
         server.kill()
+        done += 1
         with sqlite3.connect(db) as connection:
             integrity.append(connection.execute("PRAGMA integrity_check").fetchone()[0])
-        with StudyStore.open(db) as store:
-            done_at_kill.append(len(store.trials("mindmeld-calibration")))
+            rows = connection.execute("SELECT id, participant_id, task, started_at, ended_at FROM trials").fetchall()
+        now = {r[0]: r[1:] for r in rows}
+        changed += sum(1 for key, value in before.items() if now.get(key) != value)
+        before = now
+        done_at_kill.append(len(now))
         restarts.append(server.start())
-    thread.join(timeout=600)
+    thread.join(timeout=max(1.0, deadline - time.monotonic() + 120))
     server.stop()
     with StudyStore.open(db) as store:
         trials = store.trials("mindmeld-calibration")
     keys = list(zip(trials["participant"], trials["task"]))
+    complete = [r for r in results if r.complete]
+    per = trials.groupby("participant").size()
+    short = sum(1 for r in complete if per.get(r.participant, 0) != len(task_set.tasks))
     return {
-        "kills": repetitions,
-        "complete": sum(r.complete for r in results),
+        "kills": done,
+        "kills_mid_trial": mid_trial,
+        "participants_complete": len(complete),
         "trials": len(trials),
-        "lost": 32 - len(set(keys)),
+        "lost": changed + short,
         "duplicated": len(keys) - len(set(keys)),
         "integrity_ok": sum(v == "ok" for v in integrity),
         "restart_s": float(np.median(restarts)),
-        "trials_at_kills": done_at_kill,
+        "trials_at_kills": done_at_kill[:5] + ["..."] + done_at_kill[-3:] if len(done_at_kill) > 8 else done_at_kill,
+        "seconds": round(budget - (deadline - time.monotonic()), 1),
     }
 
 
@@ -198,8 +229,26 @@ def malformed(tasks: Path, count: int, tmp: Path) -> dict:
         link = Experimenter(server.url, TOKEN).create_participants(1)[0]
         codes: dict[int, int] = {}
 
+        revoked = link["token"]
+        link = {**link, "token": Experimenter(server.url, TOKEN).new_link(link["participant"])["token"]}
+        foreign = ["x" * 43, revoked, "", "%00" * 10, "a" * 5000]
+        codes: dict[int, int] = {}
+
         async def run():
             for i in range(count):
+                if i % 10 == 9:  # a foreign, replayed (revoked) or malformed token
+                    token = foreign[(i // 10) % len(foreign)]
+                    try:
+                        async with websockets.connect(socket_url(server.url, token), max_size=1 << 16) as ws:
+                            while True:
+                                await ws.recv()
+                    except websockets.ConnectionClosed:
+                        pass
+                    except websockets.InvalidStatus as error:  # an HTTP answer instead of a socket
+                        codes[error.response.status_code] = codes.get(error.response.status_code, 0) + 1
+                        continue
+                    codes[ws.close_code] = codes.get(ws.close_code, 0) + 1
+                    continue
                 async with websockets.connect(socket_url(server.url, link["token"])) as ws:
                     for _ in range(2):  # hello, trial
                         await ws.recv()
@@ -230,6 +279,9 @@ def malformed(tasks: Path, count: int, tmp: Path) -> dict:
                 statuses[response.status_code] = statuses.get(response.status_code, 0) + 1
         with StudyStore.open(db) as store:
             participants = len(store.participants("mindmeld-calibration"))
+            trials = len(store.trials("mindmeld-calibration"))
+        with sqlite3.connect(db) as connection:
+            integrity = connection.execute("PRAGMA integrity_check").fetchone()[0]
     finally:
         server.stop()
     return {
@@ -237,47 +289,111 @@ def malformed(tasks: Path, count: int, tmp: Path) -> dict:
         "close_codes": dict(sorted(codes.items())),
         "http_requests": count,
         "statuses": dict(sorted(statuses.items())),
-        "server_errors": codes.get(1011, 0) + sum(n for s, n in statuses.items() if s >= 500),
+        "server_errors": codes.get(1011, 0) + sum(n for c, n in {**codes, **statuses}.items() if 500 <= c < 600),
         "participants_written": participants - 1,
+        "trials_written": trials,
+        "integrity": integrity,
     }
+
+
+def capacity(tasks: Path, task_set, seconds: float, tmp: Path, start: int = 16, step: int = 16, most: int = 128):
+    """More and more real-time bots (``start``, ``start + step``, ...) until tick lateness p99 passes 50 ms."""
+    runs = []
+    for bots in range(start, most + 1, step):
+        folder = tmp / f"capacity-{bots}"
+        folder.mkdir()
+        run = load(tasks, task_set, bots, seconds, folder)
+        runs.append(run)
+        if run["p99_ms"] >= 50.0 or run["dropped"] > 0:
+            break
+    held = [r["bots"] for r in runs if r["p99_ms"] < 50.0]
+    return {"runs": runs, "most_at_p99_50ms": max(held) if held else 0}
+
+
+PARTS = ("load", "kill", "malformed", "capacity")
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--bots", type=int, default=16)
     parser.add_argument("--seconds", type=float, default=20.0)
-    parser.add_argument("--kills", type=int, default=5)
+    parser.add_argument("--kills", type=int, default=100)
+    parser.add_argument("--kill-budget", type=float, default=1800.0, help="wall seconds the kills may take")
     parser.add_argument("--malformed", type=int, default=1000)
+    parser.add_argument("--capacity-step", type=int, default=16)
+    parser.add_argument("--capacity-most", type=int, default=128)
+    parser.add_argument("--parts", default=",".join(PARTS), help=f"which of {','.join(PARTS)} to run")
+    parser.add_argument("--json", default=None, help="also write the figures to this JSON file")
     parser.add_argument("--print", action="store_true", help="print the section instead of writing BENCHMARKS.md")
     args = parser.parse_args(argv)
+    parts = [p for p in args.parts.split(",") if p]
+    if not set(parts) <= set(PARTS):
+        parser.error(f"--parts must name some of {PARTS}, got {args.parts!r}")
+    load_before = os.getloadavg()
+    figures: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         task_set = build_task_set(CalibrationConfig(seed=0), cache_dir=tmp / "cache")
         write_task_set(task_set, tmp / "tasks")
-        figures = {
-            "load": load(tmp / "tasks", task_set, args.bots, args.seconds, tmp),
-            "kill": kills(tmp / "tasks", task_set, args.kills, tmp),
-            "malformed": malformed(tmp / "tasks", args.malformed, tmp),
-        }
-    lo, ki, ma = figures["load"], figures["kill"], figures["malformed"]
-    body = f"""
-| measurement | result | issue 14's target |
-|---|---|---|
-| {lo["bots"]} bots at real time (10 Hz) for {lo["seconds"]:g} s, {lo["ticks"]} ticks | {lo["dropped"]} dropped; tick lateness p50 {lo["p50_ms"]:.1f} ms, p99 {lo["p99_ms"]:.1f} ms, max {lo["max_ms"]:.1f} ms | 16 bots: 0 dropped, p99 < 20 ms |
-| SIGKILL mid-trial and restart, {ki["kills"]} times, 2 bots | {ki["complete"]}/2 complete, {ki["trials"]} trials, {ki["lost"]} lost, {ki["duplicated"]} duplicated, integrity ok {ki["integrity_ok"]}/{ki["kills"]}; restart {ki["restart_s"]:.1f} s | 100 repetitions: 0 lost, 0 duplicated |
-| {ma["socket_messages"]} malformed socket messages + {ma["http_requests"]} malformed HTTP requests | {ma["server_errors"]} server errors (5xx / 1011), {ma["participants_written"]} rows written; close codes {ma["close_codes"]}, statuses {ma["statuses"]} | 1,000: 0 server errors |
+        for part in parts:
+            started = time.monotonic()
+            if part == "load":
+                figures[part] = load(tmp / "tasks", task_set, args.bots, args.seconds, tmp)
+            elif part == "kill":
+                figures[part] = kills(tmp / "tasks", task_set, args.kills, tmp, budget=args.kill_budget)
+            elif part == "malformed":
+                figures[part] = malformed(tmp / "tasks", args.malformed, tmp)
+            else:
+                figures[part] = capacity(tmp / "tasks", task_set, args.seconds, tmp, args.bots, args.capacity_step,
+                                         args.capacity_most)  # fmt: skip
+            figures[part]["wall_s"] = round(time.monotonic() - started, 1)
+            figures[part]["load_average"] = [round(v, 2) for v in os.getloadavg()]
+    figures["load_average_before"] = [round(v, 2) for v in load_before]
+    if args.json:
+        Path(args.json).write_text(json.dumps(figures, indent=2) + "\n")
+    print(json.dumps(figures, indent=2))
+    rows = []
+    if "load" in figures:
+        lo = figures["load"]
+        rows.append(
+            f"| {lo['bots']} bots at real time (10 Hz) for {lo['seconds']:g} s, {lo['ticks']} ticks | {lo['dropped']} dropped; tick lateness p50 {lo['p50_ms']:.1f} ms, p99 {lo['p99_ms']:.1f} ms, max {lo['max_ms']:.1f} ms (load average {lo['load_average'][0]}) | 16 bots: 0 dropped, p99 < 20 ms |"
+        )  # noqa: E501
+    if "capacity" in figures:
+        ca = figures["capacity"]
+        steps = ", ".join(f"{r['bots']}: {r['p99_ms']:.1f}" for r in ca["runs"])
+        rows.append(
+            f"| the most real-time bots at p99 < 50 ms (bots: p99 ms) | {ca['most_at_p99_50ms']} ({steps}; load average {ca['load_average'][0]}) | report it |"
+        )  # noqa: E501
+    if "kill" in figures:
+        ki = figures["kill"]
+        rows.append(
+            f"| SIGKILL mid-trial and restart, {ki['kills']} times ({ki['kills_mid_trial']} at a tick >= 3 of a trial), 2 bots at a time, {ki['seconds']:g} s | {ki['participants_complete']} participants complete, {ki['trials']} trials, {ki['lost']} lost or changed, {ki['duplicated']} duplicated, integrity ok {ki['integrity_ok']}/{ki['kills']}; restart {ki['restart_s']:.1f} s median (load average {ki['load_average'][0]}) | 100 repetitions: 0 lost, 0 duplicated |"
+        )  # noqa: E501
+    if "malformed" in figures:
+        ma = figures["malformed"]
+        rows.append(
+            f"| {ma['socket_messages']} malformed socket messages or tokens + {ma['http_requests']} malformed HTTP requests | {ma['server_errors']} server errors (5xx / 1011), {ma['participants_written']} participants and {ma['trials_written']} trials written, integrity {ma['integrity']}; closes {ma['close_codes']}, statuses {ma['statuses']} | 1,000: 0 server errors |"
+        )  # noqa: E501
+    body = (
+        "| measurement | result | issue 14's target |\n|---|---|---|\n"
+        + "\n".join(rows)
+        + """
 
-Lateness is measured at the bot (one process with the server on a 2-core shared machine): when tick k of a trial
-arrives, compared with tick 0's arrival + k x 100 ms.
+Lateness is measured at the bot (all bots in one process beside the server, on a 2-core machine shared
+with other jobs): when tick k of a trial arrives, compared with tick 0's arrival + k x 100 ms.
 """
+    )
     if args.print:
         print(body)
     else:
-        record("web", "Study app reliability (smaller runs)", COMMAND, body)
+        record("web", "Study app reliability", COMMAND + " " + " ".join(argv or sys.argv[1:]), body)
         print(body)
-    print(json.dumps(figures, indent=2))
-    ok = ki["lost"] == 0 and ki["duplicated"] == 0 and ma["server_errors"] == 0 and lo["dropped"] == 0
-    return 0 if ok else 1
+    bad = [
+        "kill" in figures and (figures["kill"]["lost"] or figures["kill"]["duplicated"]),
+        "malformed" in figures and figures["malformed"]["server_errors"],
+        "load" in figures and figures["load"]["dropped"],
+    ]
+    return 1 if any(bad) else 0
 
 
 if __name__ == "__main__":

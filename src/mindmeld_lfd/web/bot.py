@@ -80,6 +80,14 @@ class Experimenter:
         response.raise_for_status()
         return response.json()["participants"]
 
+    def new_link(self, participant: str) -> dict:
+        """A new link for ``participant`` (its old token stops working)."""
+        response = self.client.post(
+            f"/api/participants/{participant}/link", content=b"", headers={"Content-Length": "0"}
+        )
+        response.raise_for_status()
+        return response.json()
+
     def close(self) -> None:
         self.client.close()
 
