@@ -57,13 +57,13 @@ class Server:
     def start(self) -> float:
         started = time.monotonic()
         self.process = subprocess.Popen(self.args, stderr=subprocess.DEVNULL)
-        while time.monotonic() - started < 60:
+        while time.monotonic() - started < 180:
             try:
                 if httpx.get(self.url + "/api/health", timeout=1, trust_env=False).status_code == 200:
                     return time.monotonic() - started
             except httpx.HTTPError:
                 time.sleep(0.05)
-        raise SystemExit("the server did not start within 60 s")
+        raise SystemExit("the server did not start within 180 s")
 
     def kill(self) -> None:
         os.kill(self.process.pid, signal.SIGKILL)

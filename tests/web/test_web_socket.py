@@ -31,6 +31,7 @@ def test_a_synthetic_teacher_over_the_socket_records_what_the_simulation_records
     progress = client.get("/api/participants", headers=AUTH).json()["participants"][0]
     assert progress == {
         "participant": "p001",
+        "group": "calibration",
         "status": "complete",
         "done": 16,
         "total": 16,

@@ -12,7 +12,6 @@ from fastapi import Path as PathParam
 from fastapi.responses import Response
 
 from mindmeld_lfd.store import StudyStore, export_study
-from mindmeld_lfd.study import calibration
 from mindmeld_lfd.web.messages import (
     PSEUDONYM_PATTERN,
     CreateParticipants,
@@ -56,7 +55,7 @@ def get_study(state: AppState = Depends(require_experimenter)) -> StudyInfo:
     tasks = state.task_set.tasks
     return StudyInfo(
         study=state.study,
-        protocol=calibration.PROTOCOL,
+        protocol=state.protocol.name,
         task_seed=state.task_set.config.seed,
         seed=state.seed,
         tasks=[t.name for t in tasks],
@@ -77,7 +76,7 @@ def create_participants(body: CreateParticipants, state: AppState = Depends(requ
             if name not in existing:
                 names.append(name)
             n += 1
-        calibration.add_participants(state.store, state.study, names)
+        state.protocol.add(names, body.group)
         links = []
         for name in names:
             token = state.registry.issue(name)
@@ -100,8 +99,7 @@ def new_link(
 def get_progress(state: AppState = Depends(require_experimenter)) -> StudyProgress:
     """Every participant's status, trials done, and (when connected) the task and tick shown now."""
     people = state.store.participants(state.study)
-    trials = state.store.trials(state.study, kind="calibration")
-    done = trials.groupby("participant").size().to_dict()
+    totals = state.protocol.totals()
     live = state.hub.live()
     rows = []
     for row in people.itertuples():
@@ -109,15 +107,16 @@ def get_progress(state: AppState = Depends(require_experimenter)) -> StudyProgre
         rows.append(
             ParticipantProgress(
                 participant=row.participant,
+                group=row.group,
                 status=row.status,
-                done=int(done.get(row.participant, 0)),
-                total=len(state.task_set.tasks),
+                done=totals[row.participant][0],
+                total=totals[row.participant][1],
                 connected=session is not None,
                 task=session.channel.task if session else None,
                 tick=session.channel.tick if session else None,
             )
         )
-    return StudyProgress(study=state.study, protocol=calibration.PROTOCOL, participants=rows)
+    return StudyProgress(study=state.study, protocol=state.protocol.name, participants=rows)
 
 
 @experimenter.get("/export")

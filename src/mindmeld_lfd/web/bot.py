@@ -22,8 +22,8 @@ from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.sim.scene import Scene
 from mindmeld_lfd.teachers.interface import Episode, Observation, Teacher
 
-PROTOCOLS = ("mindmeld-calibration",)
-"""What a bot can take part in now (the full MIND MELD and Reciprocal studies come with their protocols)."""
+PROTOCOLS = ("mindmeld-calibration", "mindmeld-study")
+"""What a bot can take part in (the Reciprocal study comes with its protocol)."""
 
 
 @dataclass
@@ -32,6 +32,7 @@ class BotResult:
     complete: bool = False
     connections: int = 0
     trials_saved: int = 0
+    surveys: int = 0
     ticks: int = 0
     closes: list[tuple[int, str]] = field(default_factory=list)
 
@@ -73,8 +74,9 @@ class Experimenter:
     def progress(self) -> dict:
         return self._get("/api/participants")
 
-    def create_participants(self, count: int) -> list[dict]:
-        response = self.client.post("/api/participants", json={"count": count})
+    def create_participants(self, count: int, group: str | None = None) -> list[dict]:
+        body = {"count": count} if group is None else {"count": count, "group": group}
+        response = self.client.post("/api/participants", json=body)
         if response.status_code == 401:
             raise ConfigError(f"{self.url} refused the experimenter token (--token)")
         response.raise_for_status()
@@ -95,8 +97,11 @@ class Experimenter:
 class BotClient:
     """The client side of the participant socket for one synthetic teacher: a message in, the replies out."""
 
-    def __init__(self, teacher: Teacher, result: BotResult):
+    def __init__(self, teacher: Teacher, result: BotResult, respondent=None):
+        from mindmeld_lfd.study.surveys import SyntheticRespondent
+
         self.teacher, self.result = teacher, result
+        self.respondent = respondent if respondent is not None else SyntheticRespondent(0)
         self.episode_open = False
 
     def connected(self) -> None:
@@ -139,6 +144,15 @@ class BotClient:
         if kind == "trial_end":
             self.teacher.end_episode()
             self.episode_open = False
+        elif kind == "consent_form":
+            return [json.dumps({"type": "consent", "agree": bool(self.respondent.consent(message["text"]))})]
+        elif kind == "survey":
+            from mindmeld_lfd.study.surveys import questionnaire
+
+            q = questionnaire(message["questionnaire"]["instrument"])
+            answers = self.respondent.answer(q, message.get("problem"))
+            self.result.surveys += 1
+            return [json.dumps({"type": "answers", "instrument": q.instrument, "answers": dict(answers)})]
         elif kind == "saved":
             self.result.trials_saved += 1
         elif kind == "complete":
@@ -152,6 +166,7 @@ async def run_bot(
     token: str,
     teacher: Teacher,
     *,
+    respondent=None,
     reconnect_for: float = 60.0,
     deadline: float | None = None,
 ) -> BotResult:
@@ -159,7 +174,7 @@ async def run_bot(
     import websockets
 
     result = BotResult(participant)
-    client = BotClient(teacher, result)
+    client = BotClient(teacher, result, respondent)
     target = socket_url(url, token)
     down_since: float | None = None
     while not result.complete:
@@ -188,22 +203,39 @@ async def run_bot(
     return result
 
 
-def bot_teachers(n: int, seed: int, task_set) -> list[Teacher]:
-    """``n`` synthetic people drawn from ``seed``, each knowing the task set's optimal labels."""
+def bot_teachers(n: int, seed: int, task_set, oracle=None) -> list[Teacher]:
+    """``n`` synthetic people drawn from ``seed``, each knowing the task set's optimal labels (and, for live
+    drives, ``oracle``: a label oracle, or a function scene -> oracle)."""
     from mindmeld_lfd.teachers import Population, Truth
 
-    truth = Truth(recorded={t.name: t.rollout.optimal_label for t in task_set.tasks})
+    truth = Truth(recorded={t.name: t.rollout.optimal_label for t in task_set.tasks}, oracle=oracle)
     population = Population(n, seed=seed)
     return [population.teacher(i, truth) for i in range(n)]
 
 
+def scene_oracles():
+    """scene -> its label oracle, built once per scene (a bot's privileged channel in live drives)."""
+    from mindmeld_lfd.expert.oracle import LabelOracle
+
+    cache: dict[str, object] = {}
+
+    def oracle_for(scene: Scene):
+        if scene.name not in cache:
+            cache[scene.name] = LabelOracle(scene)
+        return cache[scene.name]
+
+    return oracle_for
+
+
 async def run_bots(url: str, links: list[dict], teachers: list[Teacher], **options) -> list[BotResult]:
-    """Every bot at once, one socket each."""
+    """Every bot at once, one socket each (bot ``i`` answers forms as ``SyntheticRespondent(i)``)."""
+    from mindmeld_lfd.study.surveys import SyntheticRespondent
+
     return list(
         await asyncio.gather(
             *(
-                run_bot(url, link["participant"], link["token"], teacher, **options)
-                for link, teacher in zip(links, teachers)
+                run_bot(url, link["participant"], link["token"], teacher, respondent=SyntheticRespondent(i), **options)
+                for i, (link, teacher) in enumerate(zip(links, teachers))
             )
         )
     )

@@ -39,7 +39,24 @@ class StartMessage(Strict):
     type: Literal["start"]
 
 
-ClientMessage = Annotated[WheelMessage | StartMessage, Field(discriminator="type")]
+class AnswersMessage(Strict):
+    """The answers to the questionnaire shown (``instrument`` as announced): item id -> number or choice."""
+
+    type: Literal["answers"]
+    instrument: str = Field(max_length=64)
+    answers: dict[Annotated[str, Field(max_length=32)], int | float | Annotated[str, Field(max_length=32)]] = Field(
+        max_length=40
+    )
+
+
+class ConsentMessage(Strict):
+    """The participant's answer to the consent form."""
+
+    type: Literal["consent"]
+    agree: bool
+
+
+ClientMessage = Annotated[WheelMessage | StartMessage | AnswersMessage | ConsentMessage, Field(discriminator="type")]
 client_message = TypeAdapter(ClientMessage)
 
 
@@ -110,6 +127,33 @@ class SavedMessage(BaseModel):
     progress: Progress
 
 
+class SurveyMessage(BaseModel):
+    """A questionnaire to fill in (``questionnaire``: :meth:`mindmeld_lfd.study.surveys.Questionnaire.to_dict`);
+    ``problem`` says why the previous answers were refused."""
+
+    type: Literal["survey"] = "survey"
+    questionnaire: dict
+    problem: str | None = None
+
+
+class SurveySavedMessage(BaseModel):
+    type: Literal["survey_saved"] = "survey_saved"
+    instrument: str
+
+
+class ConsentFormMessage(BaseModel):
+    type: Literal["consent_form"] = "consent_form"
+    text: str
+
+
+class NoticeMessage(BaseModel):
+    """What happens now between trials (``step``: ``training`` while the robot learns)."""
+
+    type: Literal["notice"] = "notice"
+    step: str
+    text: str
+
+
 class CompleteMessage(BaseModel):
     type: Literal["complete"] = "complete"
     progress: Progress
@@ -124,6 +168,8 @@ class CreateParticipants(Strict):
     """Experimenter: make ``count`` new participants (pseudonyms ``p001``, ``p002``, ... continuing the study's)."""
 
     count: int = Field(ge=1, le=200)
+    group: Literal["calibration", "test"] | None = None
+    """The MIND MELD study's group (default: ``test``; the calibration protocol has only ``calibration``)."""
 
 
 class ParticipantLink(BaseModel):
@@ -140,6 +186,7 @@ class ParticipantLinks(BaseModel):
 
 class ParticipantProgress(BaseModel):
     participant: str
+    group: str
     status: str
     done: int
     total: int

@@ -22,13 +22,20 @@ from dataclasses import dataclass
 from pydantic import BaseModel
 
 from mindmeld_lfd.errors import ConfigError
-from mindmeld_lfd.study import calibration
+from mindmeld_lfd.study import surveys
+from mindmeld_lfd.study.person_study import Declined, Person
 from mindmeld_lfd.teachers.interface import Episode, Observation, Teacher
 from mindmeld_lfd.web.messages import (
+    AnswersMessage,
     CompleteMessage,
+    ConsentFormMessage,
+    ConsentMessage,
     CountdownMessage,
+    NoticeMessage,
     Progress,
     SavedMessage,
+    SurveyMessage,
+    SurveySavedMessage,
     TickMessage,
     TrialEndMessage,
     TrialMessage,
@@ -90,6 +97,9 @@ class Channel:
         self.closed: str | None = None
         self.late_ticks = 0
         self.ticks = 0
+        self.form: str | None = None
+        """The form shown now: an instrument, ``consent``, or None."""
+        self._reply = None
 
     # -- called from the socket (event-loop thread)
     def on_wheel(self, message: WheelMessage) -> str | None:
@@ -102,6 +112,16 @@ class Channel:
                 if message.tick == self.tick:
                     self.answered = message.tick
             self.wheel = message.wheel
+            self._cond.notify_all()
+        return None
+
+    def on_form(self, message: AnswersMessage | ConsentMessage) -> str | None:
+        """Take the answers to the form shown; return why they break the protocol, or None."""
+        shown = "consent" if isinstance(message, ConsentMessage) else message.instrument
+        with self._cond:
+            if self.form is None or shown != self.form:
+                return f"answers to {shown!r}, but the form shown is {self.form!r}"
+            self._reply = message
             self._cond.notify_all()
         return None
 
@@ -125,6 +145,19 @@ class Channel:
         """A trial is announced now: a start message from here on starts it."""
         with self._cond:
             self._started = False
+
+    def ask(self, form: str, message: BaseModel):
+        """Show a form and wait for its answers (no time limit: a person may take minutes)."""
+        with self._cond:
+            self._check()
+            self.form, self._reply = form, None
+        self.send(message)
+        with self._cond:
+            while self._reply is None:
+                self._check()
+                self._cond.wait(1.0)
+            reply, self.form, self._reply = self._reply, None, None
+        return reply
 
     def wait_start(self) -> None:
         with self._cond:
@@ -167,13 +200,13 @@ class Channel:
 class WebTeacher(Teacher):
     """A person (or bot) behind a socket, as a teacher: the protocol cannot tell it from a model."""
 
-    def __init__(self, channel: Channel, pacing: Pacing, task_index: dict[str, tuple[int, int, bool]]):
-        self.channel, self.pacing, self.task_index = channel, pacing, task_index
+    def __init__(self, channel: Channel, pacing: Pacing, position: Callable[[str], tuple[int, int, bool]]):
+        self.channel, self.pacing, self.position = channel, pacing, position
         self._episode: Episode | None = None
         self._t0 = 0.0
 
     def begin_episode(self, episode: Episode) -> None:
-        index, total, practice = self.task_index.get(episode.name, (0, 0, False))
+        index, total, practice = self.position(episode.name)
         self._episode = episode
         self.channel.show(episode.name, None)
         self.channel.expect_start()
@@ -225,42 +258,71 @@ class WebTeacher(Teacher):
         self._episode = None
 
 
+class WebRespondent(surveys.Respondent):
+    """A person behind a socket filling in forms: each is a message out and an answer message back."""
+
+    def __init__(self, channel: Channel):
+        self.channel = channel
+
+    def consent(self, text: str) -> bool:
+        return self.channel.ask("consent", ConsentFormMessage(text=text)).agree
+
+    def answer(self, questionnaire: surveys.Questionnaire, problem: str | None = None):
+        message = SurveyMessage(questionnaire=questionnaire.to_dict(), problem=problem)
+        return self.channel.ask(questionnaire.instrument, message).answers
+
+    def saved(self, questionnaire: surveys.Questionnaire) -> None:
+        self.channel.send(SurveySavedMessage(instrument=questionnaire.instrument))
+
+
 class ParticipantSession:
-    """A participant's live session: the calibration protocol in a thread, fed by a socket."""
+    """A participant's live session: the app's protocol in a thread, fed by a socket."""
 
     def __init__(self, app_state, participant: str, send: Callable[[BaseModel | Close], None]):
         self.state, self.participant = app_state, participant
         self.channel = Channel(send)
         tasks = app_state.task_set.tasks
         index = {t.name: (i, len(tasks), t.practice) for i, t in enumerate(tasks)}
-        self.teacher = WebTeacher(self.channel, app_state.pacing, index)
+
+        def position(name: str) -> tuple[int, int, bool]:
+            if name in index:
+                return index[name]
+            done, total, _ = app_state.protocol.progress(participant)
+            return done, total, name == "practice_drive"
+
+        self.teacher = WebTeacher(self.channel, app_state.pacing, position)
+        self.person = Person(
+            self.teacher,
+            WebRespondent(self.channel),
+            notify=lambda step, text: self.channel.send(NoticeMessage(step=step, text=text)),
+            on_trial=self._saved,
+        )
         self.thread = threading.Thread(target=self._run, name=f"session-{participant}", daemon=True)
 
     def start(self) -> None:
         self.thread.start()
 
     def _progress(self) -> Progress:
-        now = calibration.progress(self.state.store, self.state.study, self.participant, self.state.task_set)
-        return Progress(done=len(now.done), total=now.total)
+        done, total, _ = self.state.protocol.progress(self.participant)
+        return Progress(done=done, total=total)
 
-    def _saved(self, task: str, trial_id: int) -> None:
+    def _saved(self, task: str) -> None:
         self.channel.send(SavedMessage(task=task, progress=self._progress()))
 
     def _run(self) -> None:
         try:
-            calibration.run_calibration(
-                self.state.store,
-                self.state.study,
-                self.participant,
-                self.teacher,
-                self.state.task_set,
-                seed=self.state.seed,
-                on_trial=self._saved,
-            )
+            self.state.protocol.run(self.participant, self.person)
             self.channel.send(CompleteMessage(progress=self._progress()))
             self.channel.send(Close(1000, "the protocol is complete"))
         except SessionClosed:
             pass
+        except Declined:
+            self.channel.send(NoticeMessage(step="declined", text="Thank you. You did not consent; nothing more."))
+            self.channel.send(Close(1000, "the participant did not consent"))
+        except ConfigError as error:  # the study cannot go on yet (say MIND MELD has no calibration group)
+            log.warning("session of %s stopped: %s", self.participant, error)
+            self.channel.send(NoticeMessage(step="waiting", text=str(error)))
+            self.channel.send(Close(1013, str(error)[:120]))
         except Exception as error:  # a bug of ours or a store failure: the participant is told, the log has it
             log.exception("session of %s failed", self.participant)
             self.channel.send(Close(1011, f"server error: {type(error).__name__}"[:120]))

@@ -2,7 +2,7 @@
 
 Close codes (with a reason): 1000 protocol complete; 1003 a binary message; 1007 a message that is no
 valid :data:`~mindmeld_lfd.web.messages.ClientMessage`; 1008 a protocol violation (too many messages,
-a wheel for a tick not shown, no answer in lock-step); 1009 a message over the size limit; 1011 a
+a wheel for a tick not shown, answers to a form not shown, no answer in lock-step); 1009 a message over the size limit; 1011 a
 server error; 4401 an unknown or revoked participant token; 4409 replaced by a newer connection.
 """
 
@@ -16,10 +16,11 @@ from fastapi import APIRouter, WebSocket
 from pydantic import BaseModel, ValidationError
 from starlette.websockets import WebSocketDisconnect
 
-from mindmeld_lfd.study import calibration
 from mindmeld_lfd.web.messages import (
     MAX_MESSAGE_BYTES,
+    AnswersMessage,
     CompleteMessage,
+    ConsentMessage,
     HelloMessage,
     Progress,
     StartMessage,
@@ -85,7 +86,10 @@ async def _reader(websocket: WebSocket, session, outbox: asyncio.Queue, limit: R
         if isinstance(parsed, StartMessage):
             session.channel.on_start()
             continue
-        problem = session.channel.on_wheel(parsed)
+        if isinstance(parsed, AnswersMessage | ConsentMessage):
+            problem = session.channel.on_form(parsed)
+        else:
+            problem = session.channel.on_wheel(parsed)
         if problem is not None:
             outbox.put_nowait(Close(1008, problem[:120]))
             return
@@ -100,24 +104,22 @@ async def participant_socket(websocket: WebSocket) -> None:
     if participant is None:
         await websocket.close(4401, "unknown or revoked participant token")
         return
-    now = calibration.progress(state.store, state.study, participant, state.task_set)
+    done, total, status = await asyncio.get_running_loop().run_in_executor(None, state.protocol.progress, participant)
     pacing = state.pacing
     await websocket.send_text(
         HelloMessage(
             participant=participant,
             study=state.study,
-            protocol=calibration.PROTOCOL,
-            progress=Progress(done=len(now.done), total=now.total),
+            protocol=state.protocol.name,
+            progress=Progress(done=done, total=total),
             dt=float(state.task_set.tasks[0].rollout.dt),
             time_scale=pacing.time_scale,
             lock_step=pacing.lock_step,
             countdown=pacing.wall(pacing.countdown),
         ).model_dump_json()
     )
-    if now.status == "complete":
-        await websocket.send_text(
-            CompleteMessage(progress=Progress(done=len(now.done), total=now.total)).model_dump_json()
-        )
+    if status == "complete":
+        await websocket.send_text(CompleteMessage(progress=Progress(done=done, total=total)).model_dump_json())
         await websocket.close(1000, "the protocol is complete")
         return
     outbox: asyncio.Queue[BaseModel | Close] = asyncio.Queue()

@@ -5,11 +5,13 @@ from __future__ import annotations
 import asyncio
 import threading
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.store import StudyStore
 from mindmeld_lfd.study import calibration
 from mindmeld_lfd.tasks.calibration import CalibrationTaskSet
+from mindmeld_lfd.web.protocols import PROTOCOLS, StudyOptions, make_protocol
 from mindmeld_lfd.web.session import Close, Pacing, ParticipantSession
 from mindmeld_lfd.web.tokens import TokenRegistry
 
@@ -34,6 +36,10 @@ class ServerConfig:
     """Socket messages per second a client may send (default: 40 + 2 per tick at the time scale)."""
     cache_dir: str | None = None
     """The label oracle's cache (building the task set)."""
+    protocol: str = calibration.PROTOCOL
+    """What participants take part in (:data:`mindmeld_lfd.web.protocols.PROTOCOLS`)."""
+    study_options: StudyOptions | None = None
+    """The full study's settings (``--protocol mindmeld-study``)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.experimenter_token, str) or len(self.experimenter_token) < MIN_TOKEN_LENGTH:
@@ -41,6 +47,8 @@ class ServerConfig:
                 f"--experimenter-token must be at least {MIN_TOKEN_LENGTH} characters (leave it out to get a random one)"
             )
         self.pacing()  # checks time_scale and countdown
+        if self.protocol not in PROTOCOLS:
+            raise ConfigError(f"--protocol must be one of {', '.join(PROTOCOLS)}, got {self.protocol!r}")
 
     def pacing(self) -> Pacing:
         return Pacing(self.time_scale, self.countdown, self.stall_timeout)
@@ -88,6 +96,7 @@ class AppState:
     store: StudyStore
     task_set: CalibrationTaskSet
     registry: TokenRegistry
+    protocol: object
     hub: Hub = field(default_factory=Hub)
     enrolment: threading.Lock = field(default_factory=threading.Lock)
     """Held while participants are named and added (two requests at once must not pick the same names)."""
@@ -113,5 +122,9 @@ class AppState:
         elif task_set.config.seed != config.task_seed:
             raise ConfigError(f"the task set was built with seed {task_set.config.seed}, not {config.task_seed}")
         store = StudyStore.create(config.db)
-        calibration.ensure_study(store, task_set, config.study, config.seed)
-        return cls(config, store, task_set, TokenRegistry(store, config.study))
+        directory = Path(config.db).parent if "://" not in config.db else Path.cwd()
+        directory = directory / f"{config.study}-files"
+        protocol = make_protocol(
+            config.protocol, store, config.study, task_set, config.seed, config.study_options, directory
+        )
+        return cls(config, store, task_set, TokenRegistry(store, config.study), protocol)

@@ -1,0 +1,177 @@
+"""The protocols the study app runs (``serve --protocol``): the MIND MELD calibration protocol and the full study.
+
+Each names its study in the store, adds participants, says how far a participant is, and runs (or
+resumes) one participant with a :class:`~mindmeld_lfd.study.person_study.Person` -- the same protocol
+code a simulation runs, with the person's socket as its teacher and respondent.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+
+from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.store import StudyRecord, StudyStore
+from mindmeld_lfd.study import calibration, person_study
+from mindmeld_lfd.study.mindmeld_study import StudyConfig
+from mindmeld_lfd.tasks.calibration import CalibrationTaskSet
+
+PROTOCOLS = (calibration.PROTOCOL, person_study.PROTOCOL)
+
+
+@dataclass(frozen=True)
+class StudyOptions:
+    """The full study's settings (``serve --protocol mindmeld-study``): the simulated study's config fields."""
+
+    iterations: int = 12
+    policy_epochs: int = StudyConfig().policy_epochs
+    policy_min_updates: int = StudyConfig().policy_min_updates
+    meld_epochs: int = 50
+    time_limit: float | None = None
+    practice_seconds: float = 60.0
+    meld_model: str | None = None
+    """A saved MIND MELD model (``mindmeld-lfd train --out``); default: fitted on the calibration group."""
+
+    def study_config(self, study: str, seed: int, task_seed: int) -> StudyConfig:
+        return StudyConfig(
+            study=study,
+            iterations=self.iterations,
+            seed=seed,
+            task_seed=task_seed,
+            policy_epochs=self.policy_epochs,
+            policy_min_updates=self.policy_min_updates,
+            meld_epochs=self.meld_epochs,
+            time_limit=self.time_limit,
+        )
+
+
+class CalibrationProtocol:
+    """4 practice + 12 calibration tasks (:mod:`mindmeld_lfd.study.calibration`)."""
+
+    name = calibration.PROTOCOL
+    groups = ("calibration",)
+
+    def __init__(self, store: StudyStore, study: str, task_set: CalibrationTaskSet, seed: int):
+        self.store, self.study, self.task_set, self.seed = store, study, task_set, seed
+        calibration.ensure_study(store, task_set, study, seed)
+
+    def add(self, names: list[str], group: str | None) -> None:
+        if group not in (None, "calibration"):
+            raise ConfigError(f"the {self.name} protocol has only the calibration group, not {group!r}")
+        calibration.add_participants(self.store, self.study, names)
+
+    def totals(self) -> dict[str, tuple[int, int]]:
+        """participant -> (trials done, trials in all)."""
+        people = self.store.participants(self.study)
+        done = self.store.trials(self.study, kind="calibration").groupby("participant").size().to_dict()
+        n = len(self.task_set.tasks)
+        return {p: (int(done.get(p, 0)), n) for p in people["participant"]}
+
+    def progress(self, participant: str) -> tuple[int, int, str]:
+        now = calibration.progress(self.store, self.study, participant, self.task_set)
+        return len(now.done), now.total, now.status
+
+    def run(self, participant: str, person: person_study.Person) -> None:
+        calibration.run_calibration(
+            self.store,
+            self.study,
+            participant,
+            person.teacher,
+            self.task_set,
+            seed=self.seed,
+            on_trial=lambda task, trial_id: person.on_trial(task),
+        )
+
+
+class StudyProtocol:
+    """The MIND MELD study for people (:mod:`mindmeld_lfd.study.person_study`)."""
+
+    name = person_study.PROTOCOL
+    groups = ("calibration", "test")
+
+    def __init__(self, store: StudyStore, study: str, task_set, seed: int, options: StudyOptions, directory: Path):
+        from mindmeld_lfd.expert.oracle import LabelOracle
+        from mindmeld_lfd.sim.scene import get_scene
+
+        self.options = options
+        self.config = options.study_config(study, seed, task_set.config.seed)
+        store.add_study(
+            StudyRecord(study, "mindmeld", person_study.study_config_for_store(self.config, task_set), seed)
+        )
+        scene = get_scene(self.config.scene)
+        self.ctx = person_study.PersonStudy(
+            store, self.config, task_set, scene, LabelOracle(scene), self._model, Path(directory),
+            options.practice_seconds,
+        )  # fmt: skip
+        self.store, self.study, self.task_set = store, study, task_set
+        self._lock = threading.Lock()
+        self._meld = None
+
+    def add(self, names: list[str], group: str | None) -> None:
+        person_study.add_participants(self.store, self.config, names, group or "test")
+
+    def totals(self) -> dict[str, tuple[int, int]]:
+        people = self.store.participants(self.study)
+        done = self.store.trials(self.study).groupby("participant").size().to_dict()
+        n = len(self.task_set.tasks)
+        return {
+            row.participant: (
+                int(done.get(row.participant, 0)),
+                person_study.expected_trials(self.config, row.group, n),
+            )
+            for row in people.itertuples()
+        }
+
+    def progress(self, participant: str) -> tuple[int, int, str]:
+        record, status = self.store.participant(self.study, participant)
+        done = len(self.store.trials(self.study, participant=participant))
+        return done, person_study.expected_trials(self.config, record.group, len(self.task_set.tasks)), status
+
+    def run(self, participant: str, person: person_study.Person) -> None:
+        person_study.run_person(self.ctx, participant, person)
+
+    def _model(self):
+        """MIND MELD: loaded from ``--meld-model``, or fitted once on the complete calibration-group participants
+        (saved beside the store; a restarted server loads it)."""
+        from mindmeld_lfd.meld import MindMeld
+        from mindmeld_lfd.study.mindmeld_study import calibration_dataset, meld_config
+
+        with self._lock:
+            if self._meld is not None:
+                return self._meld
+            if self.options.meld_model is not None:
+                self._meld = MindMeld.load(self.options.meld_model)
+                return self._meld
+            directory = self.ctx.directory / "meld"
+            if (directory / "complete").is_file():
+                self._meld = MindMeld.load(directory)
+                return self._meld
+            people = self.store.participants(self.study)
+            done = people[(people["group"] == "calibration") & (people["status"] == "complete")]["participant"]
+            if len(done) < 2:
+                raise ConfigError(
+                    f"MIND MELD is fitted on the calibration group, which has {len(done)} complete participant(s); "
+                    "run at least 2 calibration participants first, or start the server with --meld-model DIR"
+                )
+            model = MindMeld(meld_config(self.config)).fit(
+                calibration_dataset(self.store, self.study, self.task_set, list(done))
+            )
+            partial = directory.with_name(directory.name + ".partial")
+            shutil.rmtree(partial, ignore_errors=True)
+            model.save(partial)
+            (partial / "complete").write_text(json.dumps({"participants": sorted(done)}) + "\n")
+            shutil.rmtree(directory, ignore_errors=True)
+            partial.rename(directory)
+            self._meld = model
+            return model
+
+
+def make_protocol(name: str, store, study, task_set, seed, options: StudyOptions | None, directory: Path):
+    if name == calibration.PROTOCOL:
+        return CalibrationProtocol(store, study, task_set, seed)
+    if name == person_study.PROTOCOL:
+        return StudyProtocol(store, study, task_set, seed, options or StudyOptions(), directory)
+    raise ConfigError(f"--protocol must be one of {', '.join(PROTOCOLS)}, got {name!r}")
