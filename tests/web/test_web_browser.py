@@ -119,3 +119,80 @@ def test_the_experimenter_page_creates_participants_and_shows_their_progress(tas
         assert [p["participant"] for p in response["participants"]] == ["p001", "p002"]
     finally:
         server.stop()
+
+
+def test_a_participant_consents_answers_a_questionnaire_drives_and_labels_a_task(task_dir, task_set, tmp_path):
+    """The MIND MELD study at real time: consent, demographics, the prior-experience questionnaire (clicked item by
+    item), the free practice drive with the keyboard, practice task 1; every answer and both trials are stored."""
+    playwright = pytest.importorskip("playwright.sync_api")
+    db = tmp_path / "study.db"
+    server = Server(db, task_dir, 1.0)
+    server.args = (*server.args[:-1], 1, "--protocol", "mindmeld-study", "--practice-seconds", 3)
+    server.start()
+    study = "mindmeld-study"
+    try:
+        link = httpx.post(
+            server.url + "/api/participants",
+            json={"count": 1, "group": "calibration"},
+            headers=AUTH,
+            timeout=10,
+            trust_env=False,
+        ).json()["participants"][0]
+        with playwright.sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+            try:
+                page = browser.new_page(viewport={"width": 1200, "height": 900})
+                page.goto(server.url + link["link"], timeout=20_000)
+                page.wait_for_selector("#consent-agree:visible", timeout=30_000)
+                assert "pseudonym" in page.inner_text("#consent-text")
+                page.click("#consent-agree")
+                page.wait_for_selector('#form-items [name="age"]', timeout=10_000)
+                page.fill('#form-items [name="age"]', "34")
+                page.check('#form-items [name="gender"][value="female"]')
+                page.click("#form-submit")
+                page.wait_for_selector('#form-items [name="game1"]', timeout=10_000)
+                assert page.inner_text("#form-title").startswith("Prior experience")
+                page.click("#form-submit")  # nothing answered: the page asks for every item, nothing is sent
+                assert "16 left" in page.inner_text("#form-problem")
+                items = page.eval_on_selector_all("#form-items fieldset", "fs => fs.map(f => f.dataset.item)")
+                for i, item in enumerate(items):
+                    page.check(f'#form-items [name="{item}"][value="{1 + i % 5}"]')
+                page.evaluate("window.scrollTo(0, 0)")
+                page.screenshot(path=tmp_path / "study_app_questionnaire.png")
+                page.click("#form-submit")
+                page.wait_for_selector('body[data-state="ready"]', timeout=10_000)
+                assert "Free practice drive" in page.inner_text("#banner")
+                page.keyboard.press("Space")
+                page.wait_for_selector('body[data-state="recording"]', timeout=10_000)
+                page.keyboard.down("ArrowLeft")
+                time.sleep(1.0)
+                page.keyboard.up("ArrowLeft")
+                page.wait_for_function(
+                    "document.getElementById('banner').textContent.includes('Practice task 1 of 16')", timeout=30_000
+                )
+                page.keyboard.press("Space")
+                page.wait_for_selector('body[data-state="recording"]', timeout=10_000)
+                page.wait_for_function(
+                    "document.getElementById('banner').textContent.includes('Practice task 2 of 16')", timeout=30_000
+                )
+                assert "Saved task_01 (2 of 17)" in page.inner_text("#banner")
+            finally:
+                browser.close()
+    finally:
+        server.stop()
+    assert (tmp_path / "study_app_questionnaire.png").stat().st_size > 10_000
+    _keep(tmp_path / "study_app_questionnaire.png")
+    with StudyStore.open(db) as store:
+        surveys = store.surveys(study)
+        trials = store.trials(study)
+        ticks = store.ticks(study)
+        events = store.events(study)
+    demographics = surveys[surveys["instrument"] == "demographics"].set_index("item")["response"].to_dict()
+    assert demographics == {"age": "34", "gender": "female"}
+    prior = surveys[surveys["instrument"] == "prior_experience"].set_index("item")["value"]
+    assert len(prior) == 16 and prior[items].tolist() == [float(1 + i % 5) for i in range(16)]
+    assert events["kind"].tolist().count("consent") == 1
+    assert sorted(trials["task"]) == ["practice_drive", "task_01"]
+    drive = ticks[ticks["task"] == "practice_drive"]["label"].to_numpy()
+    assert len(drive) == 30 and drive.max() >= 200.0 and drive[0] == 0.0  # 3 s at 10 Hz; the left arrow held 1 s
+    assert len(ticks[ticks["task"] == "task_01"]) == 94

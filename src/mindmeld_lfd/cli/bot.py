@@ -18,6 +18,12 @@ def add_commands(sub) -> None:
     p.add_argument("--cache-dir", default=None, help="label-oracle cache used when building the task set")
     p.add_argument("--reconnect-for", type=float, default=60.0, help="seconds a bot keeps reconnecting (default: 60)")
     p.add_argument("--timeout", type=float, default=3600.0, help="seconds before the bots give up (default: 3600)")
+    p.add_argument(
+        "--calibration-participants",
+        type=int,
+        default=None,
+        help="mindmeld-study: calibration-group bots run first, MIND MELD is fitted on them (default: 2)",
+    )
     p.set_defaults(handler=_bot)
 
 
@@ -26,10 +32,19 @@ def _bot(args) -> int:
     import time
 
     from mindmeld_lfd.errors import ConfigError
-    from mindmeld_lfd.web.bot import Experimenter, bot_teachers, run_bots
+    from mindmeld_lfd.web.bot import Experimenter, bot_teachers, run_bots, scene_oracles
 
     if not 1 <= args.participants <= 200:
         raise ConfigError(f"--participants must be in 1..200, got {args.participants}")
+    calibrators = args.calibration_participants
+    if args.protocol == "mindmeld-calibration":
+        if calibrators:
+            raise ConfigError("--calibration-participants is for --protocol mindmeld-study")
+        calibrators = 0
+    elif calibrators is None:
+        calibrators = 2
+    if not 0 <= calibrators <= 200:
+        raise ConfigError(f"--calibration-participants must be in 0..200, got {calibrators}")
     experimenter = Experimenter(args.url, args.token)
     try:
         study = experimenter.study()
@@ -43,18 +58,29 @@ def _bot(args) -> int:
             task_set = build_task_set(CalibrationConfig(seed=study["task_seed"]), cache_dir=args.cache_dir)
         if [t.name for t in task_set.tasks] != study["tasks"] or task_set.config.seed != study["task_seed"]:
             raise ConfigError(f"the task set does not match the server's (task seed {study['task_seed']})")
-        links = experimenter.create_participants(args.participants)
+        if study["protocol"] != args.protocol:
+            raise ConfigError(f"the server runs --protocol {study['protocol']}, not {args.protocol}")
+        if args.protocol == "mindmeld-calibration":
+            groups = [experimenter.create_participants(args.participants)]
+        else:
+            groups = [experimenter.create_participants(calibrators, "calibration")] if calibrators else []
+            groups.append(experimenter.create_participants(args.participants, "test"))
     finally:
         experimenter.close()
-    teachers = bot_teachers(args.participants, args.seed, task_set)
+    everyone = [link for links in groups for link in links]
+    teachers = bot_teachers(len(everyone), args.seed, task_set, oracle=scene_oracles())
     started = time.monotonic()
-    results = asyncio.run(
-        run_bots(args.url, links, teachers, reconnect_for=args.reconnect_for, deadline=started + args.timeout)
-    )
+    results, offset = [], 0
+    for links in groups:  # the calibration group first: MIND MELD is fitted on it
+        options = dict(reconnect_for=args.reconnect_for, deadline=started + args.timeout)
+        mine = teachers[offset : offset + len(links)]
+        results += asyncio.run(run_bots(args.url, links, mine, first=offset, **options))
+        offset += len(links)
     summary = {
         "participants": len(results),
         "complete": sum(r.complete for r in results),
         "trials_saved": sum(r.trials_saved for r in results),
+        "surveys": sum(r.surveys for r in results),
         "ticks": sum(r.ticks for r in results),
         "connections": sum(r.connections for r in results),
         "seconds": round(time.monotonic() - started, 2),

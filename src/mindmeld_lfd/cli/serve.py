@@ -19,9 +19,25 @@ def add_commands(sub) -> None:
     p.add_argument("--tasks", default=None, help="task-set folder (tasks build); default: build it from --task-seed")
     p.add_argument("--task-seed", type=int, default=0, help="seed of the calibration task set (default: 0)")
     p.add_argument("--seed", type=int, default=0, help="the study's seed (default: 0)")
-    p.add_argument("--study", default="mindmeld-calibration", help="study name in the store")
+    p.add_argument(
+        "--study", default="mindmeld-calibration", help="study name in the store (default: the protocol's name)"
+    )
     p.add_argument("--countdown", type=float, default=3.0, help="seconds of countdown before each trial")
     p.add_argument("--cache-dir", default=None, help="label-oracle cache used when building the task set")
+    p.add_argument(
+        "--protocol",
+        default="mindmeld-calibration",
+        choices=("mindmeld-calibration", "mindmeld-study"),
+        help="what participants take part in (default: mindmeld-calibration)",
+    )
+    g = p.add_argument_group("the MIND MELD study (--protocol mindmeld-study)")
+    g.add_argument("--iterations", type=int, default=12, help="iterations per condition (default: 12)")
+    g.add_argument("--policy-epochs", type=int, default=None, help="policy training epochs per round")
+    g.add_argument("--policy-min-updates", type=int, default=None, help="policy training minimum Adam steps per round")
+    g.add_argument("--meld-epochs", type=int, default=50, help="MIND MELD training epochs (default: 50)")
+    g.add_argument("--time-limit", type=float, default=None, help="seconds per drive of the test scene")
+    g.add_argument("--practice-seconds", type=float, default=60.0, help="seconds of the free practice drive")
+    g.add_argument("--meld-model", default=None, help="a saved MIND MELD model (default: fit the calibration group)")
     p.set_defaults(handler=_serve)
 
 
@@ -43,15 +59,39 @@ def _serve(args) -> int:
         task_set = load_task_set(args.tasks)
         task_seed = task_set.config.seed
     token = args.experimenter_token or new_token()
+    options = None
+    study = args.study
+    if args.protocol == "mindmeld-study":
+        from mindmeld_lfd.web.protocols import StudyOptions
+
+        defaults = StudyOptions()
+        if args.iterations < 1 or args.meld_epochs < 1 or not args.practice_seconds > 0:
+            raise ConfigError("--iterations and --meld-epochs must be >= 1 and --practice-seconds > 0")
+        if args.time_limit is not None and not args.time_limit > 0:
+            raise ConfigError(f"--time-limit must be > 0 seconds, got {args.time_limit}")
+        options = StudyOptions(
+            iterations=args.iterations,
+            policy_epochs=args.policy_epochs if args.policy_epochs is not None else defaults.policy_epochs,
+            policy_min_updates=defaults.policy_min_updates
+            if args.policy_min_updates is None
+            else args.policy_min_updates,
+            meld_epochs=args.meld_epochs,
+            time_limit=args.time_limit,
+            practice_seconds=args.practice_seconds,
+            meld_model=args.meld_model,
+        )
+        study = "mindmeld-study" if args.study == "mindmeld-calibration" else args.study
     config = ServerConfig(
         db=args.db,
         experimenter_token=token,
-        study=args.study,
+        study=study,
         task_seed=task_seed,
         seed=args.seed,
         time_scale=args.time_scale,
         countdown=args.countdown,
         cache_dir=args.cache_dir,
+        protocol=args.protocol,
+        study_options=options,
     )
     if args.db and "://" not in args.db:
         from pathlib import Path

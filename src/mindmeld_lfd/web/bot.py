@@ -227,14 +227,21 @@ def scene_oracles():
     return oracle_for
 
 
-async def run_bots(url: str, links: list[dict], teachers: list[Teacher], **options) -> list[BotResult]:
-    """Every bot at once, one socket each (bot ``i`` answers forms as ``SyntheticRespondent(i)``)."""
+async def run_bots(url: str, links: list[dict], teachers: list[Teacher], first: int = 0, **options) -> list[BotResult]:
+    """Every bot at once, one socket each (bot ``i`` answers forms as ``SyntheticRespondent(first + i)``)."""
     from mindmeld_lfd.study.surveys import SyntheticRespondent
 
     return list(
         await asyncio.gather(
             *(
-                run_bot(url, link["participant"], link["token"], teacher, respondent=SyntheticRespondent(i), **options)
+                run_bot(
+                    url,
+                    link["participant"],
+                    link["token"],
+                    teacher,
+                    respondent=SyntheticRespondent(first + i),
+                    **options,
+                )
                 for i, (link, teacher) in enumerate(zip(links, teachers))
             )
         )

@@ -39,21 +39,85 @@ function connect() {
   };
 }
 
+// ---- forms: consent and questionnaires (the items come from the server, from the analysis layer's item file)
+let form = null;
+function showForm(kind) {
+  $("form").hidden = false; $("scene").hidden = true; $("start").disabled = true;
+  $("form-submit").hidden = kind !== "survey";
+  $("consent-agree").hidden = $("consent-decline").hidden = $("consent-text").hidden = kind !== "consent";
+}
+function hideForm() { $("form").hidden = true; $("scene").hidden = false; form = null; }
+function showConsent(m) {
+  form = { kind: "consent" }; showForm("consent");
+  $("form-title").textContent = "Consent"; $("form-anchors").textContent = ""; $("form-problem").textContent = "";
+  $("form-items").replaceChildren(); $("consent-text").textContent = m.text;
+  setState("form", "Please read and answer.");
+}
+$("consent-agree").addEventListener("click", () => { send({ type: "consent", agree: true }); hideForm(); });
+$("consent-decline").addEventListener("click", () => { send({ type: "consent", agree: false }); hideForm(); });
+function showSurvey(m) {
+  const q = m.questionnaire; form = { kind: "survey", q };
+  showForm("survey");
+  $("form-title").textContent = q.title; $("form-anchors").textContent = q.anchors;
+  $("form-problem").textContent = m.problem || "";
+  const items = q.items.map((item, i) => {
+    const row = document.createElement("fieldset"); row.className = "item"; row.dataset.item = item.id;
+    const legend = document.createElement("legend"); legend.textContent = (i + 1) + ". " + item.text; row.append(legend);
+    if (item.kind === "choice") {
+      for (const c of item.choices) {
+        const label = document.createElement("label"), radio = document.createElement("input");
+        radio.type = "radio"; radio.name = item.id; radio.value = c; label.append(radio, " " + c); row.append(label);
+      }
+    } else if (item.kind === "number") {
+      const box = document.createElement("input");
+      box.type = "number"; box.name = item.id; box.min = item.min; box.max = item.max; box.step = 1; row.append(box);
+    } else {
+      for (let v = q.min; v <= q.max; v += q.step) {
+        const label = document.createElement("label"), radio = document.createElement("input");
+        radio.type = "radio"; radio.name = item.id; radio.value = v; label.className = "point";
+        label.append(radio, " " + v); row.append(label);
+      }
+    }
+    return row;
+  });
+  $("form-items").replaceChildren(...items);
+  setState("form", "Questionnaire: " + q.title);
+}
+$("form").addEventListener("submit", (e) => {
+  e.preventDefault();
+  if (!form || form.kind !== "survey") return;
+  const answers = {}, missing = [];
+  for (const item of form.q.items) {
+    const checked = document.querySelector('#form-items [name="' + item.id + '"]' + (item.kind === "number" ? "" : ":checked"));
+    if (!checked || checked.value === "") { missing.push(item.id); continue; }
+    answers[item.id] = item.kind === "choice" ? checked.value : Number(checked.value);
+  }
+  if (missing.length) { $("form-problem").textContent = "Please answer every item (" + missing.length + " left)."; return; }
+  send({ type: "answers", instrument: form.q.instrument, answers });
+  $("form-problem").textContent = "Sending…";
+});
+
+const DRIVING = (name) => name === "practice_drive" || name.startsWith("demonstration");
 function handle(m) {
   if (m.type === "hello") {
     $("who").textContent = "participant " + m.participant;
     $("progress").textContent = m.progress.done + " of " + m.progress.total + " tasks done";
     setState("waiting", "Connected.");
   } else if (m.type === "trial") {
-    trial = m; scene = m.scene; car = null; trail = [];
-    const label = (m.practice ? "Practice task " : "Task ") + (m.index + 1) + " of " + m.total;
+    trial = m; scene = m.scene; car = null; trail = []; hideForm();
+    const what = DRIVING(m.task) ? (m.task === "practice_drive" ? "Free practice drive: you drive" : "Demonstration: you drive")
+      : m.mode === "replay" ? (m.practice ? "Practice task " : "Task ") + (m.index + 1) + " of " + m.total
+      : "The robot drives, you correct it";
+    const label = m.mode === "replay" ? what : what + " (" + m.task + ")";
     setState("ready", lastSaved + label + " — press Space or click Start when you are ready.");
     $("start").disabled = false;
   } else if (m.type === "countdown") {
     countdownEnd = performance.now() + m.seconds * 1000;
     setState("countdown", "Get ready…");
   } else if (m.type === "tick") {
-    if (document.body.dataset.state !== "recording") setState("recording", "RECORDING — steer as you think the robot should");
+    if (document.body.dataset.state !== "recording") {
+      setState("recording", trial && DRIVING(trial.task) ? "RECORDING — you are driving" : "RECORDING — steer as you think the robot should");
+    }
     car = m; robotWheel = m.wheel; trail.push([m.x, m.y]);
     send({ type: "wheel", wheel: input.wheel, tick: m.tick });
   } else if (m.type === "trial_end") {
@@ -62,9 +126,17 @@ function handle(m) {
     $("progress").textContent = m.progress.done + " of " + m.progress.total + " tasks done";
     lastSaved = "Saved " + m.task + " (" + m.progress.done + " of " + m.progress.total + "). ";
     setState("saved", lastSaved);
+  } else if (m.type === "consent_form") {
+    showConsent(m);
+  } else if (m.type === "survey") {
+    showSurvey(m);
+  } else if (m.type === "survey_saved") {
+    hideForm(); lastSaved = "Answers saved. "; setState("saved", lastSaved);
+  } else if (m.type === "notice") {
+    setState(m.step === "training" ? "training" : "waiting", m.text);
   } else if (m.type === "complete") {
     finished = true;
-    setState("complete", "All tasks are done. Thank you!");
+    hideForm(); setState("complete", "All tasks are done. Thank you!");
   }
 }
 

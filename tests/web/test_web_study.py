@@ -1,0 +1,135 @@
+"""The full MIND MELD study in the app (tiny: 1 iteration, a fast policy): bots through consent, questionnaires,
+practice drive, calibration, demonstration and the three conditions; resume mid-condition equals no cut."""
+
+import json
+
+import numpy as np
+import pytest
+from web_helpers import AUTH, run_over_socket
+
+from mindmeld_lfd.analysis.questionnaires import scale_scores
+from mindmeld_lfd.study.surveys import SyntheticRespondent, questionnaire
+from mindmeld_lfd.web.bot import bot_teachers, scene_oracles
+from mindmeld_lfd.web.protocols import StudyOptions
+
+STUDY = "mindmeld-study"
+TINY = StudyOptions(iterations=1, policy_epochs=1, policy_min_updates=10, meld_epochs=2, time_limit=3.0,
+                    practice_seconds=2.0)  # fmt: skip
+
+
+def _create(client, count, group):
+    response = client.post("/api/participants", json={"count": count, "group": group}, headers=AUTH)
+    assert response.status_code == 201, response.text
+    return response.json()["participants"]
+
+
+def _study_client(make_client, tmp_path, name, **options):
+    return make_client(db=str(tmp_path / name / "study.db"), protocol=STUDY, study=STUDY,
+                       study_options=options.pop("study_options", TINY), **options)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def teachers(task_set):
+    return bot_teachers(3, 5, task_set, oracle=scene_oracles())
+
+
+@pytest.fixture
+def full_study(make_client, tmp_path, teachers):
+    (tmp_path / "a").mkdir()
+    client = _study_client(make_client, tmp_path, "a")
+    links = _create(client, 2, "calibration") + _create(client, 1, "test")
+    results = []
+    for link, teacher in zip(links, teachers):
+        result, close = run_over_socket(client, link["token"], teacher)
+        assert close["code"] == 1000, close
+        results.append(result)
+    return client, links, results
+
+
+@pytest.mark.slow
+def test_bots_complete_the_full_study_with_every_trial_and_questionnaire(full_study, task_set):
+    client, links, results = full_study
+    store = client.app.state.study.store
+    assert [r.complete for r in results] == [True] * 3
+    trials = store.trials(STUDY)
+    per = trials.groupby(["participant", "kind", "condition"]).size().to_dict()
+    for p in ("p001", "p002"):  # the calibration group: practice drive + 16 tasks
+        assert per[(p, "calibration", "none")] == 16 and per[(p, "demonstration", "none")] == 1
+        assert len(trials[trials["participant"] == p]) == 17
+    t = "p003"
+    assert per[(t, "calibration", "none")] == 16
+    assert per[(t, "demonstration", "none")] == 2  # practice drive + initial demonstration
+    assert per[(t, "demonstration", "bc")] == 1
+    assert per[(t, "rollout", "dagger")] == 1 and per[(t, "rollout", "mindmeld")] == 1
+    assert all(per[(t, "evaluation", c)] == 1 for c in ("bc", "dagger", "mindmeld"))
+    assert len(trials[trials["participant"] == t]) == 24 == results[2].trials_saved
+    # the conditions ran in the participant's counterbalanced order
+    record, status = store.participant(STUDY, t)
+    assert status == "complete" and sorted(record.condition_order) == ["bc", "dagger", "mindmeld"]
+    evaluations = trials[(trials["participant"] == t) & (trials["kind"] == "evaluation")].sort_values("started_at")
+    assert tuple(evaluations["condition"]) == record.condition_order
+    # questionnaires: stored as the respondent answered, scored by the analysis layer
+    surveys = store.surveys(STUDY)
+    mine = surveys[surveys["participant"] == t]
+    instruments = set(mine["instrument"])
+    assert instruments == {"demographics", "prior_experience"} | {
+        f"{b}:{c}" for b in ("jian_trust", "nasa_tlx", "godspeed") for c in ("bc", "dagger", "mindmeld")
+    }
+    assert len(mine) == 2 + 16 + 3 * (12 + 6 + 10)
+    expected = SyntheticRespondent(0).answer(questionnaire("nasa_tlx:dagger"))
+    got = mine[mine["instrument"] == "nasa_tlx:dagger"].set_index("item")["value"].to_dict()
+    assert got == {k: float(v) for k, v in expected.items()}
+    scores = scale_scores(surveys)
+    post = scores[(scores["participant"] == t) & scores["condition"].notna()]
+    assert len(post) == 3 * 4 and post["score"].notna().all()  # trust, workload, likeability, intelligence
+    tlx = post[(post["scale"] == "workload") & (post["condition"] == "dagger")]["score"].iloc[0]
+    assert tlx == pytest.approx(np.mean(list(expected.values())))
+    # consent is an event; policies pi_0 and each condition's final one are saved with their SHA-256
+    events = store.events(STUDY)
+    consent = events[(events["kind"] == "consent") & (events["participant"] == t)]
+    assert len(consent) == 1 and json.loads(consent["payload"].iloc[0])["agree"] is True
+    policies = store.policies(STUDY)
+    assert sorted(zip(policies["condition"], policies["iteration"])) == [
+        ("bc", 1), ("dagger", 1), ("mindmeld", 1), ("none", 0)
+    ]  # fmt: skip
+    progress = {p["participant"]: p for p in client.get("/api/participants", headers=AUTH).json()["participants"]}
+    assert (progress[t]["done"], progress[t]["total"], progress[t]["group"]) == (24, 24, "test")
+    assert (progress["p001"]["done"], progress["p001"]["total"]) == (17, 17)
+
+
+@pytest.mark.slow
+def test_a_cut_in_a_condition_resumes_there_and_teaches_the_same_policies(full_study, make_client, tmp_path, teachers):
+    reference, _, _ = full_study
+    ref_store = reference.app.state.study.store
+    meld = tmp_path / "a" / f"{STUDY}-files" / "meld"
+    assert (meld / "complete").is_file()
+    (tmp_path / "b").mkdir()
+    from dataclasses import replace
+
+    client = _study_client(make_client, tmp_path, "b", study_options=replace(TINY, meld_model=str(meld)))
+    links = _create(client, 2, "calibration") + _create(client, 1, "test")  # same names and order as in "a"
+    store = client.app.state.study.store
+    practice_and_calibration = 20 + sum(t.rollout.length for t in task_set_of(client).tasks)
+    result, close = run_over_socket(
+        client, links[2]["token"], teachers[2], stop_after_ticks=practice_and_calibration + 45
+    )
+    assert close is None and not result.complete
+    done = len(store.trials(STUDY, participant="p003"))
+    assert 18 <= done < 24  # cut after the initial demonstration, inside the conditions
+    result, close = run_over_socket(client, links[2]["token"], teachers[2])
+    assert close["code"] == 1000 and result.complete
+    assert result.trials_saved == 24 - done  # nothing recorded twice, nothing skipped
+    key = ["kind", "condition", "iteration", "task", "tick"]
+    a = ref_store.ticks(STUDY, participant="p003").sort_values(key).reset_index(drop=True)
+    b = store.ticks(STUDY, participant="p003").sort_values(key).reset_index(drop=True)
+    assert len(a) == len(b) > 0
+    for column in ("x", "y", "label", "optimal"):
+        np.testing.assert_array_equal(a[column].to_numpy(), b[column].to_numpy())
+    ours = store.policies(STUDY).set_index(["condition", "iteration"])["sha256"].to_dict()
+    theirs = ref_store.policies(STUDY).set_index(["condition", "iteration"])["sha256"].to_dict()
+    theirs = {k: v for k, v in theirs.items() if k in ours}
+    assert len(ours) == 4 and ours == theirs
+
+
+def task_set_of(client):
+    return client.app.state.study.task_set
