@@ -133,3 +133,85 @@ def test_a_cut_in_a_condition_resumes_there_and_teaches_the_same_policies(full_s
 
 def task_set_of(client):
     return client.app.state.study.task_set
+
+
+def _until(ws, kind, limit=50):
+    for _ in range(limit):
+        message = ws.receive_json()
+        if message["type"] == kind:
+            return message
+    raise AssertionError(f"no {kind} message in {limit}")
+
+
+def test_questionnaire_answers_are_validated_and_stored_whole(make_client, tmp_path):
+    (tmp_path / "q").mkdir()
+    client = _study_client(make_client, tmp_path, "q")
+    token = _create(client, 1, "calibration")[0]["token"]
+    store = client.app.state.study.store
+    with client.websocket_connect(f"/ws?token={token}") as ws:
+        assert ws.receive_json()["protocol"] == STUDY
+        assert "pseudonym" in _until(ws, "consent_form")["text"]
+        ws.send_json({"type": "consent", "agree": True})
+        survey = _until(ws, "survey")
+        assert survey["questionnaire"]["instrument"] == "demographics" and survey["problem"] is None
+        refused = {
+            "age 12": ({"age": 12, "gender": "female"}, "'age' must be from 18 to 99"),
+            "a missing item": ({"age": 30}, "'gender'"),
+            "an unknown item": ({"age": 30, "gender": "male", "shoe": 44}, "unknown item(s) ['shoe']"),
+            "a choice not offered": ({"age": 30, "gender": "robot"}, "must be one of"),
+            "a fraction of a year": ({"age": 30.5, "gender": "male"}, "whole number"),
+        }
+        for answers, problem in refused.values():
+            ws.send_json({"type": "answers", "instrument": "demographics", "answers": answers})
+            again = _until(ws, "survey")
+            assert again["questionnaire"]["instrument"] == "demographics" and problem in again["problem"]
+        assert store.surveys(STUDY).empty  # nothing of a refused answer set was written
+        ws.send_json({"type": "answers", "instrument": "demographics", "answers": {"age": 30, "gender": "male"}})
+        assert _until(ws, "survey_saved")["instrument"] == "demographics"
+        prior = _until(ws, "survey")["questionnaire"]
+        assert prior["instrument"] == "prior_experience" and len(prior["items"]) == 16
+        assert (prior["min"], prior["max"]) == (1, 5)
+        answers = {item["id"]: 3 for item in prior["items"]}
+        ws.send_json({"type": "answers", "instrument": "prior_experience", "answers": {**answers, "game1": 6}})
+        assert "'game1' must be from 1 to 5" in _until(ws, "survey")["problem"]
+        ws.send_json({"type": "answers", "instrument": "jian_trust:bc", "answers": answers})  # not the form shown
+        close = ws.receive()
+        while close["type"] != "websocket.close":
+            close = ws.receive()
+        assert close["code"] == 1008 and "form shown is 'prior_experience'" in close["reason"]
+    surveys = store.surveys(STUDY)
+    assert surveys.set_index("item")["response"].to_dict() == {"age": "30", "gender": "male"}
+    # a reconnect is not asked the answered form again: it resumes at the prior-experience scales
+    with client.websocket_connect(f"/ws?token={token}") as ws:
+        assert _until(ws, "survey")["questionnaire"]["instrument"] == "prior_experience"
+        ws.send_text('{"type": "answers", "instrument": "prior_experience", "answers": {"game1": NaN}}')
+        close = ws.receive()
+        assert close["type"] == "websocket.close" and close["code"] == 1007
+    for bad in ('{"type": "answers", "instrument": "prior_experience", "answers": [1, 2]}',
+                '{"type": "answers", "instrument": "prior_experience", "answers": {"' + "k" * 40 + '": 1}}',
+                '{"type": "consent", "agree": "yes"}'):  # fmt: skip
+        with client.websocket_connect(f"/ws?token={token}") as ws:
+            _until(ws, "survey")
+            ws.send_text(bad)
+            close = ws.receive()
+            assert close["type"] == "websocket.close" and close["code"] == 1007, bad
+    assert len(store.surveys(STUDY)) == 2
+
+
+def test_a_participant_who_declines_is_stopped_and_stays_stopped(make_client, tmp_path):
+    (tmp_path / "d").mkdir()
+    client = _study_client(make_client, tmp_path, "d")
+    token = _create(client, 1, "test")[0]["token"]
+    store = client.app.state.study.store
+    for attempt in range(2):
+        with client.websocket_connect(f"/ws?token={token}") as ws:
+            _until(ws, "hello")
+            if attempt == 0:
+                _until(ws, "consent_form")
+                ws.send_json({"type": "consent", "agree": False})
+            assert _until(ws, "notice")["step"] == "declined"
+            close = ws.receive()
+            assert close["type"] == "websocket.close" and close["code"] == 1000
+    events = store.events(STUDY)
+    assert events["kind"].tolist().count("consent") == 1
+    assert store.trials(STUDY).empty and store.surveys(STUDY).empty
