@@ -80,6 +80,37 @@ def test_two_bots_complete_the_calibration_protocol_and_the_export_has_2_x_16_tr
     assert set(trials["kind"]) == {"calibration"} and set(trials["condition"]) == {"none"}
 
 
+def test_bots_run_the_full_mindmeld_study_against_a_real_server(server_factory, task_dir, tmp_path):
+    """``bot --protocol mindmeld-study``: 2 calibration bots (MIND MELD is fitted on them), then 1 test bot; tiny
+    iteration counts and a fast policy so the whole study takes seconds."""
+    server = server_factory(tmp_path / "study.db", task_dir, 1000)
+    server.args = (*server.args, "--protocol", "mindmeld-study", "--iterations", 1, "--policy-epochs", 1,
+                   "--policy-min-updates", 10, "--meld-epochs", 2, "--time-limit", 3, "--practice-seconds", 2)  # fmt: skip
+    server.start(timeout=120)
+    run = subprocess.run(
+        command("bot", "--url", server.url, "--participants", 1, "--protocol", "mindmeld-study", "--token",
+                EXPERIMENTER, "--seed", 4, "--tasks", task_dir, "--timeout", 300),  # fmt: skip
+        env=environment(), capture_output=True, text=True, timeout=400,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    summary = json.loads(run.stdout)
+    assert summary["participants"] == 3 and summary["complete"] == 3
+    assert summary["trials_saved"] == 17 + 17 + 24
+    assert summary["surveys"] == 2 + 2 + 2 + 3 * 3  # pre-surveys for all, 3 questionnaires after each condition
+    with StudyStore.open(tmp_path / "study.db") as store:
+        people = store.participants("mindmeld-study")
+        trials = store.trials("mindmeld-study")
+    assert people.set_index("participant")["group"].to_dict() == {"p001": "calibration", "p002": "calibration",
+                                                                  "p003": "test"}  # fmt: skip
+    assert (people["status"] == "complete").all() and len(trials) == 58
+    wrong = subprocess.run(
+        command("bot", "--url", server.url, "--protocol", "mindmeld-calibration", "--token", EXPERIMENTER,
+                "--tasks", task_dir),  # fmt: skip
+        env=environment(), capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert wrong.returncode == 2 and "runs --protocol mindmeld-study" in wrong.stderr
+
+
 def test_bad_bot_options_are_one_line_and_status_2(server_factory, task_dir, tmp_path):
     server = server_factory(tmp_path / "study.db", task_dir, 1000)
     server.start()
