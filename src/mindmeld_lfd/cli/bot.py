@@ -37,7 +37,7 @@ def _bot(args) -> int:
     if not 1 <= args.participants <= 200:
         raise ConfigError(f"--participants must be in 1..200, got {args.participants}")
     calibrators = args.calibration_participants
-    if args.protocol == "mindmeld-calibration":
+    if args.protocol != "mindmeld-study":
         if calibrators:
             raise ConfigError("--calibration-participants is for --protocol mindmeld-study")
         calibrators = 0
@@ -60,7 +60,7 @@ def _bot(args) -> int:
             raise ConfigError(f"the task set does not match the server's (task seed {study['task_seed']})")
         if study["protocol"] != args.protocol:
             raise ConfigError(f"the server runs --protocol {study['protocol']}, not {args.protocol}")
-        if args.protocol == "mindmeld-calibration":
+        if args.protocol != "mindmeld-study":
             groups = [experimenter.create_participants(args.participants)]
         else:
             groups = [experimenter.create_participants(calibrators, "calibration")] if calibrators else []
@@ -85,7 +85,13 @@ def _bot(args) -> int:
         "connections": sum(r.connections for r in results),
         "seconds": round(time.monotonic() - started, 2),
         "bots": [
-            {"participant": r.participant, "complete": r.complete, "connections": r.connections, "closes": r.closes}
+            {
+                "participant": r.participant,
+                "complete": r.complete,
+                "connections": r.connections,
+                "closes": r.closes,
+                "feedback": r.feedback,
+            }  # fmt: skip
             for r in results
         ],
     }

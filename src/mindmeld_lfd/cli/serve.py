@@ -27,7 +27,7 @@ def add_commands(sub) -> None:
     p.add_argument(
         "--protocol",
         default="mindmeld-calibration",
-        choices=("mindmeld-calibration", "mindmeld-study"),
+        choices=("mindmeld-calibration", "mindmeld-study", "reciprocal-study"),
         help="what participants take part in (default: mindmeld-calibration)",
     )
     g = p.add_argument_group("the MIND MELD study (--protocol mindmeld-study)")
@@ -38,6 +38,12 @@ def add_commands(sub) -> None:
     g.add_argument("--time-limit", type=float, default=None, help="seconds per drive of the test scene")
     g.add_argument("--practice-seconds", type=float, default=60.0, help="seconds of the free practice drive")
     g.add_argument("--meld-model", default=None, help="a saved MIND MELD model (default: fit the calibration group)")
+    r = p.add_argument_group("the Reciprocal study (--protocol reciprocal-study; with --meld-model)")
+    r.add_argument("--coach", default=None, help="the coach file (Coach.save), required")
+    r.add_argument("--rounds", type=int, default=4, help="rounds of calibration tasks (default: 4)")
+    r.add_argument(
+        "--dimensions", default="over_under", choices=("over_under", "delay", "both"), help="what the robot talks about"
+    )
     p.set_defaults(handler=_serve)
 
 
@@ -81,6 +87,16 @@ def _serve(args) -> int:
             meld_model=args.meld_model,
         )
         study = "mindmeld-study" if args.study == "mindmeld-calibration" else args.study
+    elif args.protocol == "reciprocal-study":
+        from mindmeld_lfd.web.protocols import StudyOptions
+
+        if args.meld_model is None or args.coach is None:
+            raise ConfigError("--protocol reciprocal-study needs --meld-model DIR and --coach FILE")
+        if args.rounds < 2:
+            raise ConfigError(f"--rounds must be >= 2 (feedback comes between rounds), got {args.rounds}")
+        options = StudyOptions(meld_model=args.meld_model, coach=args.coach, rounds=args.rounds,
+                               dimensions=args.dimensions)  # fmt: skip
+        study = "reciprocal-study" if args.study == "mindmeld-calibration" else args.study
     config = ServerConfig(
         db=args.db,
         experimenter_token=token,

@@ -71,6 +71,8 @@ class Person:
     """``notify(step, text)``: what happens now (``training``: the robot is learning), for the person's screen."""
     on_trial: Callable[[str], None] = lambda task: None
     """Called with the task's name after each trial is committed."""
+    feedback: Callable[[int, str | None], None] = lambda round, message: None
+    """The robot's feedback after a round (Reciprocal MIND MELD; None: the robot says nothing)."""
 
 
 @dataclass

@@ -22,8 +22,8 @@ from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.sim.scene import Scene
 from mindmeld_lfd.teachers.interface import Episode, Observation, Teacher
 
-PROTOCOLS = ("mindmeld-calibration", "mindmeld-study")
-"""What a bot can take part in (the Reciprocal study comes with its protocol)."""
+PROTOCOLS = ("mindmeld-calibration", "mindmeld-study", "reciprocal-study")
+"""What a bot can take part in."""
 
 
 @dataclass
@@ -33,6 +33,8 @@ class BotResult:
     connections: int = 0
     trials_saved: int = 0
     surveys: int = 0
+    feedback: list = field(default_factory=list)
+    """The robot's feedback heard after each round (Reciprocal; None = silence)."""
     ticks: int = 0
     closes: list[tuple[int, str]] = field(default_factory=list)
 
@@ -153,6 +155,8 @@ class BotClient:
             answers = self.respondent.answer(q, message.get("problem"))
             self.result.surveys += 1
             return [json.dumps({"type": "answers", "instrument": q.instrument, "answers": dict(answers)})]
+        elif kind == "feedback":
+            self.result.feedback.append(message["text"])
         elif kind == "saved":
             self.result.trials_saved += 1
         elif kind == "complete":

@@ -154,6 +154,16 @@ class NoticeMessage(BaseModel):
     text: str
 
 
+class FeedbackMessage(BaseModel):
+    """The robot's feedback after a round (Reciprocal MIND MELD): shown, and spoken when ``speak``."""
+
+    type: Literal["feedback"] = "feedback"
+    round: int
+    text: str | None
+    """None: the robot says nothing (the no-feedback condition)."""
+    speak: bool = True
+
+
 class CompleteMessage(BaseModel):
     type: Literal["complete"] = "complete"
     progress: Progress

@@ -15,11 +15,11 @@ from pathlib import Path
 
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.store import StudyRecord, StudyStore
-from mindmeld_lfd.study import calibration, person_study
+from mindmeld_lfd.study import calibration, person_study, reciprocal_person
 from mindmeld_lfd.study.mindmeld_study import StudyConfig
 from mindmeld_lfd.tasks.calibration import CalibrationTaskSet
 
-PROTOCOLS = (calibration.PROTOCOL, person_study.PROTOCOL)
+PROTOCOLS = (calibration.PROTOCOL, person_study.PROTOCOL, reciprocal_person.PROTOCOL)
 
 
 @dataclass(frozen=True)
@@ -34,6 +34,12 @@ class StudyOptions:
     practice_seconds: float = 60.0
     meld_model: str | None = None
     """A saved MIND MELD model (``mindmeld-lfd train --out``); default: fitted on the calibration group."""
+    coach: str | None = None
+    """Reciprocal: the coach file (``mindmeld-lfd coach fit``-style ``Coach.save``), required."""
+    rounds: int = 4
+    """Reciprocal: rounds of calibration tasks."""
+    dimensions: str = "over_under"
+    """Reciprocal: what the robot talks about (``over_under``, ``delay``, ``both``)."""
 
     def study_config(self, study: str, seed: int, task_seed: int) -> StudyConfig:
         return StudyConfig(
@@ -169,9 +175,48 @@ class StudyProtocol:
             return model
 
 
+class ReciprocalProtocol:
+    """The Reciprocal MIND MELD study for people (:mod:`mindmeld_lfd.study.reciprocal_person`)."""
+
+    name = reciprocal_person.PROTOCOL
+    groups = ("test",)
+
+    def __init__(self, store: StudyStore, study: str, task_set, seed: int, options: StudyOptions):
+        from mindmeld_lfd.meld import MindMeld
+        from mindmeld_lfd.reciprocal.coach import Coach
+
+        if options.meld_model is None or options.coach is None:
+            raise ConfigError("--protocol reciprocal-study needs --meld-model DIR and --coach FILE")
+        model, coach = MindMeld.load(options.meld_model), Coach.load(options.coach)
+        self.study_ = reciprocal_person.ReciprocalStudy(
+            store, study, task_set, model, coach, seed, options.rounds, options.dimensions
+        )
+        self.store, self.study, self.seed = store, study, seed
+
+    def add(self, names: list[str], group: str | None) -> None:
+        if group not in (None, "test"):
+            raise ConfigError(f"the {self.name} protocol has one group (conditions between subjects), not {group!r}")
+        reciprocal_person.add_participants(self.store, self.study, self.seed, names)
+
+    def totals(self) -> dict[str, tuple[int, int]]:
+        people = self.store.participants(self.study)
+        done = self.store.trials(self.study).groupby("participant").size().to_dict()
+        n = self.study_.expected_trials()
+        return {p: (int(done.get(p, 0)), n) for p in people["participant"]}
+
+    def progress(self, participant: str) -> tuple[int, int, str]:
+        _, status = self.store.participant(self.study, participant)
+        return len(self.store.trials(self.study, participant=participant)), self.study_.expected_trials(), status
+
+    def run(self, participant: str, person: person_study.Person) -> None:
+        self.study_.run(participant, person)
+
+
 def make_protocol(name: str, store, study, task_set, seed, options: StudyOptions | None, directory: Path):
     if name == calibration.PROTOCOL:
         return CalibrationProtocol(store, study, task_set, seed)
     if name == person_study.PROTOCOL:
         return StudyProtocol(store, study, task_set, seed, options or StudyOptions(), directory)
+    if name == reciprocal_person.PROTOCOL:
+        return ReciprocalProtocol(store, study, task_set, seed, options or StudyOptions())
     raise ConfigError(f"--protocol must be one of {', '.join(PROTOCOLS)}, got {name!r}")

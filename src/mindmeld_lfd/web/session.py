@@ -31,6 +31,7 @@ from mindmeld_lfd.web.messages import (
     ConsentFormMessage,
     ConsentMessage,
     CountdownMessage,
+    FeedbackMessage,
     NoticeMessage,
     Progress,
     SavedMessage,
@@ -296,6 +297,7 @@ class ParticipantSession:
             WebRespondent(self.channel),
             notify=lambda step, text: self.channel.send(NoticeMessage(step=step, text=text)),
             on_trial=self._saved,
+            feedback=lambda k, text: self.channel.send(FeedbackMessage(round=k, text=text)),
         )
         self.thread = threading.Thread(target=self._run, name=f"session-{participant}", daemon=True)
 

@@ -132,6 +132,13 @@ function handle(m) {
     showSurvey(m);
   } else if (m.type === "survey_saved") {
     hideForm(); lastSaved = "Answers saved. "; setState("saved", lastSaved);
+  } else if (m.type === "feedback") {
+    // Reciprocal MIND MELD: the robot's feedback after a round, shown and spoken
+    $("feedback").hidden = false;
+    $("feedback-text").textContent = m.text === null ? "(nothing)" : m.text;
+    if (m.text && m.speak && "speechSynthesis" in window) {
+      speechSynthesis.cancel(); speechSynthesis.speak(new SpeechSynthesisUtterance(m.text));
+    }
   } else if (m.type === "notice") {
     setState(m.step === "training" ? "training" : "waiting", m.text);
   } else if (m.type === "complete") {

@@ -1,0 +1,164 @@
+"""The Reciprocal MIND MELD study for one person in the study app (or a bot over its socket), resumable.
+
+The steps of :func:`mindmeld_lfd.reciprocal.rounds.run_rounds` -- each round the person labels the
+calibration tasks, the embedding is inferred from that round's labels alone (``model.embed``), the
+coach's ``epsilon`` (``coach.epsilon``) is recomputed and the robot's feedback of the person's
+condition (``coach.advisor(condition).advise``, Table I) is given, none after the last round -- with
+what a person adds around them: consent, demographics and prior experience first; the 4 practice
+tasks once before round 1; the trust questionnaire (``jian_trust:roundK``) after each round;
+workload, likeability and perceived intelligence (``nasa_tlx:CONDITION``, ``godspeed:CONDITION``) at
+the end. The feedback is shown and spoken by the client (``speechSynthesis``) and logged as a
+``feedback`` event with the round's epsilon.
+
+Trials: kind ``calibration``, condition the person's (``cooperative``, ``adversarial``,
+``no_feedback``), iteration = round (0 for the practice tasks). **Resume**: the store is the
+journal; recorded trials are skipped, a round's feedback is recomputed from its stored labels (the
+inference is deterministic) and spoken only if its event is not yet logged.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from datetime import UTC, datetime
+
+import numpy as np
+import pandas as pd
+
+from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.store import EventRecord, ParticipantRecord, StudyRecord, StudyStore
+from mindmeld_lfd.study import calibration, surveys
+from mindmeld_lfd.study.counterbalance import condition_orders
+from mindmeld_lfd.study.person_study import Declined, Person
+from mindmeld_lfd.tasks.dataset import from_frame
+
+PROTOCOL = "reciprocal-study"
+STORE_CONDITION = {"cooperative": "cooperative", "adversarial": "adversarial", "none": "no_feedback"}
+"""The coach's condition names -> the store's."""
+COACH_CONDITION = {v: k for k, v in STORE_CONDITION.items()}
+PRE_SURVEYS = (surveys.DEMOGRAPHICS, "prior_experience")
+ROUND_SURVEYS = ("jian_trust",)
+FINAL_SURVEYS = ("nasa_tlx", "godspeed")
+FEEDBACK_EVENT = "feedback"
+
+
+def study_record(task_set, study: str, seed: int, rounds: int, dimensions: str) -> StudyRecord:
+    config = {
+        **calibration.study_record(task_set, study, seed).config,
+        "protocol": PROTOCOL,
+        "rounds": rounds,
+        "dimensions": dimensions,
+    }
+    return StudyRecord(study, "reciprocal", config, seed)
+
+
+def add_participants(store: StudyStore, study: str, seed: int, names: list[str]) -> None:
+    """Between subjects: each new participant gets the next condition of a balanced sequence (blocks of six
+    orders of the three conditions, shuffled by ``seed``; the first of each order)."""
+    before = len(store.participants(study))
+    orders = condition_orders(before + len(names), seed, tuple(STORE_CONDITION.values()))[before:]
+    store.add_participants(study, [ParticipantRecord(n, "test", (o[0],)) for n, o in zip(names, orders)])
+
+
+def round_frame(participant: str, tasks, labels: dict[str, np.ndarray]) -> pd.DataFrame:
+    """One round's labels in the exchange format (as :func:`~mindmeld_lfd.teachers.population.record_teacher`)."""
+    parts = []
+    for task in tasks:
+        r = task.rollout
+        parts.append(
+            pd.DataFrame(
+                {
+                    "participant": participant,
+                    "task": task.name,
+                    "step": r.step.astype(np.int64),
+                    "time": r.time.astype(float),
+                    "label_0": labels[task.name],
+                    "truth_0": r.optimal_label.astype(float),
+                    "state_x": r.pose[:, 0],
+                    "state_y": r.pose[:, 1],
+                    "state_heading": r.pose[:, 2],
+                    "state_speed": r.speed,
+                    "state_wheel": r.wheel,
+                    "state_command": r.command,
+                }
+            )
+        )
+    return pd.concat(parts, ignore_index=True)
+
+
+class ReciprocalStudy:
+    """What every participant's run shares: the store, tasks, the MIND MELD model and the coach."""
+
+    def __init__(self, store, study, task_set, model, coach, seed=0, rounds=4, dimensions="over_under"):
+        if rounds < 2:
+            raise ConfigError(f"--rounds must be >= 2 (feedback comes between rounds), got {rounds}")
+        self.store, self.study, self.task_set, self.model, self.coach = store, study, task_set, model, coach
+        self.seed, self.rounds, self.dimensions = seed, rounds, dimensions
+        store.add_study(study_record(task_set, study, seed, rounds, dimensions))
+
+    @property
+    def round_tasks(self):
+        return [t for t in self.task_set.tasks if not t.practice]
+
+    def expected_trials(self) -> int:
+        return len(self.task_set.practice_tasks) + self.rounds * len(self.round_tasks)
+
+    def _label(self, participant, condition, iteration, task, teacher, keys, person) -> None:
+        if (condition, iteration, task.name) in keys:
+            return
+        started = datetime.now(UTC)
+        labels = calibration.label_task(teacher, task, self.seed * 1000 + iteration)  # run_rounds' episode seeds
+        record = calibration.trial_record(participant, task, labels, started, datetime.now(UTC))
+        self.store.record_trial(self.study, replace(record, condition=condition, iteration=iteration))
+        keys.add((condition, iteration, task.name))
+        person.on_trial(task.name)
+
+    def run(self, participant: str, person: Person) -> str:
+        """Run (or resume) ``participant``; return its status at the end (``complete``)."""
+        store, study = self.store, self.study
+        record, status = store.participant(study, participant)
+        if status == "complete":
+            return status
+        if status == "pending":
+            store.begin_participant(study, participant)
+        if not surveys.ask_consent(store, study, participant, person.respondent):
+            raise Declined(f"participant {participant} did not consent")
+        for instrument in PRE_SURVEYS:
+            surveys.ask(store, study, participant, person.respondent, instrument)
+        condition = record.condition_order[0]
+        advisor = self.coach.advisor(COACH_CONDITION[condition], self.dimensions)
+        trials = store.trials(study, participant=participant)
+        keys = set(zip(trials["condition"], trials["iteration"], trials["task"]))
+        events = store.events(study)
+        spoken = {
+            json.loads(p)["round"]
+            for p in events.loc[(events["participant"] == participant) & (events["kind"] == FEEDBACK_EVENT), "payload"]
+        }
+        for task in self.task_set.practice_tasks:
+            self._label(participant, condition, 0, task, person.teacher, keys, person)
+        previous = None
+        for k in range(1, self.rounds + 1):
+            for task in self.round_tasks:
+                self._label(participant, condition, k, task, person.teacher, keys, person)
+            ticks = store.ticks(study, participant=participant, condition=condition)
+            ticks = ticks[ticks["iteration"] == k]
+            labels = {task: rows.sort_values("tick")["label"].to_numpy(float) for task, rows in ticks.groupby("task")}
+            dataset = from_frame(round_frame(participant, self.round_tasks, labels), f"{participant} round {k}")
+            epsilon = self.coach.epsilon(self.model.embed(dataset).w)
+            if k < self.rounds:
+                advice = advisor.advise(epsilon, previous)
+                if k not in spoken:
+                    payload = {
+                        "round": k,
+                        "message": advice.message,
+                        "epsilon": {d: float(v) for d, v in epsilon.items()},
+                    }
+                    person.feedback(k, advice.message)
+                    store.record_event(study, EventRecord(participant, FEEDBACK_EVENT, datetime.now(UTC), payload))
+            for base in ROUND_SURVEYS:
+                surveys.ask(store, study, participant, person.respondent, f"{base}:round{k}")
+            previous = epsilon
+        for base in FINAL_SURVEYS:
+            surveys.ask(store, study, participant, person.respondent, f"{base}:{condition}")
+        store.mark_complete(study, participant)
+        return "complete"

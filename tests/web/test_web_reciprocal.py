@@ -1,0 +1,95 @@
+"""The Reciprocal MIND MELD study in the app (2 rounds, a tiny model and coach): bots over the socket get the
+feedback the simulated study's run_rounds gives for the same labels; forms, trials and events are stored."""
+
+import json
+
+import numpy as np
+import pytest
+from web_helpers import AUTH, run_over_socket
+
+from mindmeld_lfd.meld import MindMeld, MindMeldConfig
+from mindmeld_lfd.reciprocal.coach import Coach
+from mindmeld_lfd.reciprocal.rounds import run_rounds
+from mindmeld_lfd.store import StudyStore
+from mindmeld_lfd.study import reciprocal_person
+from mindmeld_lfd.tasks.dataset import from_frame
+from mindmeld_lfd.teachers import Population, Truth
+from mindmeld_lfd.teachers.population import simulate_population_calibration
+from mindmeld_lfd.web.protocols import StudyOptions
+
+STUDY = "reciprocal-study"
+TINY = MindMeldConfig(hidden_size=8, head_size=32, half_width=3, max_epochs=3, min_epochs=3, patience=3,
+                      batch_size=256, learning_rate=1e-2, label_scale=(540.0,), action_low=(-540.0,),
+                      action_high=(540.0,), progress=False, seed=0)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def model_and_coach(task_set, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("reciprocal")
+    frame, _ = simulate_population_calibration(12, 3, task_set)
+    frame = frame[~frame["task"].isin([t.name for t in task_set.practice_tasks])]
+    data = from_frame(frame, "population")
+    model = MindMeld(TINY).fit(data)
+    coach = Coach(starts=2, steps=60).fit(model, data)
+    model.save(folder / "model")
+    coach.save(folder / "coach.json")
+    return folder / "model", folder / "coach.json"
+
+
+def test_conditions_are_assigned_in_balanced_blocks(tmp_path):
+    store = StudyStore.create(tmp_path / "s.db")
+    from mindmeld_lfd.store import StudyRecord
+
+    store.add_study(StudyRecord(STUDY, "reciprocal", {}, 0))
+    reciprocal_person.add_participants(store, STUDY, 0, [f"a{i}" for i in range(4)])
+    reciprocal_person.add_participants(store, STUDY, 0, [f"b{i}" for i in range(8)])  # a second request continues
+    people = store.participants(STUDY)
+    conditions = [store.participant(STUDY, p)[0].condition_order[0] for p in people["participant"]]
+    first, second = conditions[:6], conditions[6:]
+    assert sorted(first) == sorted(second) == sorted(["cooperative", "adversarial", "no_feedback"] * 2)
+
+
+@pytest.mark.slow
+def test_bots_take_the_reciprocal_study_and_hear_what_run_rounds_says(make_client, task_set, model_and_coach, tmp_path):
+    model_dir, coach_file = model_and_coach
+    options = StudyOptions(meld_model=str(model_dir), coach=str(coach_file), rounds=2)
+    client = make_client(protocol=STUDY, study=STUDY, study_options=options)
+    links = client.post("/api/participants", json={"count": 3}, headers=AUTH).json()["participants"]
+    store = client.app.state.study.store
+    truth = Truth(recorded={t.name: t.rollout.optimal_label for t in task_set.tasks})
+    model, coach = MindMeld.load(model_dir), Coach.load(coach_file)
+    round_tasks = [t for t in task_set.tasks if not t.practice]
+    for i, link in enumerate(links):
+        result, close = run_over_socket(client, link["token"], Population(3, seed=9).teacher(i, truth))
+        assert close["code"] == 1000 and result.complete and result.trials_saved == 4 + 2 * 12
+        record, _ = store.participant(STUDY, link["participant"])
+        condition = record.condition_order[0]
+        # the simulated study's rounds for the same person (no practice tasks there: they change no state)
+        simulated = run_rounds(Population(3, seed=9).teacher(i, truth), link["participant"], round_tasks, model,
+                               coach, reciprocal_person.COACH_CONDITION[condition], rounds=2, seed=0,
+                               measure_style=False)  # fmt: skip
+        expected = simulated.rounds["message"].iloc[0]
+        assert result.feedback == [expected]
+        if condition == "no_feedback":
+            assert expected is None
+        else:
+            assert isinstance(expected, str) and len(expected) > 10
+        events = store.events(STUDY)
+        mine = events[(events["participant"] == link["participant"]) & (events["kind"] == "feedback")]
+        payload = json.loads(mine["payload"].iloc[0])
+        assert len(mine) == 1 and payload["round"] == 1 and payload["message"] == expected
+        assert payload["epsilon"]["over_under"] == pytest.approx(simulated.rounds["epsilon_over_under"].iloc[0])
+        ticks = store.ticks(STUDY, participant=link["participant"])
+        round2 = ticks[ticks["iteration"] == 2].sort_values(["task", "tick"])["label"].to_numpy()
+        sim2 = simulated.labels[simulated.labels["round"] == 2].sort_values(["task", "step"])["label_0"].to_numpy()
+        np.testing.assert_array_equal(round2, sim2)
+    trials = store.trials(STUDY)
+    assert len(trials) == 3 * 28 and set(trials["iteration"]) == {0, 1, 2}
+    surveys = store.surveys(STUDY)
+    per = surveys.groupby("participant")["instrument"].unique().map(sorted).to_dict()
+    for link in links:
+        record, status = store.participant(STUDY, link["participant"])
+        c = record.condition_order[0]
+        assert status == "complete"
+        assert per[link["participant"]] == sorted(["demographics", "prior_experience", "jian_trust:round1",
+                                                   "jian_trust:round2", f"nasa_tlx:{c}", f"godspeed:{c}"])  # fmt: skip
