@@ -93,3 +93,32 @@ def test_bots_take_the_reciprocal_study_and_hear_what_run_rounds_says(make_clien
         assert status == "complete"
         assert per[link["participant"]] == sorted(["demographics", "prior_experience", "jian_trust:round1",
                                                    "jian_trust:round2", f"nasa_tlx:{c}", f"godspeed:{c}"])  # fmt: skip
+
+
+@pytest.mark.slow
+def test_bot_runs_the_reciprocal_study_against_a_real_server(task_dir, model_and_coach, tmp_path):
+    import subprocess
+
+    from web_helpers import EXPERIMENTER, Server, command, environment
+
+    model_dir, coach_file = model_and_coach
+    server = Server(tmp_path / "study.db", task_dir, 1000)
+    server.args = (*server.args, "--protocol", STUDY, "--meld-model", model_dir, "--coach", coach_file, "--rounds", 2)
+    server.start(timeout=120)
+    try:
+        run = subprocess.run(
+            command("bot", "--url", server.url, "--participants", 3, "--protocol", STUDY, "--token", EXPERIMENTER,
+                    "--tasks", task_dir, "--timeout", 300),  # fmt: skip
+            env=environment(), capture_output=True, text=True, timeout=400,
+        )  # fmt: skip
+    finally:
+        server.stop()
+    assert run.returncode == 0, run.stderr
+    summary = json.loads(run.stdout)
+    assert summary["complete"] == 3 and summary["trials_saved"] == 3 * 28 and summary["surveys"] == 3 * 6
+    assert [len(b["feedback"]) for b in summary["bots"]] == [1, 1, 1]
+    missing = subprocess.run(
+        command("serve", "--db", tmp_path / "x.db", "--tasks", task_dir, "--protocol", STUDY),
+        env=environment(), capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert missing.returncode == 2 and "needs --meld-model DIR and --coach FILE" in missing.stderr
