@@ -56,14 +56,18 @@ class Server:
 
     def start(self) -> float:
         started = time.monotonic()
-        self.process = subprocess.Popen(self.args, stderr=subprocess.DEVNULL)
-        while time.monotonic() - started < 180:
+        self.log = tempfile.NamedTemporaryFile("w+", prefix="bench_web_server_", suffix=".log", delete=False)
+        self.process = subprocess.Popen(self.args, stderr=self.log)
+        while time.monotonic() - started < 300:
+            if self.process.poll() is not None:
+                self.log.seek(0)
+                raise SystemExit(f"the server exited with {self.process.returncode}: {self.log.read()[-2000:]}")
             try:
                 if httpx.get(self.url + "/api/health", timeout=1, trust_env=False).status_code == 200:
                     return time.monotonic() - started
             except httpx.HTTPError:
                 time.sleep(0.05)
-        raise SystemExit("the server did not start within 180 s")
+        raise SystemExit(f"the server did not start within 300 s (log {self.log.name})")
 
     def kill(self) -> None:
         os.kill(self.process.pid, signal.SIGKILL)
@@ -348,6 +352,8 @@ def main(argv: list[str] | None = None) -> int:
                                          args.capacity_most)  # fmt: skip
             figures[part]["wall_s"] = round(time.monotonic() - started, 1)
             figures[part]["load_average"] = [round(v, 2) for v in os.getloadavg()]
+            if args.json:  # after each part: a long run that fails later keeps what it measured
+                Path(args.json).write_text(json.dumps(figures, indent=2) + "\n")
     figures["load_average_before"] = [round(v, 2) for v in load_before]
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=2) + "\n")
