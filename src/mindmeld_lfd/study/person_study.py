@@ -175,7 +175,7 @@ class _Recording:
         started = datetime.now(UTC)
         new = self.inner.collect(learner, run, iteration)
         condition = self.condition
-        self.commit("evaluation", condition, iteration, _trial_of(condition, run, started, _ticks(run)))
+        # the person's trial first: cut between the two, a resume replays it and only the evaluation is new
         if condition == "bc":
             drive = self.inner.drive_
             ticks = _ticks(drive, new.labels, new.optimal_labels)
@@ -184,6 +184,7 @@ class _Recording:
             corrected = new.labels if condition == "mindmeld" else None
             ticks = _ticks(run, new.raw_labels, new.optimal_labels, corrected)
             self.commit("rollout", condition, iteration, _trial_of(condition, run, started, ticks, "rollout"))
+        self.commit("evaluation", condition, iteration, _trial_of(condition, run, started, _ticks(run)))
         return new
 
 
