@@ -1,17 +1,22 @@
-"""Benchmark: the study app's reliability, in smaller bounded runs than issue 14's targets.
+"""Benchmark: the study app's reliability at issue 14's scale, each part bounded in count and time.
 
-Three measurements against a real server process (uvicorn) over loopback:
+Four measurements against a real server process (uvicorn) over loopback (``--parts``):
 
+- **malformed**: ``--malformed`` bad socket messages (every tenth a foreign, revoked or malformed
+  token) and as many bad HTTP requests; server errors (5xx or close code 1011), rows written,
+  ``PRAGMA integrity_check``;
+- **kill**: ``--kills`` times (within ``--kill-budget`` s), a server at time scale 40 is killed with
+  SIGKILL while a bot is at a random tick of a trial and restarted on the same database; two bots at
+  a time take participants from a pool; after each kill the integrity check, and every trial
+  committed before it must be there unchanged; at the end none twice, every complete participant 16;
 - **load**: ``--bots`` synthetic participants at real time (10 Hz) for ``--seconds``; per tick, how
   late it reaches the bot compared with its schedule (the trial's first tick + k x 100 ms), and any
   tick number missing from a trial (dropped);
-- **kill**: ``--kills`` times, a server at time scale 40 is killed with SIGKILL mid-trial and
-  restarted while 2 bots run; lost and duplicated trials, ``PRAGMA integrity_check``;
-- **malformed**: ``--malformed`` bad socket messages and as many bad HTTP requests; server errors
-  (5xx or close code 1011) and rows written.
+- **capacity**: the load run with more and more bots (``--bots``, + ``--capacity-step``, ... up to
+  ``--capacity-most``) until p99 passes 50 ms: the most held below it.
 
-Run: ``.venv/bin/python -m bench.bench_web [--bots 16 --seconds 20 --kills 5 --malformed 1000]``;
-``--print`` prints the section instead of writing BENCHMARKS.md.
+Run: ``.venv/bin/python -m bench.bench_web [--parts malformed,kill,load,capacity] [--kills 100]``;
+``--print`` prints the section instead of writing BENCHMARKS.md; ``--json FILE`` keeps the figures.
 """
 
 from __future__ import annotations

@@ -263,7 +263,7 @@ def _teach(ctx: PersonStudy, participant, order, person: Person, teacher, commit
     index = policy_index(participant)
     pi0 = Policy(config.policy_config(index)).fit(initial)
     if ("none", 0) not in saved:
-        _save_policy(store, config, policies, participant, "none", 0, pi0)
+        _keep_policy(store, config, policies, participant, "none", 0, pi0)
     for condition in order:
         if condition == "bc":
             inner = _KeptDemonstrations(teacher)
@@ -278,9 +278,20 @@ def _teach(ctx: PersonStudy, participant, order, person: Person, teacher, commit
             if n < config.iterations:
                 person.notify("training", f"The robot is learning ({condition}, round {n} of {config.iterations}) ...")
         if (condition, config.iterations) not in saved:
-            _save_policy(store, config, policies, participant, condition, config.iterations, learner.policy)
+            _keep_policy(store, config, policies, participant, condition, config.iterations, learner.policy)
         for base in POST_SURVEYS:
             surveys.ask(store, study, participant, person.respondent, f"{base}:{condition}")
+
+
+def _keep_policy(store, config, policies, participant, condition, iteration, policy) -> None:
+    """Save a policy once (a replaced session still finishing its training may have saved the same one)."""
+    try:
+        _save_policy(store, config, policies, participant, condition, iteration, policy)
+    except StoreError:
+        saved = store.policies(config.study)
+        mine = saved[(saved["participant"] == participant) & (saved["condition"] == condition)]
+        if iteration not in set(mine["iteration"]):
+            raise
 
 
 def expected_trials(config: StudyConfig, group: str, tasks: int) -> int:
