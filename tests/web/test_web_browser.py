@@ -157,7 +157,7 @@ def test_a_participant_consents_answers_a_questionnaire_drives_and_labels_a_task
                 items = page.eval_on_selector_all("#form-items fieldset", "fs => fs.map(f => f.dataset.item)")
                 for i, item in enumerate(items):
                     page.check(f'#form-items [name="{item}"][value="{1 + i % 5}"]')
-                page.evaluate("window.scrollTo(0, 0)")
+                page.evaluate("window.scrollTo(0, 0); document.getElementById('form').scrollTop = 0")
                 page.screenshot(path=tmp_path / "study_app_questionnaire.png")
                 page.click("#form-submit")
                 page.wait_for_selector('body[data-state="ready"]', timeout=10_000)
