@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
+import torch
 
 from mindmeld_lfd.lfd import (
     LearnerConfig,
@@ -16,6 +17,7 @@ from mindmeld_lfd.lfd import (
     dagger,
     demonstration_transitions,
     evaluate,
+    kept_steps,
     mindmeld_dagger,
     oracle_dagger,
 )
@@ -23,7 +25,7 @@ from mindmeld_lfd.meld import MindMeld, MindMeldConfig
 from mindmeld_lfd.tasks.dataset import from_frame
 from mindmeld_lfd.teachers import Observation, SyntheticTeacher, Teacher, TeacherStyle, Truth
 
-QUICK = PolicyConfig(epochs=3, min_updates=0)
+QUICK = PolicyConfig(epochs=3, min_updates=0, warm_updates=0)
 ONE_ROUND = LearnerConfig(rounds=1, time_limit=4.0)
 
 
@@ -192,3 +194,34 @@ def test_evaluating_policies_together_equals_one_by_one(bend_scene, bend_demonst
     copy = copy_policy(policies[0])
     copy.fit(bend_demonstration)
     assert policies[0].rounds_ == 1 and copy.rounds_ == 2
+
+
+def test_crash_trim_drops_the_labels_before_a_collision(bend_scene, bend_oracle, bend_demonstration):
+    policy = Policy(QUICK).fit(bend_demonstration)
+    with torch.no_grad():
+        policy.network_.head[-1].bias.fill_(-3.0)  # hard right: into the arena's wall
+    config = LearnerConfig(rounds=1, time_limit=6.0, crash_trim=0.3)
+    learner = oracle_dagger(bend_scene, bend_oracle, policy, bend_demonstration, config)
+    record = learner.round()
+    run = learner.trajectories_[-1]
+    assert run.outcome == "collision" and run.steps > 5
+    assert record.labels_added == run.steps - 3
+    assert kept_steps(run, 0.0) == run.steps
+    kept = learner.dataset_.select(learner.dataset_.rounds == 1)
+    np.testing.assert_array_equal(kept.kinematics, run.kinematics[: run.steps - 3])
+
+
+def test_exploring_rollouts_add_their_labelled_states(bend_scene, bend_oracle, bend_demonstration):
+    policy = Policy(QUICK).fit(bend_demonstration)
+    config = LearnerConfig(rounds=1, time_limit=4.0, explorations=2, exploration_noise=60.0)
+    learner = oracle_dagger(bend_scene, bend_oracle, copy_policy(policy), bend_demonstration, config)
+    extra = learner.explore(1)
+    record = learner.round()
+    run = learner.trajectories_[-1]
+    assert len(extra) == 2 and record.labels_added == run.steps + sum(e.steps for e in extra)
+    # the exploring cars were driven with noise: they differ from the evaluation rollout
+    assert not np.allclose(extra[0].commands[:5], run.commands[:5])
+    # every added state carries the oracle's label
+    new = learner.dataset_.select(learner.dataset_.rounds == 1)
+    np.testing.assert_allclose(new.labels, new.optimal_labels)
+    assert record.collect_seconds > 0 and record.fit_seconds > 0

@@ -59,9 +59,9 @@ def test_bad_policy_files_are_named(tmp_path, bend_demonstration):
 
 def test_the_same_seed_gives_the_same_policy_and_another_seed_another(bend_demonstration):
     d = bend_demonstration
-    one = Policy(PolicyConfig(epochs=3, seed=7, min_updates=0)).fit(d).fit(d)
-    two = Policy(PolicyConfig(epochs=3, seed=7, min_updates=0)).fit(d).fit(d)
-    other = Policy(PolicyConfig(epochs=3, seed=8, min_updates=0)).fit(d).fit(d)
+    one = Policy(PolicyConfig(epochs=3, seed=7, min_updates=0, warm_updates=0)).fit(d).fit(d)
+    two = Policy(PolicyConfig(epochs=3, seed=7, min_updates=0, warm_updates=0)).fit(d).fit(d)
+    other = Policy(PolicyConfig(epochs=3, seed=8, min_updates=0, warm_updates=0)).fit(d).fit(d)
     for a, b in zip(one.network_.state_dict().values(), two.network_.state_dict().values(), strict=True):
         assert torch.equal(a, b)
     assert one.losses_ == two.losses_
@@ -71,8 +71,8 @@ def test_the_same_seed_gives_the_same_policy_and_another_seed_another(bend_demon
 
 def test_warm_start_continues_from_the_previous_round(bend_demonstration):
     d = bend_demonstration
-    warm = Policy(PolicyConfig(epochs=10, seed=1, min_updates=0)).fit(d).fit(d)
-    cold = Policy(PolicyConfig(epochs=10, seed=1, warm_start=False, min_updates=0)).fit(d).fit(d)
+    warm = Policy(PolicyConfig(epochs=10, seed=1, min_updates=0, warm_updates=0)).fit(d).fit(d)
+    cold = Policy(PolicyConfig(epochs=10, seed=1, warm_start=False, min_updates=0, warm_updates=0)).fit(d).fit(d)
     # the second round's first epoch starts where the first round ended when warm, from scratch when cold
     assert warm.losses_[10] < 0.5 * warm.losses_[0]
     assert cold.losses_[10] > 0.5 * cold.losses_[0]
@@ -94,3 +94,30 @@ def test_predictions_are_wheel_degrees_in_range(bend_demonstration):
     np.testing.assert_array_equal(commands, np.full(4, 540.0))
     with pytest.raises(ConfigError, match="images of shape"):
         policy.predict(np.zeros((1, 16, 16, 3), np.uint8), bend_demonstration.kinematics[:1])
+
+
+def test_a_warm_round_takes_warm_updates_steps(bend_demonstration):
+    d = bend_demonstration  # one mini-batch: one loss per step
+    policy = Policy(PolicyConfig(epochs=1, min_updates=40, warm_updates=7)).fit(d)
+    assert len(policy.losses_) == 40
+    policy.fit(d)
+    assert len(policy.losses_) == 47
+    cold = Policy(PolicyConfig(epochs=1, min_updates=40, warm_updates=7, warm_start=False)).fit(d).fit(d)
+    assert len(cold.losses_) == 80  # from scratch every round: the first round's budget
+
+
+def test_saturated_labels_ask_for_at_least_the_lock(bend_demonstration):
+    d = bend_demonstration
+    at_lock = type(d)(d.images, d.kinematics, np.full(len(d), 540.0), d.raw_labels, d.optimal_labels, d.rounds)
+    for aware in (True, False):
+        policy = Policy(PolicyConfig(epochs=1, min_updates=20, saturation_aware=aware, learning_rate=1e-2))
+        with torch.no_grad():
+            policy.network_.head[-1].bias.fill_(3.0)  # predicts far beyond full lock everywhere
+        before = policy.predict(d.images, d.kinematics)
+        raw_before = policy.network_.head[-1].bias.item()
+        policy.fit(at_lock)
+        np.testing.assert_array_equal(before, 540.0)
+        if aware:  # beyond the lock is right: nothing to learn, the weights stay
+            assert policy.network_.head[-1].bias.item() == raw_before and policy.losses_[-1] == 0.0
+        else:  # the squared error pulls the output back toward exactly 1
+            assert policy.losses_[0] > 1.0 and policy.network_.head[-1].bias.item() < raw_before - 0.02

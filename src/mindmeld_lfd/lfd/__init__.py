@@ -22,6 +22,7 @@ from mindmeld_lfd.lfd.learners import (
     demonstrate,
     demonstration_transitions,
     initial_policy,
+    kept_steps,
     mindmeld_dagger,
     oracle_dagger,
 )
@@ -49,6 +50,7 @@ __all__ = [
     "demonstrate",
     "demonstration_transitions",
     "initial_policy",
+    "kept_steps",
     "mindmeld_dagger",
     "oracle_dagger",
     "Policy",

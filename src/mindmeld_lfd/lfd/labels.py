@@ -61,17 +61,28 @@ class TeacherLabels:
 
 
 class CorrectedLabels:
-    """``a_t + d_hat_t``: ``source``'s labels corrected by a fitted MIND MELD with embedding ``w``."""
+    """``a_t + d_hat_t``: ``source``'s labels corrected by a fitted MIND MELD with embedding ``w``.
 
-    def __init__(self, source: LabelSource, model, embedding):
+    ``gate``: a fitted :class:`~mindmeld_lfd.meld.gating.CorrectionGate`; the labels are then
+    ``a_t + g_t d_hat_t``, falling back toward ``a_t`` off the calibration distribution (None: the paper's
+    plain correction)."""
+
+    def __init__(self, source: LabelSource, model, embedding, gate=None):
         if getattr(model, "k_", 1) != 1:
             raise ModelError(f"the MIND MELD model corrects k = {model.k_} labels; the wheel is k = 1")
-        self.source, self.model, self.embedding = source, model, embedding
+        self.source, self.model, self.embedding, self.gate = source, model, embedding, gate
 
     def labels(self, trajectory: CarTrajectory, name: str, seed: int) -> tuple[np.ndarray, np.ndarray]:
         _, raw = self.source.labels(trajectory, name, seed)
         if len(raw) == 0:
             return raw, raw
+        states = self.states(trajectory)
+        if self.gate is not None:
+            return self.gate.correct(self.model, raw[:, None], self.embedding, states)[:, 0], raw
+        return self.model.correct(raw[:, None], self.embedding, states)[:, 0], raw
+
+    def states(self, trajectory: CarTrajectory) -> np.ndarray | None:
+        """The model's state features along the rollout's acting states (None when it uses none)."""
         states = None
         if self.model.state_columns_:
             s = trajectory.states[: trajectory.steps]
@@ -87,8 +98,7 @@ class CorrectedLabels:
             if missing:
                 raise ModelError(f"the MIND MELD model uses state feature {missing[0]!r}, which a rollout lacks")
             states = np.stack([columns[c] for c in self.model.state_columns_], axis=1)
-        corrected = self.model.correct(raw[:, None], self.embedding, states)[:, 0]
-        return corrected, raw
+        return states
 
 
 class OracleLabels:

@@ -18,6 +18,7 @@ starts all of one person's conditions.
 from __future__ import annotations
 
 import copy
+import time
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -47,10 +48,26 @@ class LearnerConfig:
     """Seconds per rollout (default: the scene's)."""
     seed: int = 0
     """Episode seeds given to the teacher are derived from it (a synthetic teacher's noise)."""
+    explorations: int = 0
+    """Extra rollouts per round of the policy with ``exploration_noise`` added to its commands, batched with
+    nothing else; their visited states are labelled too (robot-centric collectors only). More states near
+    the policy's own, at the cost of more labels: oracle-DAgger's default (:func:`oracle_dagger`)."""
+    exploration_noise: float = 30.0
+    """Standard deviation of the white noise on the exploring rollouts' commands, wheel degrees."""
+    crash_trim: float = 0.0
+    """Seconds of labels dropped before a rollout's collision: a label given in the last moment before an
+    unavoidable crash says nothing about how to drive (the oracle's swings from one lock to the other
+    there), yet it sits beside the states the policy must get right (0: keep every label)."""
 
     def __post_init__(self) -> None:
         if not (isinstance(self.rounds, (int, np.integer)) and self.rounds >= 0):
             raise ConfigError(f"LearnerConfig.rounds must be an integer >= 0, got {self.rounds!r}")
+        if not (isinstance(self.explorations, (int, np.integer)) and self.explorations >= 0):
+            raise ConfigError(f"LearnerConfig.explorations must be an integer >= 0, got {self.explorations!r}")
+        if not (np.isfinite(self.exploration_noise) and self.exploration_noise >= 0):
+            raise ConfigError(f"LearnerConfig.exploration_noise must be >= 0 degrees, got {self.exploration_noise!r}")
+        if not (np.isfinite(self.crash_trim) and self.crash_trim >= 0):
+            raise ConfigError(f"LearnerConfig.crash_trim must be >= 0 seconds, got {self.crash_trim!r}")
 
 
 @dataclass(frozen=True)
@@ -68,6 +85,10 @@ class RoundRecord:
     raw_mae: float
     """The same for the teacher's own labels (before any correction)."""
     raw_bias: float
+    collect_seconds: float = float("nan")
+    """CPU seconds of the round's rollouts (evaluation and exploring) and labels."""
+    fit_seconds: float = float("nan")
+    """CPU seconds of the round's retraining."""
 
     def to_dict(self) -> dict:
         return {**self.__dict__, "evaluation": self.evaluation.to_dict()}
@@ -79,6 +100,14 @@ def _error(labels: np.ndarray, optimal: np.ndarray) -> tuple[float, float]:
         return float("nan"), float("nan")
     d = labels[keep] - optimal[keep]
     return float(np.mean(np.abs(d))), float(np.mean(d))
+
+
+def kept_steps(run: CarTrajectory, crash_trim: float) -> int:
+    """How many of a rollout's labelled states are kept: all, less the last ``crash_trim`` seconds before a
+    collision."""
+    if not run.collided or crash_trim <= 0:
+        return run.steps
+    return max(0, run.steps - int(round(crash_trim / run.dt)))
 
 
 def demonstrate(
@@ -108,7 +137,8 @@ def demonstration_transitions(
     name = name or ("demonstration" if round == 0 else f"demonstration-{round}")
     run = demonstrate(teacher, scene, config, name, seed=config.seed * 1009 + round)
     optimal = None if truth is None else optimal_labels(truth, run)
-    return Transitions.from_trajectory(run, run.commands, round, optimal_labels=optimal), run
+    labelled = Transitions.from_trajectory(run, run.commands, round, optimal_labels=optimal)
+    return labelled.select(slice(0, kept_steps(run, config.crash_trim))), run
 
 
 def initial_policy(policy: Policy, initial: Transitions) -> Policy:
@@ -126,7 +156,8 @@ class Corrections:
         seed = learner.config.seed * 1009 + iteration
         labels, raw = self.source.labels(run, f"{self.name}-{iteration}", seed)
         optimal = None if learner.truth is None else optimal_labels(learner.truth, run)
-        return Transitions.from_trajectory(run, labels, iteration, raw_labels=raw, optimal_labels=optimal)
+        new = Transitions.from_trajectory(run, labels, iteration, raw_labels=raw, optimal_labels=optimal)
+        return new.select(slice(0, kept_steps(run, learner.config.crash_trim)))
 
 
 class Demonstrations:
@@ -172,16 +203,46 @@ class Learner:
         )
         return run
 
+    def explore(self, iteration: int) -> list[CarTrajectory]:
+        """``config.explorations`` rollouts of the policy with seeded white noise on its commands (batched)."""
+        cfg = self.config
+        if cfg.explorations == 0 or not isinstance(self.collector, Corrections):
+            return []
+        act = self.policy.controller()
+        rng = np.random.default_rng([cfg.seed, iteration, 7])
+
+        def noisy(seen, t):
+            return act(seen, t) + rng.normal(0.0, cfg.exploration_noise, len(seen.active))
+
+        return rollout(self.scene, noisy, cfg.explorations, car=cfg.car, camera=cfg.camera, time_limit=cfg.time_limit)
+
     def round(self) -> RoundRecord:
-        """One iteration: roll out, collect ``D_n``, ``D <- D u D_n``, retrain."""
+        """One iteration: roll out, collect ``D_n`` (with the exploring rollouts' states), ``D <- D u D_n``,
+        retrain."""
         iteration = len(self.records_) + 1
+        started = time.process_time()
         run = self.roll_out()
         new = self.collector.collect(self, run, iteration)
+        for extra in self.explore(iteration):
+            new = new.extend(self.collector.collect(self, extra, iteration))
         self.dataset_ = self.dataset_.extend(new)
+        collected = time.process_time()
         self.policy.fit(self.dataset_)
+        fitted = time.process_time()
         mae, bias = _error(new.labels, new.optimal_labels)
         raw_mae, raw_bias = _error(new.raw_labels, new.optimal_labels)
-        record = RoundRecord(iteration, Evaluation.of(run), len(new), len(self.dataset_), mae, bias, raw_mae, raw_bias)
+        record = RoundRecord(
+            iteration,
+            Evaluation.of(run),
+            len(new),
+            len(self.dataset_),
+            mae,
+            bias,
+            raw_mae,
+            raw_bias,
+            collected - started,
+            fitted - collected,
+        )
         self.records_.append(record)
         self.trajectories_.append(replace(run, images=None))
         return record
@@ -204,9 +265,12 @@ def dagger(scene, teacher, policy, initial, config=LearnerConfig(), truth=None) 
     return Learner(scene, policy, initial, Corrections(TeacherLabels(teacher, scene), "dagger"), config, truth)
 
 
-def mindmeld_dagger(scene, teacher, model, embedding, policy, initial, config=LearnerConfig(), truth=None) -> Learner:
-    """MIND MELD-DAgger: DAgger whose labels are mapped to ``a + d_hat`` with the teacher's embedding."""
-    source = CorrectedLabels(TeacherLabels(teacher, scene), model, embedding)
+def mindmeld_dagger(
+    scene, teacher, model, embedding, policy, initial, config=LearnerConfig(), truth=None, gate=None
+) -> Learner:
+    """MIND MELD-DAgger: DAgger whose labels are mapped to ``a + d_hat`` with the teacher's embedding
+    (``gate``: a fitted :class:`~mindmeld_lfd.meld.gating.CorrectionGate`, ``a + g d_hat``)."""
+    source = CorrectedLabels(TeacherLabels(teacher, scene), model, embedding, gate)
     return Learner(scene, policy, initial, Corrections(source, "mindmeld"), config, truth)
 
 

@@ -30,6 +30,8 @@ from mindmeld_lfd.sim.rollout import ControlInput
 CONFIG_FILE = "config.json"
 WEIGHTS_FILE = "weights.pt"
 FORMAT_VERSION = 1
+LOCK_LABEL = 539.5
+"""Labels at or beyond this magnitude (wheel degrees) are at the lock (``PolicyConfig.saturation_aware``)."""
 
 
 @dataclass(frozen=True)
@@ -45,9 +47,21 @@ class PolicyConfig:
     learning_rate: float = 1e-3
     epochs: int = 30
     """Passes over the whole dataset per round (at least; see ``min_updates``)."""
-    min_updates: int = 600
+    min_updates: int = 1000
     """At least this many Adam steps per round: more passes while the dataset is small (0: ``epochs`` only):
     an early round of DAgger, a few dozen states, is otherwise under-fitted."""
+    warm_updates: int = 300
+    """Adam steps of a warm-started round after the first (0: as the first round, ``epochs`` / ``min_updates``):
+    the previous round's weights already fit most of the dataset."""
+    anneal: bool = True
+    """The step size falls from ``learning_rate`` to 0 over each round (cosine): the round ends at a precise
+    fit rather than wherever the last noisy steps left it."""
+    loss: str = "mse"
+    """``"mse"`` (squared error) or ``"l1"`` (absolute error: where nearby states carry different labels the
+    fit follows their median rather than their mean)."""
+    saturation_aware: bool = True
+    """A label at the wheel's lock (|wheel| >= 539.5) is read as "at least full lock": only a prediction short
+    of it is penalised (the command is clipped to the lock anyway)."""
     batch_size: int = 64
     weight_decay: float = 0.0
     warm_start: bool = True
@@ -68,6 +82,7 @@ class PolicyConfig:
             "learning_rate": self.learning_rate > 0,
             "epochs": self.epochs >= 1,
             "min_updates": self.min_updates >= 0,
+            "warm_updates": self.warm_updates >= 0,
             "batch_size": self.batch_size >= 1,
             "weight_decay": self.weight_decay >= 0,
             "position_scale": self.position_scale > 0,
@@ -75,6 +90,7 @@ class PolicyConfig:
             "acceleration_scale": self.acceleration_scale > 0,
             "yaw_rate_scale": self.yaw_rate_scale > 0,
             "num_threads": self.num_threads >= 1,
+            "loss": self.loss in ("mse", "l1"),
         }
         for name, ok in checks.items():
             if not ok:
@@ -178,21 +194,50 @@ class Policy:
         optimizer = torch.optim.Adam(self.network_.parameters(), lr=cfg.learning_rate, weight_decay=cfg.weight_decay)
         network = self.network_.train()
         n = len(targets)
-        batches = -(-n // cfg.batch_size)
-        for _ in range(max(cfg.epochs, -(-cfg.min_updates // batches))):
+        updates = self._updates(n)
+        # saturated labels: +1 (-1) asks for at least (at most) the lock; one-sided error there
+        upper = torch.as_tensor(transitions.labels >= LOCK_LABEL) if cfg.saturation_aware else None
+        lower = torch.as_tensor(transitions.labels <= -LOCK_LABEL) if cfg.saturation_aware else None
+        schedule = None
+        if cfg.anneal:
+            schedule = torch.optim.lr_scheduler.LambdaLR(
+                optimizer, lambda step: 0.5 * (1.0 + np.cos(np.pi * min(step, updates) / updates))
+            )
+        done, total, seen = 0, 0.0, 0
+        while done < updates:
             order = torch.randperm(n, generator=generator)
-            total = 0.0
             for start in range(0, n, cfg.batch_size):
                 rows = order[start : start + cfg.batch_size]
-                loss = torch.mean((network(images[rows], kinematics[rows]) - targets[rows]) ** 2)
-                optimizer.zero_grad()
+                error = network(images[rows], kinematics[rows]) - targets[rows]
+                if upper is not None:
+                    error = torch.where(upper[rows], torch.clamp(error, max=0.0), error)
+                    error = torch.where(lower[rows], torch.clamp(error, min=0.0), error)
+                loss = torch.mean(error**2) if cfg.loss == "mse" else torch.mean(torch.abs(error))
+                optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 optimizer.step()
+                if schedule is not None:
+                    schedule.step()
                 total += float(loss.detach()) * len(rows)
-            self.losses_.append(total / n)
+                seen += len(rows)
+                done += 1
+                if done >= updates:
+                    break
+            if seen >= n or done >= updates:
+                self.losses_.append(total / max(seen, 1))
+                total, seen = 0.0, 0
         network.eval()
         self.rounds_ += 1
         return self
+
+    def _updates(self, n: int) -> int:
+        """Adam steps of this round: ``warm_updates`` for a warm-started round after the first, else
+        ``epochs`` passes over ``n`` states but at least ``min_updates`` steps."""
+        cfg = self.config
+        if cfg.warm_start and cfg.warm_updates and self.rounds_ > 0:
+            return cfg.warm_updates
+        batches = -(-n // cfg.batch_size)
+        return max(cfg.epochs, -(-cfg.min_updates // batches)) * batches
 
     # ------------------------------------------------------------ acting
     def predict(self, images: np.ndarray, kinematics: np.ndarray) -> np.ndarray:
