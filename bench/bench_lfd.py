@@ -243,7 +243,7 @@ def main(argv=None) -> int:
     print(body)
     print(json.dumps({c: goal[c].sum(1).tolist() for c in CONDITIONS}))
     if not args.no_record:
-        record("lfd", "Learners on test_1: BC, DAgger, MIND MELD-DAgger, oracle-DAgger (issue 11 probe)", COMMAND, body)
+        record("lfd_learners", "Learners on test_1: BC, DAgger, MIND MELD-DAgger, oracle-DAgger", COMMAND, body)
     return 0
 
 
