@@ -2,9 +2,10 @@
 
 MIND MELD Sec. V-A: the state is the front camera image plus the car's position, velocity and
 acceleration; the action is the wheel angle. The network predicts the normalized wheel ``wheel / 540``
-(:func:`mindmeld_lfd.sim.car.wheel_to_action`, the one conversion) and is trained with Adam on the MSE
-against the labels. ``fit`` warm-starts from the current weights (the previous round's policy) unless
-``PolicyConfig.warm_start`` is off. Deterministic under ``PolicyConfig.seed``: the initial weights and
+(:func:`mindmeld_lfd.sim.car.wheel_to_action`, the one conversion) and is trained with Adam on the squared
+error against the labels (one-sided at the lock, ``saturation_aware``), the step size annealed over each
+round. ``fit`` warm-starts from the current weights (the previous round's policy) for ``warm_updates`` steps
+unless ``PolicyConfig.warm_start`` is off. Deterministic under ``PolicyConfig.seed``: the initial weights and
 every round's mini-batch order come from generators seeded by ``(seed, round)``.
 
 Files: ``config.json`` (the config, image shape, rounds trained, losses) and ``weights.pt`` (a state dict
