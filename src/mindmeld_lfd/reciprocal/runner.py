@@ -45,10 +45,10 @@ from mindmeld_lfd.store import (
     StudyStore,
 )
 from mindmeld_lfd.study.calibration import trial_record
+from mindmeld_lfd.study.study_folder import write_or_check_config
 
 STUDY = "reciprocal-study"
 STORE_FILE = "study.db"
-CONFIG_FILE = "config.json"
 ROUND_EVENT = "reciprocal_round"
 STORE_CONDITIONS = {"cooperative": "cooperative", "adversarial": "adversarial", "none": "no_feedback"}
 """The paper's condition -> the store's name for it (``none`` there means "outside any condition")."""
@@ -92,24 +92,6 @@ def study_config(config: ReciprocalStudyConfig, coach, model_dir, tasks_dir, tea
 def _number(value):
     value = None if value is None else float(value)
     return None if value is None or not math.isfinite(value) else value
-
-
-def _write_config(directory: Path, wanted: dict) -> None:
-    path = directory / CONFIG_FILE
-    wanted = json.loads(json.dumps(wanted))
-    if path.is_file():
-        try:
-            stored = json.loads(path.read_text(encoding="utf-8"))
-        except ValueError as exc:
-            raise ConfigError(f"{path} is not valid JSON ({exc}); remove it or choose another --out folder") from None
-        if stored != wanted:
-            differ = sorted(k for k in set(stored) | set(wanted) if stored.get(k) != wanted.get(k))
-            raise ConfigError(
-                f"{directory} holds a reciprocal study with another config (differs in: {', '.join(differ)}); "
-                "rerun with the same options to resume it, or choose another --out folder"
-            )
-        return
-    path.write_text(json.dumps(wanted, indent=2) + "\n", encoding="utf-8")
 
 
 def round_events(participant: str, rounds) -> list[EventRecord]:
@@ -171,7 +153,7 @@ def run_reciprocal_study(
         raise ConfigError(f"--out {directory} is a file; give a folder (it is created if missing)")
     directory.mkdir(parents=True, exist_ok=True)
     stored = study_config(config, coach, model_dir, tasks_dir, teacher_factory_spec)
-    _write_config(directory, stored)
+    write_or_check_config(directory, stored, what="reciprocal study")
     store = StudyStore.create(directory / STORE_FILE)
     try:
         store.add_study(StudyRecord(STUDY, "reciprocal", json.loads(json.dumps(stored)), int(config.seed)))

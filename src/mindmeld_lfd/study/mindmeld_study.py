@@ -65,7 +65,6 @@ from mindmeld_lfd.teachers import Truth
 
 PROTOCOL = "mindmeld-study"
 STORE_FILE = "study.db"
-CONFIG_FILE = "config.json"
 
 
 @dataclass(frozen=True)
@@ -213,7 +212,7 @@ def fit_mindmeld(store: StudyStore, config: StudyConfig, task_set: CalibrationTa
 
 
 # ---------------------------------------------------------------- trial records
-def _ticks(run: CarTrajectory, label=None, optimal=None, corrected=None) -> TickSeries:
+def rollout_ticks(run: CarTrajectory, label=None, optimal=None, corrected=None) -> TickSeries:
     """The ``T`` acting states of a drive with the labels given there."""
     t = run.steps
     s = run.states[:t]
@@ -230,7 +229,8 @@ def _ticks(run: CarTrajectory, label=None, optimal=None, corrected=None) -> Tick
     )
 
 
-def _trial(participant, kind, condition, iteration, scene, run: CarTrajectory, started, ticks) -> TrialRecord:
+def lfd_trial(participant, kind, condition, iteration, scene, run: CarTrajectory, started, ticks) -> TrialRecord:
+    """The store's record of one drive of the test scene (a demonstration, rollout or evaluation) and its outcome."""
     return TrialRecord(
         participant=participant,
         kind=kind,
@@ -248,7 +248,7 @@ def _trial(participant, kind, condition, iteration, scene, run: CarTrajectory, s
     )
 
 
-class _KeptDemonstrations(Demonstrations):
+class KeptDemonstrations(Demonstrations):
     """BC's collector, keeping each round's drive so its trial can be recorded with the actual wheel."""
 
     def collect(self, learner: Learner, run: CarTrajectory, iteration: int) -> Transitions:
@@ -258,7 +258,8 @@ class _KeptDemonstrations(Demonstrations):
         return new
 
 
-def _save_policy(store, config, directory: Path, participant, condition, iteration, policy: Policy) -> None:
+def save_policy(store, config, directory: Path, participant, condition, iteration, policy: Policy) -> None:
+    """Save ``policy`` under ``directory/participant/condition-iteration`` and record its path and hash."""
     folder = directory / participant / f"{condition}-{iteration}"
     with section("store"):
         policy.save(folder)
@@ -353,14 +354,14 @@ def _run_test_participant(ctx: StudyContext, index: int, record, status: str, me
     started = datetime.now(UTC)
     with section("rollouts"):
         initial, demo = demonstration_transitions(teacher, scene, lconfig, truth=oracle)
-    ticks = _ticks(demo, demo.commands, initial.optimal_labels)
-    _record(ctx, _trial(name, "demonstration", "none", 0, scene.name, demo, started, ticks))
+    ticks = rollout_ticks(demo, demo.commands, initial.optimal_labels)
+    _record(ctx, lfd_trial(name, "demonstration", "none", 0, scene.name, demo, started, ticks))
     pi0 = MeteredPolicy(config.policy_config(index)).fit(initial)
-    _save_policy(store, config, policies, name, "none", 0, pi0)
+    save_policy(store, config, policies, name, "none", 0, pi0)
 
     for condition in (*record.condition_order, "oracle"):
         if condition == "bc":
-            learner = Learner(scene, copy_policy(pi0), initial, _KeptDemonstrations(teacher), lconfig, oracle)
+            learner = Learner(scene, copy_policy(pi0), initial, KeptDemonstrations(teacher), lconfig, oracle)
         elif condition == "dagger":
             learner = dagger(scene, teacher, copy_policy(pi0), initial, lconfig, truth=oracle)
         elif condition == "mindmeld":
@@ -385,17 +386,17 @@ def _run_test_participant(ctx: StudyContext, index: int, record, status: str, me
                     **{f"{k}_s": round(after[k] - before[k], 4) for k in ("policy_training", "oracle", "meld")},
                 }
             )
-            _record(ctx, _trial(name, "evaluation", condition, n, scene.name, run, started, _ticks(run)))
+            _record(ctx, lfd_trial(name, "evaluation", condition, n, scene.name, run, started, rollout_ticks(run)))
             new = learner.dataset_.select(learner.dataset_.rounds == n)
             if condition == "bc":
                 drive = learner.collector.drive_
-                ticks = _ticks(drive, new.labels, new.optimal_labels)
-                _record(ctx, _trial(name, "demonstration", "bc", n, scene.name, drive, started, ticks))
+                ticks = rollout_ticks(drive, new.labels, new.optimal_labels)
+                _record(ctx, lfd_trial(name, "demonstration", "bc", n, scene.name, drive, started, ticks))
             else:
                 corrected = new.labels if condition == "mindmeld" else None
-                ticks = _ticks(run, new.raw_labels, new.optimal_labels, corrected)
-                _record(ctx, _trial(name, "rollout", condition, n, scene.name, run, started, ticks))
-        _save_policy(store, config, policies, name, condition, config.iterations, learner.policy)
+                ticks = rollout_ticks(run, new.raw_labels, new.optimal_labels, corrected)
+                _record(ctx, lfd_trial(name, "rollout", condition, n, scene.name, run, started, ticks))
+        save_policy(store, config, policies, name, condition, config.iterations, learner.policy)
     record_cost(store, study, name, meter, "test")
     with section("store"):
         store.mark_complete(study, name)
@@ -424,8 +425,8 @@ def _oracle_learner(ctx: StudyContext, index: int, name: str, lconfig: LearnerCo
     started = datetime.now(UTC)
     own = _oracle_drive(ctx, lconfig)
     initial = Transitions.from_trajectory(own, own.commands, 0, optimal_labels=own.commands)
-    ticks = _ticks(own, own.commands, own.commands)
-    _record(ctx, _trial(name, "demonstration", "oracle", 0, ctx.scene.name, own, started, ticks))
+    ticks = rollout_ticks(own, own.commands, own.commands)
+    _record(ctx, lfd_trial(name, "demonstration", "oracle", 0, ctx.scene.name, own, started, ticks))
     policy = MeteredPolicy(ctx.config.policy_config(index)).fit(initial)
     return oracle_dagger(ctx.scene, ctx.oracle, policy, initial, lconfig)
 

@@ -40,12 +40,12 @@ from mindmeld_lfd.store import EmbeddingRecord, ParticipantRecord, StudyStore
 from mindmeld_lfd.study import calibration, surveys
 from mindmeld_lfd.study.counterbalance import condition_orders
 from mindmeld_lfd.study.mindmeld_study import (
+    KeptDemonstrations,
     StudyConfig,
-    _KeptDemonstrations,
-    _save_policy,
-    _ticks,
-    _trial,
     calibration_dataset,
+    lfd_trial,
+    rollout_ticks,
+    save_policy,
 )
 from mindmeld_lfd.teachers.interface import Episode, Observation, Teacher
 
@@ -178,35 +178,45 @@ class _Recording:
         # the person's trial first: cut between the two, a resume replays it and only the evaluation is new
         if condition == "bc":
             drive = self.inner.drive_
-            ticks = _ticks(drive, new.labels, new.optimal_labels)
+            ticks = rollout_ticks(drive, new.labels, new.optimal_labels)
             self.commit("demonstration", "bc", iteration, _trial_of("bc", drive, started, ticks, "demonstration"))
         else:
             corrected = new.labels if condition == "mindmeld" else None
-            ticks = _ticks(run, new.raw_labels, new.optimal_labels, corrected)
+            ticks = rollout_ticks(run, new.raw_labels, new.optimal_labels, corrected)
             self.commit("rollout", condition, iteration, _trial_of(condition, run, started, ticks, "rollout"))
-        self.commit("evaluation", condition, iteration, _trial_of(condition, run, started, _ticks(run)))
+        self.commit("evaluation", condition, iteration, _trial_of(condition, run, started, rollout_ticks(run)))
         return new
 
 
 def _trial_of(condition, run, started, ticks, kind="evaluation"):
-    return lambda participant, iteration, scene: _trial(
+    return lambda participant, iteration, scene: lfd_trial(
         participant, kind, condition, iteration, scene, run, started, ticks
     )
 
 
 # ---------------------------------------------------------------- one person
+def begin_person(store: StudyStore, study: str, participant: str, respondent) -> tuple[ParticipantRecord, str]:
+    """Open (or reopen) a person's session: mark them begun, ask consent, then the pre-study surveys not yet
+    answered. Returns their record and status as stored before (``complete``: nothing left to do); a person who
+    declines raises :class:`Declined`. Both studies for people start here."""
+    record, status = store.participant(study, participant)
+    if status == "complete":
+        return record, status
+    if status == "pending":
+        store.begin_participant(study, participant)
+    if not surveys.ask_consent(store, study, participant, respondent):
+        raise Declined(f"participant {participant} did not consent")
+    for instrument in PRE_SURVEYS:
+        surveys.ask(store, study, participant, respondent, instrument)
+    return record, status
+
+
 def run_person(ctx: PersonStudy, participant: str, person: Person) -> str:
     """Run (or resume) ``participant`` through the study; return its status at the end (``complete``)."""
     store, config, study = ctx.store, ctx.config, ctx.study
-    record, status = store.participant(study, participant)
+    record, status = begin_person(store, study, participant, person.respondent)
     if status == "complete":
         return status
-    if status == "pending":
-        store.begin_participant(study, participant)
-    if not surveys.ask_consent(store, study, participant, person.respondent):
-        raise Declined(f"participant {participant} did not consent")
-    for instrument in PRE_SURVEYS:
-        surveys.ask(store, study, participant, person.respondent, instrument)
 
     recorded = store.trials(study, participant=participant)
     keys = set(zip(recorded["kind"], recorded["condition"], recorded["iteration"], recorded["task"]))
@@ -224,7 +234,7 @@ def run_person(ctx: PersonStudy, participant: str, person: Person) -> str:
     if ("demonstration", "none", 0, PRACTICE_DRIVE) not in keys:
         started = datetime.now(UTC)
         drive = demonstrate(teacher, practice_scene, replace(lconfig, time_limit=ctx.practice_seconds), PRACTICE_DRIVE)
-        ticks = _ticks(drive, drive.commands)
+        ticks = rollout_ticks(drive, drive.commands)
         commit("demonstration", "none", 0, _trial_of("none", drive, started, ticks, "demonstration"), PRACTICE_DRIVE)
 
     for task in ctx.task_set.tasks:
@@ -254,7 +264,7 @@ def _teach(ctx: PersonStudy, participant, order, person: Person, teacher, commit
     lconfig, policies = config.learner_config(), ctx.directory / "policies"
     started = datetime.now(UTC)
     initial, demo = demonstration_transitions(teacher, scene, lconfig, truth=oracle)
-    commit("demonstration", "none", 0, _trial_of("none", demo, started, _ticks(demo, demo.commands,
+    commit("demonstration", "none", 0, _trial_of("none", demo, started, rollout_ticks(demo, demo.commands,
            initial.optimal_labels), "demonstration"))  # fmt: skip
     saved = store.policies(study)
     saved = set(zip(saved.loc[saved["participant"] == participant, "condition"],
@@ -266,7 +276,7 @@ def _teach(ctx: PersonStudy, participant, order, person: Person, teacher, commit
         _keep_policy(store, config, policies, participant, "none", 0, pi0)
     for condition in order:
         if condition == "bc":
-            inner = _KeptDemonstrations(teacher)
+            inner = KeptDemonstrations(teacher)
             learner = Learner(scene, copy_policy(pi0), initial, inner, lconfig, oracle)
         elif condition == "dagger":
             learner = dagger(scene, teacher, copy_policy(pi0), initial, lconfig, truth=oracle)
@@ -286,7 +296,7 @@ def _teach(ctx: PersonStudy, participant, order, person: Person, teacher, commit
 def _keep_policy(store, config, policies, participant, condition, iteration, policy) -> None:
     """Save a policy once (a replaced session still finishing its training may have saved the same one)."""
     try:
-        _save_policy(store, config, policies, participant, condition, iteration, policy)
+        save_policy(store, config, policies, participant, condition, iteration, policy)
     except StoreError:
         saved = store.policies(config.study)
         mine = saved[(saved["participant"] == participant) & (saved["condition"] == condition)]

@@ -29,14 +29,13 @@ from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.store import EventRecord, ParticipantRecord, StudyRecord, StudyStore
 from mindmeld_lfd.study import calibration, surveys
 from mindmeld_lfd.study.counterbalance import condition_orders
-from mindmeld_lfd.study.person_study import Declined, Person
+from mindmeld_lfd.study.person_study import Person, begin_person
 from mindmeld_lfd.tasks.dataset import from_frame
 
 PROTOCOL = "reciprocal-study"
 STORE_CONDITION = {"cooperative": "cooperative", "adversarial": "adversarial", "none": "no_feedback"}
 """The coach's condition names -> the store's."""
 COACH_CONDITION = {v: k for k, v in STORE_CONDITION.items()}
-PRE_SURVEYS = (surveys.DEMOGRAPHICS, "prior_experience")
 ROUND_SURVEYS = ("jian_trust",)
 FINAL_SURVEYS = ("nasa_tlx", "godspeed")
 FEEDBACK_EVENT = "feedback"
@@ -116,15 +115,9 @@ class ReciprocalStudy:
     def run(self, participant: str, person: Person) -> str:
         """Run (or resume) ``participant``; return its status at the end (``complete``)."""
         store, study = self.store, self.study
-        record, status = store.participant(study, participant)
+        record, status = begin_person(store, study, participant, person.respondent)
         if status == "complete":
             return status
-        if status == "pending":
-            store.begin_participant(study, participant)
-        if not surveys.ask_consent(store, study, participant, person.respondent):
-            raise Declined(f"participant {participant} did not consent")
-        for instrument in PRE_SURVEYS:
-            surveys.ask(store, study, participant, person.respondent, instrument)
         condition = record.condition_order[0]
         advisor = self.coach.advisor(COACH_CONDITION[condition], self.dimensions)
         trials = store.trials(study, participant=participant)

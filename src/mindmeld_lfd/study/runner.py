@@ -24,7 +24,6 @@ from pathlib import Path
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.store import StudyStore
 from mindmeld_lfd.study.mindmeld_study import (
-    CONFIG_FILE,
     STORE_FILE,
     StudyConfig,
     StudyContext,
@@ -33,28 +32,11 @@ from mindmeld_lfd.study.mindmeld_study import (
     run_calibration_participant,
     run_test_participant,
 )
+from mindmeld_lfd.study.study_folder import write_or_check_config
 
 TASKS_DIR = "tasks"
 MELD_DIR = "meld"
 BACKENDS = ("local", "ray")
-
-
-def _write_config(directory: Path, config: StudyConfig) -> None:
-    path = directory / CONFIG_FILE
-    wanted = config.to_dict()
-    if path.is_file():
-        try:
-            stored = json.loads(path.read_text(encoding="utf-8"))
-        except ValueError as exc:
-            raise ConfigError(f"{path} is not valid JSON ({exc}); remove it or choose another folder") from exc
-        if stored != wanted:
-            differ = sorted(k for k in set(stored) | set(wanted) if stored.get(k) != wanted.get(k))
-            raise ConfigError(
-                f"{directory} holds a study with another config (differs in: {', '.join(differ)}); rerun with the "
-                "same options to resume it, or choose another --out folder"
-            )
-        return
-    path.write_text(json.dumps(wanted, indent=2) + "\n", encoding="utf-8")
 
 
 def _task_set(directory: Path, config: StudyConfig, tasks=None, cache_dir=None):
@@ -161,7 +143,7 @@ def run_study(
         load_teacher_factory(config.teacher_factory)  # a bad FILE.py:NAME fails here, before any work
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    _write_config(directory, config)
+    write_or_check_config(directory, config.to_dict())
     task_set = _task_set(directory, config, tasks, cache_dir)
     store = StudyStore.create(directory / STORE_FILE)
     ensure_study(store, config, task_set)
