@@ -38,11 +38,13 @@ demo: $(STAMP)
 # The simulated MIND MELD study at paper scale (76 + 42 participants, 12 iterations, test_1, seed 0) and its
 # report; resumable (rerun continues a cut-off run); prints the time. docs/study.md has what it costs.
 REPRODUCE ?= runs/reproduce
+# the paper's study (3 conditions x 12 iterations); REPRODUCE_OPTIONS= adds oracle-DAgger, the upper bound (~20 % more)
+REPRODUCE_OPTIONS ?= --no-oracle-dagger
 WORKERS ?= 2
 reproduce: $(STAMP)
 	@start=$$(date +%s); \
 	$(BIN)/mindmeld-lfd simulate mindmeld-study --out $(REPRODUCE)/study --participants 76,42 --iterations 12 \
-		--scene test_1 --seed 0 --workers $(WORKERS) && \
+		--scene test_1 --seed 0 --workers $(WORKERS) $(REPRODUCE_OPTIONS) && \
 	$(BIN)/mindmeld-lfd study summary $(REPRODUCE)/study && \
 	$(BIN)/mindmeld-lfd report $(REPRODUCE)/study --out $(REPRODUCE)/report && \
 	echo "make reproduce: $$(( $$(date +%s) - start )) s; report in $(REPRODUCE)/report/report.md"

@@ -66,8 +66,8 @@ def step_cost(config: PolicyConfig, states: Transitions, steps: int) -> float:
 
 
 WARM_VARIANTS = {
-    "warm round, every layer (default)": {},
-    "warm round, last convolution and above": {"warm_trainable": "last_conv"},
+    "warm round, every layer": {"warm_trainable": "all"},
+    "warm round, last convolution and above (default)": {"warm_trainable": "last_conv"},
     "warm round, above the convolutions": {"warm_trainable": "head"},
 }
 

@@ -38,15 +38,15 @@ def test_a_warm_round_keeps_the_fixed_convolutions_and_trains_the_rest(bend_demo
             assert torch.equal(before[name], after[name]), name
         else:  # every other layer moved
             assert (after[name] - before[name]).abs().max() > 1e-4, name
-    # the cold first round trains everything, and a warm round with the default too
-    default = Policy(QUICK)
-    untrained = weights(default)
-    default.fit(d)
-    trained = weights(default)
-    default.fit(relabelled(d, 40.0))
+    # the cold first round trains everything, and a warm round with "all" too
+    every = Policy(replace(QUICK, warm_trainable="all"))
+    untrained = weights(every)
+    every.fit(d)
+    trained = weights(every)
+    every.fit(relabelled(d, 40.0))
     for name in untrained:
         assert (trained[name] - untrained[name]).abs().max() > 1e-4, name
-        assert (weights(default)[name] - trained[name]).abs().max() > 1e-4, name
+        assert (weights(every)[name] - trained[name]).abs().max() > 1e-4, name
 
 
 def test_the_cached_features_are_the_fixed_convolutions_output_computed_once_per_new_state(bend_demonstration):

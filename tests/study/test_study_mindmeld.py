@@ -372,10 +372,10 @@ def test_without_oracle_dagger_the_three_conditions_run_alone(study, tmp_path, t
 
 
 def test_the_warm_trainable_option_reaches_every_participants_policy():
-    config = tiny_config(warm_trainable="last_conv")
-    assert {config.policy_config(i).warm_trainable for i in range(3)} == {"last_conv"}
+    config = tiny_config(warm_trainable="all")
+    assert {config.policy_config(i).warm_trainable for i in range(3)} == {"all"}
     assert StudyConfig.from_dict(config.to_dict()) == config
-    assert tiny_config().policy_config(0).warm_trainable == "all"
+    assert tiny_config().policy_config(0).warm_trainable == "last_conv"
     from mindmeld_lfd.errors import ConfigError
 
     with pytest.raises(ConfigError, match="warm_trainable"):
