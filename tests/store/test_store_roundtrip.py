@@ -6,6 +6,7 @@ import math
 from datetime import datetime, timedelta, timezone
 
 import numpy as np
+import pandas as pd
 import pytest
 from store_fixtures import CONFIG, START, STUDY, participant, same_ticks, study_record, trial
 
@@ -167,3 +168,20 @@ def test_filters_select_trials(store):
     assert len(store.trials(STUDY, participant="p02")) == 3
     assert store.trials(STUDY, condition="bc")["iteration"].tolist() == [0, 2, 0, 2]
     assert len(store.ticks(STUDY, participant="p01", condition="dagger")) == 60
+
+
+def test_ticks_of_several_participants_are_their_rows_of_the_whole_frame(store):
+    for name in ("p02", "c01"):
+        store.begin_participant(STUDY, name)
+    ids = {name: store.record_trial(STUDY, trial(name, 0)) for name in ("p01", "p02", "c01")}
+    whole = store.ticks(STUDY)
+    assert len(whole) == 3 * 60
+    for chosen in (["p01", "c01"], ("p02",), {"c01"}):
+        some = store.ticks(STUDY, participant=chosen)
+        expected = whole[whole["participant"].isin(list(chosen))].reset_index(drop=True)
+        assert set(some["trial_id"]) == {ids[name] for name in chosen}
+        pd.testing.assert_frame_equal(some.reset_index(drop=True), expected)
+    assert store.ticks(STUDY, participant=[]).empty and list(store.ticks(STUDY, participant=[]).columns) == list(
+        whole.columns
+    )
+    assert len(store.ticks(STUDY, participant="p02")) == 60

@@ -8,6 +8,7 @@ so that analysis code needs no special case for an empty study.
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 
 import numpy as np
 import pandas as pd
@@ -141,8 +142,10 @@ class StoreReads(StoreSessions):
             .join(Participant, Trial.participant_id == Participant.id)
             .where(Participant.study_id == study_row.id)
         )
-        if participant is not None:
+        if isinstance(participant, str):
             query = query.where(Participant.pseudonym == participant)
+        elif participant is not None:  # several participants: filtered in the query, not after reading everyone's
+            query = query.where(Participant.pseudonym.in_(sorted(set(participant))))
         if kind is not None:
             query = query.where(Trial.kind == kind)
         if condition is not None:
@@ -153,11 +156,12 @@ class StoreReads(StoreSessions):
         self,
         study: str,
         *,
-        participant: str | None = None,
+        participant: str | Iterable[str] | None = None,
         kind: str | None = None,
         condition: str | None = None,
     ) -> pd.DataFrame:
-        """One row per trial (columns :data:`TRIAL_COLUMNS`), optionally of one participant, kind or condition."""
+        """One row per trial (columns :data:`TRIAL_COLUMNS`), optionally of one participant (or several), kind or
+        condition."""
         with self._read() as session:
             rows = [
                 (
@@ -189,13 +193,14 @@ class StoreReads(StoreSessions):
         self,
         study: str,
         *,
-        participant: str | None = None,
+        participant: str | Iterable[str] | None = None,
         kind: str | None = None,
         condition: str | None = None,
     ) -> pd.DataFrame:
         """One row per tick of every selected trial: the trial's key, ``tick`` (0, 1, ...) and :data:`TICK_COLUMNS`.
 
-        A label column a trial did not record is NaN.
+        ``participant``: one pseudonym or several (only their trials are read and decoded). A label column a trial
+        did not record is NaN.
         """
         parts = []
         with self._read() as session:
