@@ -87,9 +87,15 @@ def fit_population(seed: int, overrides: dict | None = None):
     people = dataset.participants
     train = dataset.subset(participants=people[:76], tasks=tasks)
     test = dataset.subset(participants=people[76:], tasks=tasks)
-    started, cpu = time.perf_counter(), time.process_time()
+    started, cpu = time.perf_counter(), cpu_seconds()
     model = MindMeld(MindMeldConfig(seed=seed, progress=False).replace(**(overrides or {}))).fit(train)
-    return model, time.perf_counter() - started, time.process_time() - cpu, train, test, styles
+    return model, time.perf_counter() - started, cpu_seconds() - cpu, train, test, styles
+
+
+def cpu_seconds() -> float:
+    """CPU seconds of this process and of its children that have ended (the fit's forked pilot processes)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 def bench_population(seed: int, overrides: dict | None = None) -> str:

@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+import torch
 from meld_fixtures import TINY, smooth_truth
 
 from mindmeld_lfd.cli import main
@@ -137,3 +138,33 @@ def test_a_training_run_paused_and_continued_is_the_uninterrupted_run(gain_datas
     assert paused.done and len(paused.val_losses) == 8
     assert paused.val_losses == whole.val_losses
     assert paused.val_losses[-1] < 0.5 * paused.val_losses[0]
+
+
+def _same_fit(a: MindMeld, b: MindMeld) -> None:
+    assert a.selection_ == b.selection_ and a.coupling_ == b.coupling_
+    assert a.history_.validation_correction == b.history_.validation_correction
+    assert a.history_.train_loss == b.history_.train_loss
+    for (name, x), (_, y) in zip(a.network_.state_dict().items(), b.network_.state_dict().items(), strict=True):
+        assert torch.equal(x, y), name
+
+
+def test_the_pilot_in_forked_processes_gives_the_sequential_fit_bit_for_bit(auto_model, gain_dataset):
+    """auto_model ran its second candidate's pilot in a forked process (the winner, mlp, continued from the
+    state it sent back); the sequential pilot gives the very same fit."""
+    from mindmeld_lfd.meld.selection import can_fork
+
+    assert can_fork() and TINY.parallel_pilot
+    sequential = MindMeld(TINY.replace(style_coupling="auto", parallel_pilot=False)).fit(gain_dataset)
+    _same_fit(auto_model, sequential)
+
+
+def test_a_pilot_process_that_dies_is_rerun_here(auto_model, gain_dataset, monkeypatch):
+    import os
+
+    import mindmeld_lfd.meld.selection as selection
+
+    def dies(*args):
+        os._exit(3)
+
+    monkeypatch.setattr(selection, "_pilot", dies)
+    _same_fit(MindMeld(TINY.replace(style_coupling="auto")).fit(gain_dataset), auto_model)

@@ -150,6 +150,11 @@ class MindMeldConfig:
     seed: int = 0
     num_threads: int = 1
     """torch threads (1 suits these small networks on a shared machine; docs/meld_defaults.md)."""
+    parallel_pilot: bool = True
+    """With ``style_coupling = "auto"``: the pilot fits of the later candidates run at the same time as the first
+    one's, in forked processes (one core each), and the fit is bit for bit the sequential one's; False (or a
+    platform that cannot fork, or other threads running) trains them one after the other
+    (:mod:`~mindmeld_lfd.meld.selection`)."""
     progress: bool = True
 
     def __post_init__(self):

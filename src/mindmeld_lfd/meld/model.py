@@ -184,7 +184,8 @@ class MindMeld:
 
         self.selection_ = None
         if cfg.style_coupling == AUTO:
-            self.selection_, run = select_coupling(start, HELD_OUT_TASKS if len(held_out) else TRAINING_ROWS)
+            scored_on = HELD_OUT_TASKS if len(held_out) else TRAINING_ROWS
+            self.selection_, run = select_coupling(start, scored_on, parallel=cfg.parallel_pilot)
         else:
             run = start(cfg.style_coupling)
         self.coupling_ = run.cfg.style_coupling

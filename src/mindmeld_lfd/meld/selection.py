@@ -11,12 +11,22 @@ and a user cannot know which, so the fit decides:
 3. the winner's run continues to the end (it is not restarted), so choosing costs only the losers' pilot
    epochs, and a fit that chose ``c`` is the very model ``style_coupling = c`` gives with the same seed.
 
+With ``parallel`` (``MindMeldConfig.parallel_pilot``, the default) the later candidates' pilots run at the same
+time in forked processes, one each, and send their run's state back (:meth:`Training.state`): on a machine with
+a core per candidate the choice then costs no wall time, and the fit is bit for bit the one of a sequential
+pilot (tested). It falls back to one candidate after the other where the platform cannot fork, where other
+threads are running in this process (a fork copies only the calling thread; a server fitting in a worker thread
+stays sequential), or where a pilot process fails.
+
 The choice and every candidate's score are kept in :class:`CouplingSelection`, saved with the model and
 printed by ``mindmeld-lfd train``. An explicit ``style_coupling`` skips the selection.
 """
 
 from __future__ import annotations
 
+import multiprocessing
+import pickle
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -90,11 +100,63 @@ def select_coupling(
     candidates: tuple[str, ...] = COUPLING_CANDIDATES,
     pilot_epochs: int = PILOT_EPOCHS,
     margin: float = MARGIN,
+    parallel: bool = False,
 ) -> tuple[CouplingSelection, Training]:
     """Pilot-fit each candidate (``start(coupling)`` gives its fresh :class:`Training`) for ``pilot_epochs``
-    epochs, pick by held-out L2 (:func:`preferred`); returns the record and the winner's run, ready to continue."""
-    runs = {c: start(c).run(pilot_epochs) for c in candidates}
+    epochs, pick by held-out L2 (:func:`preferred`); returns the record and the winner's run, ready to continue.
+    ``parallel``: the candidates after the first train in forked processes meanwhile (the same result)."""
+    forked = _fork_pilots(start, candidates[1:], pilot_epochs) if parallel and can_fork() else {}
+    runs = {}
+    for c in candidates:
+        state = forked[c].result() if c in forked else None
+        runs[c] = start(c).run(pilot_epochs) if state is None else start(c).load_state(state)
     scores = tuple(runs[c].best_score for c in candidates)
     chosen = preferred(candidates, scores, margin)
     ran = max(len(r.train_losses) for r in runs.values())  # fewer than pilot_epochs when max_epochs is smaller
     return CouplingSelection(candidates, scores, ran, chosen, validation, margin), runs[chosen]
+
+
+SAFE_THREADS = ("tqdm_monitor",)
+"""Threads that may run while a pilot forks: tqdm's monitor touches only tqdm's lock, and a pilot process makes no
+progress bar (a lock another thread held at the fork would stay held in the child)."""
+
+
+def can_fork() -> bool:
+    """True where a pilot may run in a forked process: the platform forks and no other thread than the main one
+    (and :data:`SAFE_THREADS`) is running."""
+    others = [t for t in threading.enumerate() if t is not threading.main_thread() and t.name not in SAFE_THREADS]
+    return (
+        "fork" in multiprocessing.get_all_start_methods()
+        and threading.current_thread() is threading.main_thread()
+        and not others
+    )
+
+
+class _ForkedPilot:
+    """One candidate's pilot in a forked process; :meth:`result` is its run's state (None if the process failed)."""
+
+    def __init__(self, start: Callable[[str], Training], coupling: str, pilot_epochs: int):
+        context = multiprocessing.get_context("fork")
+        self.receive, send = context.Pipe(duplex=False)
+        self.process = context.Process(target=_pilot, args=(start, coupling, pilot_epochs, send), daemon=True)
+        self.process.start()
+        send.close()
+
+    def result(self) -> dict | None:
+        try:
+            state = pickle.loads(self.receive.recv_bytes())
+        except (EOFError, OSError, pickle.UnpicklingError):
+            state = None  # the process died before sending: the caller reruns the pilot here
+        self.receive.close()
+        self.process.join()
+        return state if self.process.exitcode == 0 else None
+
+
+def _pilot(start: Callable[[str], Training], coupling: str, pilot_epochs: int, send) -> None:
+    run = start(coupling).run(pilot_epochs, progress=False)
+    send.send_bytes(pickle.dumps(run.state(), protocol=pickle.HIGHEST_PROTOCOL))
+    send.close()
+
+
+def _fork_pilots(start: Callable[[str], Training], candidates: tuple[str, ...], pilot_epochs: int) -> dict:
+    return {c: _ForkedPilot(start, c, pilot_epochs) for c in candidates}

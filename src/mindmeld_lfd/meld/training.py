@@ -242,21 +242,27 @@ class Training:
         """The best validation L2 so far (inf before the first epoch)."""
         return self.stopping.best
 
-    def run(self, epochs: int | None = None) -> Training:
-        """Train until early stopping or ``max_epochs`` (or until ``epochs`` epochs in all have run)."""
-        from tqdm.auto import tqdm
-
+    def run(self, epochs: int | None = None, progress: bool | None = None) -> Training:
+        """Train until early stopping or ``max_epochs`` (or until ``epochs`` epochs in all have run); a progress
+        bar when ``progress`` (default ``cfg.progress``); without one, no tqdm object is made at all."""
         cfg = self.cfg
         last = cfg.max_epochs if epochs is None else min(epochs, cfg.max_epochs)
         first = len(self.train_losses)
-        bar = tqdm(range(first, last), desc="MIND MELD fit", unit="epoch", disable=not cfg.progress, leave=False)
-        for epoch in bar:
+        bar = None
+        if cfg.progress if progress is None else progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=last - first, desc="MIND MELD fit", unit="epoch", leave=False)
+        for epoch in range(first, last):
             score = self._epoch(epoch)
-            bar.set_postfix(train=f"{self.train_losses[-1]:.4g}", held_out_L2=f"{score:.4g}")
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(train=f"{self.train_losses[-1]:.4g}", held_out_L2=f"{score:.4g}")
             if self.stopping.update(epoch, score, self.network):
                 self.done = True
                 break
-        bar.close()
+        if bar is not None:
+            bar.close()
         if len(self.train_losses) >= cfg.max_epochs:
             self.done = True
         return self
@@ -310,6 +316,40 @@ class Training:
         if self.plateau is not None:
             self.plateau.step(score)
         return score
+
+    def state(self) -> dict:
+        """Everything the run has changed since it was constructed (weights, Adam's moments, the schedules, the
+        random streams, the epoch split, early stopping, the losses): what :meth:`load_state` needs to make a
+        fresh run of the same construction continue exactly where this one stands."""
+        return {
+            "network": self.network.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "anneal": None if self.anneal is None else self.anneal.state_dict(),
+            "plateau": None if self.plateau is None else self.plateau.state_dict(),
+            "rng": self.rng,
+            "generator": self.generator.get_state(),
+            "pending": self.parts.pending,
+            "stopping": vars(self.stopping),
+            "train_losses": self.train_losses,
+            "val_losses": self.val_losses,
+            "done": self.done,
+        }
+
+    def load_state(self, state: dict) -> Training:
+        """Continue from :meth:`state` of a run built the same way (in this process or another)."""
+        self.network.load_state_dict(state["network"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        if self.anneal is not None:
+            self.anneal.load_state_dict(state["anneal"])
+        if self.plateau is not None:
+            self.plateau.load_state_dict(state["plateau"])
+        self.rng = self.parts.rng = state["rng"]
+        self.generator.set_state(state["generator"])
+        self.parts.pending = list(state["pending"])
+        vars(self.stopping).update(state["stopping"])
+        self.train_losses, self.val_losses = list(state["train_losses"]), list(state["val_losses"])
+        self.done = bool(state["done"])
+        return self
 
     def finish(self) -> tuple[list[float], list[float], int]:
         """Put the network in its best state; the losses of each epoch and the best epoch (0-based)."""
