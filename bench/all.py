@@ -11,6 +11,7 @@ MODULES = (
     "bench.bench_tasks",
     "bench.bench_style",
     "bench.bench_meld",
+    "bench.bench_meld_pilot",
     "bench.bench_lfd",
 )
 
