@@ -168,3 +168,19 @@ def test_a_pilot_process_that_dies_is_rerun_here(auto_model, gain_dataset, monke
 
     monkeypatch.setattr(selection, "_pilot", dies)
     _same_fit(MindMeld(TINY.replace(style_coupling="auto")).fit(gain_dataset), auto_model)
+
+
+def test_a_pilot_process_that_hangs_is_killed_and_rerun_here(auto_model, gain_dataset, monkeypatch):
+    import time
+
+    import mindmeld_lfd.meld.selection as selection
+
+    def hangs(*args):
+        time.sleep(3600)
+
+    monkeypatch.setattr(selection, "_pilot", hangs)
+    monkeypatch.setattr(selection, "PILOT_WAIT_MIN_S", 0.5)
+    monkeypatch.setattr(selection, "PILOT_WAIT_FACTOR", 0.0)
+    started = time.perf_counter()
+    _same_fit(MindMeld(TINY.replace(style_coupling="auto")).fit(gain_dataset), auto_model)
+    assert time.perf_counter() - started < 120

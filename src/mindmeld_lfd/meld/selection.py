@@ -27,6 +27,7 @@ from __future__ import annotations
 import multiprocessing
 import pickle
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -106,15 +107,21 @@ def select_coupling(
     epochs, pick by held-out L2 (:func:`preferred`); returns the record and the winner's run, ready to continue.
     ``parallel``: the candidates after the first train in forked processes meanwhile (the same result)."""
     forked = _fork_pilots(start, candidates[1:], pilot_epochs) if parallel and can_fork() else {}
-    runs = {}
+    runs, began = {}, time.perf_counter()
     for c in candidates:
-        state = forked[c].result() if c in forked else None
+        wait = max(PILOT_WAIT_MIN_S, PILOT_WAIT_FACTOR * (time.perf_counter() - began))
+        state = forked[c].result(wait) if c in forked else None
         runs[c] = start(c).run(pilot_epochs) if state is None else start(c).load_state(state)
     scores = tuple(runs[c].best_score for c in candidates)
     chosen = preferred(candidates, scores, margin)
     ran = max(len(r.train_losses) for r in runs.values())  # fewer than pilot_epochs when max_epochs is smaller
     return CouplingSelection(candidates, scores, ran, chosen, validation, margin), runs[chosen]
 
+
+PILOT_WAIT_FACTOR = 10.0
+PILOT_WAIT_MIN_S = 120.0
+"""A forked pilot that has not sent its state after ``max(PILOT_WAIT_MIN_S, PILOT_WAIT_FACTOR x`` the time this
+process took for its own pilot) is taken for hung (a lock held at the fork, say): it is killed and rerun here."""
 
 SAFE_THREADS = ("tqdm_monitor",)
 """Threads that may run while a pilot forks: tqdm's monitor touches only tqdm's lock, and a pilot process makes no
@@ -142,12 +149,17 @@ class _ForkedPilot:
         self.process.start()
         send.close()
 
-    def result(self) -> dict | None:
+    def result(self, wait: float) -> dict | None:
+        """The pilot's state, waiting up to ``wait`` seconds for it; None if the process died or hung."""
+        state = None
         try:
-            state = pickle.loads(self.receive.recv_bytes())
+            if self.receive.poll(wait):
+                state = pickle.loads(self.receive.recv_bytes())
         except (EOFError, OSError, pickle.UnpicklingError):
             state = None  # the process died before sending: the caller reruns the pilot here
         self.receive.close()
+        if state is None and self.process.is_alive():
+            self.process.kill()
         self.process.join()
         return state if self.process.exitcode == 0 else None
 
