@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bench._clock import cpu_seconds
 from bench._record import record
 from bench.meld_peer import DEFAULT_PEER, FULL_RUN, load_full_run
 from bench.meld_toy import TOY_MEASURED, bench_full_peer, measure_toy, render_toy
@@ -90,12 +91,6 @@ def fit_population(seed: int, overrides: dict | None = None):
     started, cpu = time.perf_counter(), cpu_seconds()
     model = MindMeld(MindMeldConfig(seed=seed, progress=False).replace(**(overrides or {}))).fit(train)
     return model, time.perf_counter() - started, cpu_seconds() - cpu, train, test, styles
-
-
-def cpu_seconds() -> float:
-    """CPU seconds of this process and of its children that have ended (the fit's forked pilot processes)."""
-    t = os.times()
-    return t.user + t.system + t.children_user + t.children_system
 
 
 def bench_population(seed: int, overrides: dict | None = None) -> str:

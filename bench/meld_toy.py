@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench._clock import cpu_seconds
 from bench.meld_peer import (
     FULL_RUN,
     TARGET,
@@ -57,9 +58,9 @@ def toy_run(seed: int, options: dict | None = None) -> dict:
     train = read_dataset(TOY / "toy_train.parquet")
     test = read_dataset(TOY / "toy_test.parquet")
     config = MindMeldConfig(seed=seed, progress=False, **(TOY_OPTIONS if options is None else options))
-    started, cpu = time.perf_counter(), time.process_time()
+    started, cpu = time.perf_counter(), cpu_seconds()
     model = MindMeld(config).fit(train)
-    seconds, cpu = time.perf_counter() - started, time.process_time() - cpu
+    seconds, cpu = time.perf_counter() - started, cpu_seconds() - cpu
     windows = make_windows(test, config.half_width)
     corrected = model.correct_windows(windows, np.stack([model.embeddings_[p] for p in windows.participant]))
     # the authors scored windows l..l+9 at their centre l+5: steps 5 .. len-6 of each trial

@@ -61,7 +61,9 @@ def add_simulate_command(simulate) -> None:
         "--warm-trainable",
         choices=WARM_TRAINABLE,
         default=d.warm_trainable,
-        help="what a warm policy round trains: all layers (default), or above fixed convolutions (cheaper)",
+        help="what a warm policy round trains: above the first two convolutions (last_conv, the default), all "
+        "layers (the former default: a study begun with it resumes with --warm-trainable all), or above every "
+        "convolution (head)",
     )
     p.add_argument(
         "--no-oracle-dagger",
