@@ -166,6 +166,7 @@ def test_a_pilot_process_that_dies_is_rerun_here(auto_model, gain_dataset, monke
     def dies(*args):
         os._exit(3)
 
+    assert selection.can_fork()  # else the fit would not fork, and the fallback would go untested
     monkeypatch.setattr(selection, "_pilot", dies)
     _same_fit(MindMeld(TINY.replace(style_coupling="auto")).fit(gain_dataset), auto_model)
 
@@ -178,6 +179,7 @@ def test_a_pilot_process_that_hangs_is_killed_and_rerun_here(auto_model, gain_da
     def hangs(*args):
         time.sleep(3600)
 
+    assert selection.can_fork()  # else the fit would not fork, and the fallback would go untested
     monkeypatch.setattr(selection, "_pilot", hangs)
     monkeypatch.setattr(selection, "PILOT_WAIT_MIN_S", 0.5)
     monkeypatch.setattr(selection, "PILOT_WAIT_FACTOR", 0.0)

@@ -84,8 +84,9 @@ class PolicyConfig:
     """What a warm-started round trains: ``"last_conv"`` (the default: the last convolution and the layers above
     it; the others stay as the first round left them), ``"all"`` (every layer) or ``"head"`` (the kinematics
     layer and the joined layers above the convolutions; every convolution stays fixed). The first, cold round
-    always trains everything; docs/lfd.md has what each costs and reaches. With convolutions fixed their output for a stored state is a constant, so it is computed once per
-    state (kept between rounds while those weights are unchanged) and the Adam steps run on it."""
+    always trains everything; docs/lfd.md has what each costs and reaches. With convolutions fixed their output
+    for a stored state is a constant, so it is computed once per state (kept between rounds while those weights
+    are unchanged) and the Adam steps run on it."""
     position_scale: float = 40.0
     """Metres per unit of the position input (the arena's size)."""
     speed_scale: float = 8.0

@@ -106,11 +106,12 @@ def select_coupling(
     """Pilot-fit each candidate (``start(coupling)`` gives its fresh :class:`Training`) for ``pilot_epochs``
     epochs, pick by held-out L2 (:func:`preferred`); returns the record and the winner's run, ready to continue.
     ``parallel``: the candidates after the first train in forked processes meanwhile (the same result)."""
-    forked = _fork_pilots(start, candidates[1:], pilot_epochs) if parallel and can_fork() else {}
+    forked = {c: _ForkedPilot(start, c, pilot_epochs) for c in candidates[1:]} if parallel and can_fork() else {}
     runs, began = {}, time.perf_counter()
     for c in candidates:
-        wait = max(PILOT_WAIT_MIN_S, PILOT_WAIT_FACTOR * (time.perf_counter() - began))
-        state = forked[c].result(wait) if c in forked else None
+        state = None
+        if c in forked:
+            state = forked[c].result(max(PILOT_WAIT_MIN_S, PILOT_WAIT_FACTOR * (time.perf_counter() - began)))
         runs[c] = start(c).run(pilot_epochs) if state is None else start(c).load_state(state)
     scores = tuple(runs[c].best_score for c in candidates)
     chosen = preferred(candidates, scores, margin)
@@ -156,7 +157,7 @@ class _ForkedPilot:
             if self.receive.poll(wait):
                 state = pickle.loads(self.receive.recv_bytes())
         except (EOFError, OSError, pickle.UnpicklingError):
-            state = None  # the process died before sending: the caller reruns the pilot here
+            pass  # the process died before sending: the caller reruns the pilot here
         self.receive.close()
         if state is None and self.process.is_alive():
             self.process.kill()
@@ -168,7 +169,3 @@ def _pilot(start: Callable[[str], Training], coupling: str, pilot_epochs: int, s
     run = start(coupling).run(pilot_epochs, progress=False)
     send.send_bytes(pickle.dumps(run.state(), protocol=pickle.HIGHEST_PROTOCOL))
     send.close()
-
-
-def _fork_pilots(start: Callable[[str], Training], candidates: tuple[str, ...], pilot_epochs: int) -> dict:
-    return {c: _ForkedPilot(start, c, pilot_epochs) for c in candidates}

@@ -29,14 +29,14 @@ from mindmeld_lfd.tasks.dataset import CalibrationDataset, from_frame
 
 def calibration_frame(store: StudyStore, study: str, task_set: CalibrationTaskSet, participants=None) -> pd.DataFrame:
     """The calibration trials of ``participants`` (default: all) in the exchange format, practice tasks dropped."""
-    ticks = store.ticks(study, participant=None if participants is None else list(participants), kind="calibration")
-    return _exchange_frame(_scored_ticks(ticks, task_set, participants))
+    return _exchange_frame(_scored_ticks(store, study, task_set, participants))
 
 
-def _scored_ticks(ticks: pd.DataFrame, task_set: CalibrationTaskSet, participants=None) -> pd.DataFrame:
-    """The store's calibration ticks of ``participants`` (default: all) on the non-practice tasks."""
-    if participants is not None:
-        ticks = ticks[ticks["participant"].isin(list(participants))]
+def _scored_ticks(store: StudyStore, study: str, task_set: CalibrationTaskSet, participants=None) -> pd.DataFrame:
+    """The store's calibration ticks of ``participants`` (default: all; only theirs are read) on the non-practice
+    tasks."""
+    chosen = None if participants is None else list(participants)
+    ticks = store.ticks(study, participant=chosen, kind="calibration")
     practice = {t.name for t in task_set.practice_tasks}
     return ticks[~ticks["task"].isin(practice)]
 
@@ -81,7 +81,7 @@ def record_calibration_corrections(
 ) -> int:
     """Fill in the corrected labels of each participant's calibration trials with their embedding
     (``embeddings``: participant -> ``w^(p)``); return how many trials were filled (0 when all already were)."""
-    ticks = _scored_ticks(store.ticks(study, participant=list(embeddings), kind="calibration"), task_set, embeddings)
+    ticks = _scored_ticks(store, study, task_set, embeddings)
     todo = sorted(set(ticks.loc[ticks["corrected"].isna(), "participant"]))
     if not todo:
         return 0

@@ -101,9 +101,8 @@ class StudyConfig:
     """MIND MELD-DAgger's policy reads a corrected label whose teacher label sat at the lock as a bound, not a
     point target (``PolicyConfig.censored_corrections``); the other conditions' labels are unchanged by it."""
     warm_trainable: str = PolicyConfig().warm_trainable
-    """What a warm round of every condition's policy trains (``PolicyConfig.warm_trainable``): ``all`` (the
-    default), ``last_conv`` or ``head`` (cheaper rounds above fixed convolutions; docs/lfd.md has their cost
-    and goals)."""
+    """What a warm round of every condition's policy trains (``PolicyConfig.warm_trainable``): ``last_conv`` (the
+    default), ``all`` (every layer; the former default) or ``head``; docs/lfd.md has their cost and goals."""
     oracle_dagger: bool = True
     """After the three conditions, oracle-DAgger (condition ``oracle``: the upper bound of the report, not a
     condition of the study); False leaves it out (~20 % of a test participant's CPU seconds)."""
