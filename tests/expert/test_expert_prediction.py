@@ -32,6 +32,12 @@ from mindmeld_lfd.sim.scene import CALIBRATION_SCENES, BoxObstacle, Goal, Pose, 
 REFERENCE = np.load(Path(__file__).parent / "data" / "oracle_reference.npz", allow_pickle=False)
 
 
+def assert_reference(found, expected):
+    """The stored reference within 1e-9 deg / m (NaN where it is NaN): float rounding differs between numpy
+    releases (numpy 2.4.6 moved one of 2688 values by 1.4e-14), a changed oracle by far more."""
+    np.testing.assert_allclose(found, expected, rtol=0, atol=1e-9, equal_nan=True)
+
+
 @pytest.fixture(scope="module")
 def test_1_oracle():
     return LabelOracle(get_scene("test_1"), persist=False)
@@ -44,24 +50,24 @@ def test_calibration_rollouts_get_the_reference_options():
     for name in CALIBRATION_SCENES:
         rows = scenes == name
         found = LabelOracle(get_scene(name), persist=False).options(states[rows, :3], states[rows, 3], states[rows, 4])
-        np.testing.assert_array_equal(found, expected[rows])
+        assert_reference(found, expected[rows])
 
 
 def test_test_1_rollout_states_get_the_reference_options_in_a_batch_and_one_by_one(test_1_oracle):
     states, expected = REFERENCE["test_1_states"], REFERENCE["test_1_options"]
     batched = test_1_oracle.options(states[:, :3], states[:, 3], states[:, 4])  # looked up block by block
-    np.testing.assert_array_equal(batched, expected)
+    assert_reference(batched, expected)
     alone = LabelOracle(get_scene("test_1"), persist=False)
     for i in range(300, 340):  # near the ball, one at a time: each looked up whole (below WHOLE_BELOW)
-        np.testing.assert_array_equal(alone.options(states[i : i + 1, :3], states[i, 3], states[i, 4]), expected[[i]])
+        assert_reference(alone.options(states[i : i + 1, :3], states[i, 3], states[i, 4]), expected[[i]])
 
 
 def test_test_1_states_with_the_wheel_unknown_get_the_reference_options():
     states, expected = REFERENCE["test_1_unknown_states"], REFERENCE["test_1_unknown_options"]
     oracle = LabelOracle(get_scene("test_1"), persist=False)
-    np.testing.assert_array_equal(oracle.options(states[:, :3], states[:, 3]), expected)
+    assert_reference(oracle.options(states[:, :3], states[:, 3]), expected)
     for i in range(0, 100, 10):  # as a synthetic teacher asks: one state, no wheel
-        np.testing.assert_array_equal(oracle.options(states[i : i + 1, :3], states[i, 3]), expected[[i]])
+        assert_reference(oracle.options(states[i : i + 1, :3], states[i, 3]), expected[[i]])
 
 
 @pytest.mark.parametrize(("index", "horizon"), [(0, {"horizon": 1.7, "switch": 0.3}), (1, {"switch": 2.96})])
@@ -70,7 +76,7 @@ def test_other_horizons_get_the_reference_options(index, horizon):
     states = REFERENCE["test_1_states"][::4]
     oracle = LabelOracle(get_scene("test_1"), OracleConfig(horizon=HorizonConfig(**horizon)), persist=False)
     found = oracle.options(states[:, :3], states[:, 3], states[:, 4])
-    np.testing.assert_array_equal(found, REFERENCE[f"other_{index}_options"])
+    assert_reference(found, REFERENCE[f"other_{index}_options"])
 
 
 def test_a_drive_continued_where_another_ended_is_one_drive():
