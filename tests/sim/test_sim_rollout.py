@@ -24,6 +24,14 @@ OLD = np.load(DATA / "old_drivers.npz")
 OLD_TEACHER = np.load(DATA / "old_teacher_drives.npz")
 OLD_META = json.loads((DATA / "old_drivers.json").read_text())
 RECORDED_ORACLE = OracleConfig(horizon=HorizonConfig(switch=0.0))
+
+
+def assert_recorded(found, recorded):
+    """The recording within 1e-9 (m, rad, deg; NaN where it is NaN): float rounding differs between numpy
+    releases (numpy 2.4.6 moves poses by up to 1.7e-13), a changed driving loop by far more."""
+    np.testing.assert_allclose(found, recorded, rtol=0, atol=1e-9, equal_nan=True)
+
+
 """The oracle the drives were recorded with: the constant-command horizon, before the two-segment default."""
 
 
@@ -31,10 +39,10 @@ RECORDED_ORACLE = OracleConfig(horizon=HorizonConfig(switch=0.0))
 def test_scripted_robot_drives_exactly_as_before(name):
     run = drive_scripted(get_scene(name))
     assert run.outcome == OLD_META[f"scripted/{name}"] == "goal"
-    np.testing.assert_array_equal(run.poses, OLD[f"scripted/{name}/poses"])
-    np.testing.assert_array_equal(run.wheel, OLD[f"scripted/{name}/wheel"])
-    np.testing.assert_array_equal(run.commands, OLD[f"scripted/{name}/commands"])
-    np.testing.assert_array_equal(run.distance_to_goal, OLD[f"scripted/{name}/distance"])
+    assert_recorded(run.poses, OLD[f"scripted/{name}/poses"])
+    assert_recorded(run.wheel, OLD[f"scripted/{name}/wheel"])
+    assert_recorded(run.commands, OLD[f"scripted/{name}/commands"])
+    assert_recorded(run.distance_to_goal, OLD[f"scripted/{name}/distance"])
     np.testing.assert_array_equal(run.images.reshape(len(run.images), -1).sum(1), OLD[f"scripted/{name}/image_sum"])
 
 
@@ -48,7 +56,7 @@ def test_oracle_drives_exactly_as_before(name, tmp_path):
     for tag, execution in {"plain": {}, "imperfect": dict(gain=1.3, delay=0.3, noise=20.0, seed=3)}.items():
         result, trajectory = drive(oracle, **execution)
         assert result.to_dict() == OLD_META[f"oracle/{name}/{tag}"]
-        np.testing.assert_array_equal(trajectory, OLD[f"oracle/{name}/{tag}/trajectory"])
+        assert_recorded(trajectory, OLD[f"oracle/{name}/{tag}/trajectory"])
 
 
 @pytest.mark.slow
@@ -76,7 +84,7 @@ def test_teachers_drive_exactly_as_before(tmp_path):
             assert trajectory.outcome == OLD_META[f"teacher/{name}/{i}"]
             outcomes.append(trajectory.outcome)
             for field in ("time", "pose", "speed", "wheel", "wheel_command", "optimal_label"):
-                np.testing.assert_array_equal(getattr(trajectory, field), OLD_TEACHER[f"teacher/{name}/{i}/{field}"])
+                assert_recorded(getattr(trajectory, field), OLD_TEACHER[f"teacher/{name}/{i}/{field}"])
     assert set(outcomes) == {"goal", "collision"}  # the recording has both endings
 
 
