@@ -1,4 +1,6 @@
-"""The Reciprocal MIND MELD commands: ``coach`` (Table I advice for each participant of a dataset)."""
+"""The Reciprocal MIND MELD commands: ``coach`` (Table I advice for each participant of a dataset) and, under
+``simulate``, ``reciprocal-study`` (one simulated study into a study store) and ``reciprocal-power`` (many
+replications of it: how often the design finds what the paper found)."""
 
 from __future__ import annotations
 
@@ -106,7 +108,93 @@ def add_simulate_commands(simulate) -> None:
     study.add_argument(
         "--teacher-factory", default=None, metavar="FILE.py:NAME", help="NAME(index, truth) -> teacher replaces ours"
     )
+    _add_learner_options(study)
     study.set_defaults(handler=_simulate_study)
+
+    power = simulate.add_parser(
+        "reciprocal-power",
+        help="power of the Reciprocal study's design: the simulated study replicated with new people each time",
+    )
+    power.add_argument(
+        "--out", required=True, help="folder: replications.csv, power.csv, power.md, power.png; rerun to resume"
+    )
+    power.add_argument("--model", required=True, help="model folder with coach.json (`train --semantic`)")
+    power.add_argument("--calibration", default=None, help="the model's training data, when it has no coach.json")
+    power.add_argument("--tasks", required=True, help="task-set folder (mindmeld-lfd tasks build)")
+    power.add_argument("--replications", type=int, default=20, help="studies per size (default 20)")
+    power.add_argument(
+        "--participants", default="27", help="comma-separated study sizes, people split over 3 conditions (27)"
+    )
+    power.add_argument("--rounds", type=int, default=4, help="rounds of calibration tasks (default 4)")
+    power.add_argument("--dimensions", choices=("over_under", "delay", "both"), default="over_under")
+    power.add_argument("--alpha", type=float, default=0.05, help="significance level (default 0.05)")
+    power.add_argument("--seed", type=int, default=0, help="replication r uses seed + r (default 0)")
+    power.add_argument("--jobs", type=int, default=1, help="processes to fan people out over (default 1)")
+    _add_learner_options(power)
+    power.set_defaults(handler=_simulate_power)
+
+
+def _add_learner_options(parser) -> None:
+    """How the built-in learning teachers respond to advice (:class:`~mindmeld_lfd.teachers.learning.LearnerDistribution`)."""
+    from mindmeld_lfd.teachers.learning import LearnerDistribution
+
+    default = LearnerDistribution()
+    group = parser.add_argument_group("learning teachers (the built-in synthetic people)")
+    group.add_argument(
+        "--learner-step",
+        type=float,
+        default=default.log_gain_step_median,
+        help=f"median move of log gain for a plain 'turn more/less' (default {default.log_gain_step_median})",
+    )
+    group.add_argument(
+        "--delay-step",
+        type=float,
+        default=default.delay_step_median,
+        help=f"median move of the delay for a plain 'react earlier/later', s (default {default.delay_step_median})",
+    )
+    group.add_argument(
+        "--compliance",
+        default=f"{default.compliance_low},{default.compliance_high}",
+        metavar="LOW,HIGH",
+        help="each person acts on advice with a probability drawn uniformly from [LOW, HIGH] "
+        f"(default {default.compliance_low},{default.compliance_high})",
+    )
+
+
+def _learners(args):
+    from dataclasses import replace
+
+    from mindmeld_lfd.errors import ConfigError
+    from mindmeld_lfd.teachers.learning import LearnerDistribution
+
+    try:
+        low, high = (float(v) for v in args.compliance.split(","))
+    except ValueError:
+        raise ConfigError(f"--compliance {args.compliance!r}: give LOW,HIGH, two numbers in [0, 1]") from None
+    return replace(
+        LearnerDistribution(),
+        log_gain_step_median=args.learner_step,
+        delay_step_median=args.delay_step,
+        compliance_low=low,
+        compliance_high=high,
+    )
+
+
+def _model_and_coach(args):
+    from pathlib import Path
+
+    from mindmeld_lfd.errors import DatasetError
+    from mindmeld_lfd.meld import MindMeld
+    from mindmeld_lfd.reciprocal.coach import COACH_FILE, Coach
+    from mindmeld_lfd.tasks.dataset import read_dataset
+
+    model = MindMeld.load(args.model)
+    if args.calibration is None and not (Path(args.model) / COACH_FILE).exists():
+        raise DatasetError(f"{args.model}: no {COACH_FILE}; give --calibration DATA or train with --semantic")
+    coach = (
+        Coach(seed=args.seed).fit(model, read_dataset(args.calibration)) if args.calibration else Coach.load(args.model)
+    )
+    return model, coach
 
 
 def _load_factory(spec: str):
@@ -132,26 +220,21 @@ def _simulate_study(args) -> int:
     from pathlib import Path
 
     from mindmeld_lfd.analysis.reciprocal import delta_epsilon, rounds_frame
-    from mindmeld_lfd.errors import DatasetError
-    from mindmeld_lfd.meld import MindMeld
-    from mindmeld_lfd.reciprocal.coach import COACH_FILE, Coach
     from mindmeld_lfd.reciprocal.runner import STORE_FILE, STUDY, run_reciprocal_study
     from mindmeld_lfd.reciprocal.study import ReciprocalStudyConfig
     from mindmeld_lfd.store import StudyStore
-    from mindmeld_lfd.tasks.dataset import read_dataset
     from mindmeld_lfd.tasks.io import load_task_set
 
     started = time.perf_counter()
     config = ReciprocalStudyConfig(
-        participants=args.participants, rounds=args.rounds, dimensions=args.dimensions, seed=args.seed
+        participants=args.participants,
+        rounds=args.rounds,
+        dimensions=args.dimensions,
+        seed=args.seed,
+        learners=_learners(args),
     )
     factory = _load_factory(args.teacher_factory) if args.teacher_factory else None
-    model = MindMeld.load(args.model)
-    if args.calibration is None and not (Path(args.model) / COACH_FILE).exists():
-        raise DatasetError(f"{args.model}: no {COACH_FILE}; give --calibration DATA or train with --semantic")
-    coach = (
-        Coach(seed=args.seed).fit(model, read_dataset(args.calibration)) if args.calibration else Coach.load(args.model)
-    )
+    model, coach = _model_and_coach(args)
     tasks = list(load_task_set(args.tasks).training_tasks)
     status = run_reciprocal_study(
         args.out,
@@ -174,4 +257,60 @@ def _simulate_study(args) -> int:
         f"{people['complete']} of {people['total']} participants complete in {args.out}/{STORE_FILE} "
         f"({time.perf_counter() - started:.1f} s); delta epsilon over/under: {line}"
     )
+    return 0
+
+
+def _simulate_power(args) -> int:
+    import time
+
+    from mindmeld_lfd.errors import ConfigError
+    from mindmeld_lfd.reciprocal.power import run_power
+    from mindmeld_lfd.reciprocal.study import ReciprocalStudyConfig
+    from mindmeld_lfd.tasks.io import load_task_set
+
+    started = time.perf_counter()
+    try:
+        sizes = sorted({int(v) for v in args.participants.split(",")})
+    except ValueError:
+        raise ConfigError(f"--participants {args.participants!r}: give study sizes like 27 or 27,54") from None
+    if not 0 < args.alpha < 1:
+        raise ConfigError(f"--alpha must be between 0 and 1, got {args.alpha!r}")
+    config = ReciprocalStudyConfig(
+        participants=max(sizes),
+        rounds=args.rounds,
+        dimensions=args.dimensions,
+        seed=args.seed,
+        learners=_learners(args),
+        measure_style=False,
+    )
+    model, coach = _model_and_coach(args)
+    tasks = list(load_task_set(args.tasks).training_tasks)
+    command = (
+        f"mindmeld-lfd simulate reciprocal-power --model {args.model} --tasks {args.tasks} --out {args.out} "
+        f"--replications {args.replications} --participants {','.join(map(str, sizes))} --rounds {args.rounds} "
+        f"--dimensions {args.dimensions} --alpha {args.alpha} --seed {args.seed} --learner-step {args.learner_step} "
+        f"--delay-step {args.delay_step} --compliance {args.compliance}"
+    )
+    table = run_power(
+        args.out,
+        model,
+        coach,
+        tasks,
+        config,
+        args.replications,
+        sizes,
+        alpha=args.alpha,
+        jobs=args.jobs,
+        model_dir=args.model,
+        tasks_dir=args.tasks,
+        command=command,
+    )
+    print(
+        f"{args.replications} replications x {len(sizes)} sizes in {args.out} ({time.perf_counter() - started:.1f} s)"
+    )
+    for row in table.itertuples(index=False):
+        print(
+            f"  n={row.participants:<3} {row.dimension:<10} {row.test:<33} as paper {row.as_paper:5.0%} "
+            f"[{row.low:.0%}, {row.high:.0%}]  median p {row.median_p:.3g}"
+        )
     return 0

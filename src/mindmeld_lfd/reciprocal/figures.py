@@ -1,6 +1,7 @@
-"""Fig. 1 of Reciprocal MIND MELD: the embedding space with both boundaries through ``w*``.
+"""Figures of Reciprocal MIND MELD: Fig. 1, the embedding space with both boundaries through ``w*``, and the
+design's power plot (:func:`plot_power`).
 
-One dot per calibration participant, coloured by category (over/under x delayed/anticipatory), sized
+Fig. 1: one dot per calibration participant, coloured by category (over/under x delayed/anticipatory), sized
 by the DTW over/under magnitude; the two boundaries; ``w*``; the quartile bands of ``|epsilon_o/u|``
 (lines parallel to the over/under boundary at each quartile edge, both sides); an arrow from each dot
 toward ``w*``. Two-dimensional embeddings only (the paper's and this package's default).
@@ -85,3 +86,38 @@ def plot_semantic_space(axes, embeddings: dict, styles, path, quartile_edges=Non
     ax.legend(fontsize=7, loc="best")
     figure.tight_layout()
     return save_figure(figure, Path(path))
+
+
+def plot_power(table, path, alpha: float = 0.05) -> Path:
+    """The power plot of :func:`~mindmeld_lfd.reciprocal.power.power_table`: per dimension, the share of
+    replications that found what the paper found against the study size, one line per test, Wilson 95 %
+    intervals as bars, 80 % dashed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    dimensions = list(dict.fromkeys(table["dimension"]))
+    fig, axes = plt.subplots(1, len(dimensions), figsize=(6.5 * len(dimensions), 4.2), squeeze=False)
+    for ax, dimension in zip(axes[0], dimensions, strict=True):
+        part = table[table["dimension"] == dimension]
+        sizes = sorted(set(part["participants"]))
+        tests = list(dict.fromkeys(part["test"]))
+        spread = 0.06 * max(sizes[-1] - sizes[0], 10)  # tests side by side at each size, not on top
+        for k, test in enumerate(tests):
+            rows = part[part["test"] == test].sort_values("participants")
+            error = np.clip(np.vstack([rows["as_paper"] - rows["low"], rows["high"] - rows["as_paper"]]), 0, None)
+            x = rows["participants"] + spread * (k / max(len(tests) - 1, 1) - 0.5)
+            ax.errorbar(x, rows["as_paper"], yerr=error, marker="o", capsize=3, label=test)
+        ax.set_xticks(sizes)
+        ax.axhline(0.8, color="grey", linestyle="--", linewidth=1)
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_xlabel("participants (split over 3 conditions)")
+        ax.set_ylabel(f"share of replications as the paper found (alpha {alpha})")
+        ax.set_title(f"epsilon_{dimension}")
+        ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,255 @@
+"""The power of the Reciprocal study's design: how often the simulated study finds what the paper found.
+
+One simulated study (:func:`~mindmeld_lfd.reciprocal.study.simulate_reciprocal_study`) is one draw of
+people, assignment and noise; whether its Tukey contrast comes out below .05 is partly luck at nine
+people per condition. A *replication* here is the whole study again with the seed ``seed + r`` (new
+people, new assignment, new noise; the same model, coach, tasks and teacher model). Over ``R``
+replications, per study size and contrast:
+
+* ``as_paper``: the share of replications whose test came out as the paper's did (:data:`PAPER_FINDINGS`):
+  significant at ``alpha`` in the paper's direction -- the design's *power* for that finding -- or, for the
+  None condition's round 1 vs 4 test, where the paper found no change, not significant;
+* its Wilson 95 % interval (:func:`wilson_interval`), the median p and the mean effect.
+
+The tests are the paper's Sec. V-a objective family on ``|epsilon|`` (the store-free versions of
+:mod:`mindmeld_lfd.analysis.reciprocal`): the one-way ANOVA of ``delta_epsilon = |eps_1| - |eps_last|``,
+its three Tukey contrasts, and per condition the repeated-measures ANOVA of ``|eps|`` round 1 vs the
+last. DTW's Friedman test is not included (it needs each round's DTW measures, the costly part of a
+round). The answer holds for the teacher model simulated (synthetic learning teachers), not for people.
+
+:func:`run_power` does it into a folder (what ``mindmeld-lfd simulate reciprocal-power`` runs):
+``config.json`` (the people and teacher model; checked on a rerun), ``replications.csv`` (one row per
+replication, dimension and test, rewritten whole after each replication, so a cut-off run resumes where it
+stopped and more replications or sizes can be added later), ``power.csv`` and ``power.md`` (the table) and
+``power.png`` (:func:`~mindmeld_lfd.reciprocal.figures.plot_power`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from mindmeld_lfd.analysis.reciprocal import delta_epsilon, delta_epsilon_anova, epsilon_first_vs_last
+from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.reciprocal.study import ReciprocalStudyConfig, simulate_reciprocal_study
+
+PAPER_FINDINGS = {
+    "anova": ("significant", 0),
+    "tukey cooperative vs none": ("significant", +1),
+    "tukey adversarial vs none": ("significant", -1),
+    "tukey adversarial vs cooperative": ("significant", -1),
+    "rm-anova cooperative": ("significant", -1),
+    "rm-anova adversarial": ("significant", +1),
+    "rm-anova none": ("not significant", 0),
+}
+"""Test -> what the paper found (Reciprocal Sec. V-a) and the sign its effect had (0: no direction).
+Effects: a Tukey contrast's is the difference of mean ``delta_epsilon`` (first condition minus second); a
+round 1 vs last test's is the mean change of ``|eps|`` (last minus first), so Cooperative's is negative."""
+REPLICATION_COLUMNS = ("participants", "replication", "seed", "dimension", "test", "p", "effect")
+
+
+def wilson_interval(successes: int, trials: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson score interval of a binomial share ``successes / trials`` (95 % by default)."""
+    if trials <= 0:
+        return (math.nan, math.nan)
+    share = successes / trials
+    centre = (share + z * z / (2 * trials)) / (1 + z * z / trials)
+    half = z * math.sqrt(share * (1 - share) / trials + z * z / (4 * trials * trials)) / (1 + z * z / trials)
+    low, high = max(0.0, centre - half), min(1.0, centre + half)
+    return (0.0 if successes == 0 else low, 1.0 if successes == trials else high)  # exact at the ends
+
+
+def replication_tests(rounds: pd.DataFrame, dimensions: str) -> list[dict]:
+    """The paper's objective tests on one simulated study's rounds frame: one row per dimension and test of
+    :data:`PAPER_FINDINGS` with its ``p`` and ``effect``."""
+    rows = []
+    for dimension in ("over_under", "delay") if dimensions == "both" else (dimensions,):
+        means = delta_epsilon(rounds, dimension).groupby("condition")["delta_epsilon"].mean()
+        anova = delta_epsilon_anova(rounds, dimension).set_index("groups")["p"]
+        rows.append({"dimension": dimension, "test": "anova", "p": float(anova.iloc[0]), "effect": math.nan})
+        for first, second in (("cooperative", "none"), ("adversarial", "none"), ("adversarial", "cooperative")):
+            p = _tukey_p(anova, dimension, first, second)
+            effect = float(means[first] - means[second])
+            rows.append({"dimension": dimension, "test": f"tukey {first} vs {second}", "p": p, "effect": effect})
+        repeated = epsilon_first_vs_last(rounds, dimension)
+        anova_rows = repeated[repeated["test"] == "repeated-measures ANOVA"]
+        for condition in ("cooperative", "adversarial", "none"):
+            row = anova_rows[anova_rows["groups"].str.startswith(f"{condition}:")]
+            rows.append(
+                {
+                    "dimension": dimension,
+                    "test": f"rm-anova {condition}",
+                    "p": float(row["p"].iloc[0]),
+                    "effect": -float(means[condition]),
+                }
+            )
+    return rows
+
+
+def _tukey_p(anova: pd.Series, dimension: str, first: str, second: str) -> float:
+    for a, b in ((first, second), (second, first)):
+        key = f"delta eps_{dimension}: {a} vs {b}"
+        if key in anova.index:
+            return float(anova[key])
+    raise ConfigError(f"no Tukey contrast {first} vs {second} in the study's tests")  # pragma: no cover
+
+
+def simulate_power(
+    model,
+    coach,
+    tasks,
+    config: ReciprocalStudyConfig,
+    replications: int,
+    participants=(27,),
+    jobs: int = 1,
+    done: pd.DataFrame | None = None,
+    on_replication=None,
+    progress: bool = True,
+) -> pd.DataFrame:
+    """Run ``replications`` simulated studies per study size in ``participants``; one row per replication,
+    dimension and test (:data:`REPLICATION_COLUMNS`).
+
+    Replication ``r`` of every size uses seed ``config.seed + r``. ``done``: rows of replications already run
+    (a resumed run skips those); ``on_replication(frame)`` is called with all rows so far after each one (the
+    CLI writes its file there, so a cut-off run loses at most the replication in progress).
+    """
+    from tqdm.auto import tqdm
+
+    if not (isinstance(replications, int) and replications >= 1):
+        raise ConfigError(f"--replications must be an integer >= 1, got {replications!r}")
+    sizes = [int(n) for n in participants]
+    if not sizes or any(n < 6 for n in sizes):
+        raise ConfigError(f"--participants: each study size must be >= 6 (two per condition), got {sizes}")
+    frame = pd.DataFrame(columns=list(REPLICATION_COLUMNS)) if done is None else done.copy()
+    finished = set(zip(frame["participants"].astype(int), frame["replication"].astype(int), strict=True))
+    todo = [(n, r) for n in sizes for r in range(replications) if (n, r) not in finished]
+    with tqdm(
+        total=len(sizes) * replications,
+        initial=len(sizes) * replications - len(todo),
+        desc="replications",
+        unit="study",
+        disable=not progress,
+    ) as bar:
+        for n, r in todo:
+            run = replace(config, participants=n, seed=config.seed + r, measure_style=False)
+            rounds, _ = simulate_reciprocal_study(model, coach, tasks, run, jobs=jobs)
+            rows = [
+                {"participants": n, "replication": r, "seed": run.seed, **t}
+                for t in replication_tests(rounds, config.dimensions)
+            ]
+            frame = pd.concat([frame, pd.DataFrame(rows, columns=list(REPLICATION_COLUMNS))], ignore_index=True)
+            if on_replication is not None:
+                on_replication(frame)
+            bar.update()
+    return frame.astype({"participants": int, "replication": int, "seed": int, "p": float, "effect": float})
+
+
+def power_table(frame: pd.DataFrame, alpha: float = 0.05) -> pd.DataFrame:
+    """Per study size, dimension and test: ``replications``, ``paper`` (what the paper found), ``as_paper`` (the
+    share that found it too: significant in its direction -- the power --, or for a null finding not
+    significant), its Wilson interval ``low`` / ``high``, the ``median_p`` and ``mean_effect``."""
+    if not 0 < alpha < 1:
+        raise ConfigError(f"--alpha must be between 0 and 1, got {alpha!r}")
+    rows = []
+    for (n, dimension, test), part in frame.groupby(["participants", "dimension", "test"], sort=False):
+        finding, sign = PAPER_FINDINGS[test]
+        significant = part["p"] < alpha
+        if sign:
+            significant &= np.sign(part["effect"]) == sign
+        agrees = significant if finding == "significant" else ~significant
+        hits, trials = int(agrees.sum()), len(part)
+        low, high = wilson_interval(hits, trials)
+        rows.append(
+            {
+                "participants": int(n),
+                "dimension": dimension,
+                "test": test,
+                "paper": finding + ({1: ", +", -1: ", -"}.get(sign, "")),
+                "replications": trials,
+                "as_paper": hits / trials,
+                "low": low,
+                "high": high,
+                "median_p": float(part["p"].median()),
+                "mean_effect": float(part["effect"].mean()),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def run_power(
+    directory,
+    model,
+    coach,
+    tasks,
+    config: ReciprocalStudyConfig,
+    replications: int,
+    participants=(27,),
+    *,
+    alpha: float = 0.05,
+    jobs: int = 1,
+    model_dir="",
+    tasks_dir="",
+    command: str = "",
+    progress: bool = True,
+) -> pd.DataFrame:
+    """Run (or resume) the power simulation into ``directory`` (module docstring); returns :func:`power_table`."""
+    from mindmeld_lfd.reciprocal.figures import plot_power
+    from mindmeld_lfd.study.study_folder import write_or_check_config
+
+    if not 0 < alpha < 1:
+        raise ConfigError(f"--alpha must be between 0 and 1, got {alpha!r}")
+    sizes = sorted({int(n) for n in participants})
+    directory = Path(directory)
+    if directory.exists() and not directory.is_dir():
+        raise ConfigError(f"--out {directory} is a file; give a folder (it is created if missing)")
+    directory.mkdir(parents=True, exist_ok=True)
+    stored = {k: v for k, v in replace(config, measure_style=False).to_dict().items() if k != "participants"}
+    stored = {"protocol": "reciprocal-power", **stored, "model": str(model_dir), "tasks": str(tasks_dir)}
+    write_or_check_config(directory, stored, what="power simulation")
+    path = directory / "replications.csv"
+    done = None
+    if path.is_file():
+        done = pd.read_csv(path)
+        if list(done.columns) != list(REPLICATION_COLUMNS):
+            raise ConfigError(f"{path}: not a replications file (its columns are {list(done.columns)})")
+
+    def save(frame):
+        partial = path.with_name(path.name + ".partial")
+        frame.to_csv(partial, index=False)
+        partial.replace(path)
+
+    frame = simulate_power(
+        model, coach, tasks, config, replications, sizes, jobs=jobs, done=done, on_replication=save, progress=progress
+    )
+    frame = frame[frame["participants"].isin(sizes) & (frame["replication"] < replications)]
+    table = power_table(frame, alpha)
+    table.to_csv(directory / "power.csv", index=False)
+    (directory / "power.md").write_text(power_markdown(table, alpha, command), encoding="utf-8")
+    plot_power(table, directory / "power.png", alpha=alpha)
+    return table
+
+
+def power_markdown(table: pd.DataFrame, alpha: float, command: str = "") -> str:
+    """:func:`power_table` as a Markdown page (the command that made it on top)."""
+    lines = ["# Power of the Reciprocal study's design (simulated)", ""]
+    if command:
+        lines += [f"`{command}`", ""]
+    lines += [
+        "Each replication is the whole simulated study with new synthetic learning teachers (seed + r): "
+        "these figures hold for that teacher model, not for people. *as paper*: the share of replications "
+        f"whose test came out as the paper's (significant at {alpha} in its direction = the power; for a "
+        "null finding, not significant), with its Wilson 95 % interval.",
+        "",
+        "| people | dimension | test | paper | replications | as paper | 95 % interval | median p | mean effect |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in table.itertuples(index=False):
+        lines.append(
+            f"| {r.participants} | {r.dimension} | {r.test} | {r.paper} | {r.replications} | {r.as_paper:.0%} | "
+            f"{r.low:.0%}-{r.high:.0%} | {r.median_p:.3g} | {r.mean_effect:+.3f} |"
+        )
+    return "\n".join(lines) + "\n"
