@@ -209,3 +209,24 @@ def test_the_power_folder_is_written_resumed_and_never_mixed_with_another_config
     (out / "replications.csv").write_text("a,b\n1,2\n")
     with pytest.raises(ConfigError, match="replications.csv: not a replications file"):
         power.run_power(out, styled_model, styled_coach, TASKS, CONFIG, 2, (12,), progress=False)
+
+
+def test_learner_options_reach_the_learning_teachers_of_both_commands():
+    from mindmeld_lfd.cli import build_parser
+    from mindmeld_lfd.cli.reciprocal import _learners
+
+    for command in ("reciprocal-study", "reciprocal-power"):
+        base = ["simulate", command, "--out", "o", "--model", "m", "--tasks", "t"]
+        assert _learners(build_parser().parse_args(base)) == LearnerDistribution()
+        args = build_parser().parse_args(
+            [*base, "--learner-step", "0.3", "--delay-step", "0.05", "--compliance", "0.2,0.7"]
+        )
+        assert _learners(args) == replace(
+            LearnerDistribution(),
+            log_gain_step_median=0.3,
+            delay_step_median=0.05,
+            compliance_low=0.2,
+            compliance_high=0.7,
+        )
+    with pytest.raises(ConfigError, match="compliance_low <= compliance_high"):
+        _learners(build_parser().parse_args([*base, "--compliance", "0.9,0.1"]))
