@@ -152,7 +152,7 @@ def test_replication_r_is_the_study_with_seed_plus_r_and_a_resumed_run_redoes_no
     )
     assert len(calls) == 1 and sorted(set(again["replication"])) == [0, 1, 2]
     pd.testing.assert_frame_equal(again[again.replication < 2].reset_index(drop=True), frame)
-    with pytest.raises(ConfigError, match="each study size must be >= 6"):
+    with pytest.raises(ConfigError, match="each study size must be >= 12 \\(4 per condition"):
         simulate_power(styled_model, styled_coach, TASKS, CONFIG, 2, (3,), progress=False)
     with pytest.raises(ConfigError, match="--replications must be an integer >= 1"):
         simulate_power(styled_model, styled_coach, TASKS, CONFIG, 0, (12,), progress=False)

@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 
 from mindmeld_lfd.analysis.reciprocal import delta_epsilon, delta_epsilon_anova, epsilon_first_vs_last
+from mindmeld_lfd.analysis.repeated import MIN_SUBJECTS
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.reciprocal.study import ReciprocalStudyConfig, simulate_reciprocal_study
 
@@ -114,16 +115,19 @@ def simulate_power(
     dimension and test (:data:`REPLICATION_COLUMNS`).
 
     Replication ``r`` of every size uses seed ``config.seed + r``. ``done``: rows of replications already run
-    (a resumed run skips those); ``on_replication(frame)`` is called with all rows so far after each one (the
-    CLI writes its file there, so a cut-off run loses at most the replication in progress).
+    (a resumed run skips those); ``on_replication(frame)`` is called with all rows so far after each one
+    (:func:`run_power` writes its file there, so a cut-off run loses at most the replication in progress).
     """
     from tqdm.auto import tqdm
 
     if not (isinstance(replications, int) and replications >= 1):
         raise ConfigError(f"--replications must be an integer >= 1, got {replications!r}")
     sizes = [int(n) for n in participants]
-    if not sizes or any(n < 6 for n in sizes):
-        raise ConfigError(f"--participants: each study size must be >= 6 (two per condition), got {sizes}")
+    if not sizes or any(n < 3 * MIN_SUBJECTS for n in sizes):
+        raise ConfigError(
+            f"--participants: each study size must be >= {3 * MIN_SUBJECTS} ({MIN_SUBJECTS} per condition, what the "
+            f"round 1 vs last test needs), got {sizes}"
+        )
     frame = pd.DataFrame(columns=list(REPLICATION_COLUMNS)) if done is None else done.copy()
     finished = set(zip(frame["participants"].astype(int), frame["replication"].astype(int), strict=True))
     todo = [(n, r) for n in sizes for r in range(replications) if (n, r) not in finished]
