@@ -8,7 +8,9 @@ writes the share of replications that found what the paper found into BENCHMARKS
 * ``default``: the default learners, 27 and 54 people (9 and 18 per condition), over/under only (the paper);
 * ``both``: the default learners, 27 people, both dimensions coached (the issue's delay target);
 * ``step2x``: learners that move twice as far per message (``--learner-step 0.24``), 27 people: how strongly
-  people would have to respond for the paper's design to find Cooperative vs None reliably.
+  people would have to respond for the paper's design to find Cooperative vs None reliably;
+* ``semantic`` (with ``--semantic-model DIR``, a ``train --semantic`` model with its ``coach.json``): the default
+  learners, 27 people, coached from the semantic space as in the paper.
 
 Inputs: a run folder written by ``mindmeld-lfd demo`` (``model/`` with or without ``coach.json``,
 ``calibration.parquet``, ``tasks/``). Each variant's folder under ``--out`` is resumable (rerun the command).
@@ -30,12 +32,14 @@ VARIANTS = {
     "default": ["--participants", "27,54"],
     "both": ["--participants", "27", "--dimensions", "both"],
     "step2x": ["--participants", "27", "--learner-step", "0.24"],
+    "semantic": ["--participants", "27"],
 }
 
 
 def _command(run: Path, out: Path, name: str, args) -> list[str]:
-    command = [sys.executable, "-m", "mindmeld_lfd.cli", "simulate", "reciprocal-power", "--model", str(run / "model")]
-    if not (run / "model" / "coach.json").exists():
+    model = Path(args.semantic_model) if name == "semantic" else run / "model"
+    command = [sys.executable, "-m", "mindmeld_lfd.cli", "simulate", "reciprocal-power", "--model", str(model)]
+    if not (model / "coach.json").exists():
         command += ["--calibration", str(run / "calibration.parquet")]
     command += ["--tasks", str(run / "tasks"), "--out", str(out / name), "--replications", str(args.replications)]
     return command + ["--seed", str(args.seed), "--jobs", str(args.jobs), *VARIANTS[name]]
@@ -50,19 +54,27 @@ def main(argv=None) -> None:
     parser.add_argument("--replications", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--variants", default=",".join(VARIANTS), help=f"comma-separated of {', '.join(VARIANTS)}")
+    parser.add_argument("--variants", default=None, help=f"comma-separated of {', '.join(VARIANTS)} (default: all)")
+    parser.add_argument("--semantic-model", default=None, help="a `train --semantic` model for the semantic variant")
     parser.add_argument("--no-record", action="store_true")
     args = parser.parse_args(argv)
     run, out = Path(args.run), Path(args.out)
     tables, seconds = [], {}
-    for name in args.variants.split(","):
+    names = (
+        args.variants.split(",") if args.variants else [v for v in VARIANTS if v != "semantic" or args.semantic_model]
+    )
+    if "semantic" in names and not args.semantic_model:
+        parser.error("the semantic variant needs --semantic-model DIR")
+    for name in names:
         started = time.perf_counter()
         subprocess.run(_command(run, out, name, args), check=True)
         seconds[name] = time.perf_counter() - started
         tables.append(pd.read_csv(out / name / "power.csv").assign(variant=name))
     table = pd.concat(tables, ignore_index=True)
     lines = [
-        f"Run folder `{run}` (its MIND MELD model and task set), {args.replications} replications per variant and "
+        f"Run folder `{run}` (its MIND MELD model and task set"
+        + (f"; semantic: `{args.semantic_model}`" if args.semantic_model else "")
+        + f"), {args.replications} replications per variant and "
         f"size, seeds {args.seed}-{args.seed + args.replications - 1}; wall per variant: "
         + ", ".join(f"{k} {v:.0f} s" for k, v in seconds.items())
         + " (resumed variants count only what ran now).",
@@ -85,7 +97,8 @@ def main(argv=None) -> None:
         record(
             "reciprocal_power",
             "Reciprocal MIND MELD: power of the study design under the learning teachers",
-            f".venv/bin/python -m bench.reciprocal_power --run {run} --replications {args.replications}",
+            f".venv/bin/python -m bench.reciprocal_power --run {run} --replications {args.replications}"
+            + (f" --semantic-model {args.semantic_model}" if args.semantic_model else ""),
             body,
         )
 
