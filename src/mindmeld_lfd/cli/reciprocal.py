@@ -90,48 +90,50 @@ def _coach(args) -> int:
 
 
 def add_simulate_commands(simulate) -> None:
-    """``simulate reciprocal-study`` (registered under the ``simulate`` group)."""
+    """``simulate reciprocal-study`` and ``simulate reciprocal-power`` (registered under the ``simulate`` group)."""
     study = simulate.add_parser(
         "reciprocal-study", help="simulated Reciprocal MIND MELD study: learning teachers, 3 conditions, rounds"
     )
-    study.add_argument(
-        "--out", required=True, help="study folder: study.db (the study store) and config.json; rerun to resume"
+    _add_study_options(
+        study,
+        out="study folder: study.db (the study store) and config.json; rerun to resume",
+        seed="seed of people, assignment and noise (default 0)",
     )
-    study.add_argument("--model", required=True, help="model folder with coach.json (`train --semantic`)")
-    study.add_argument("--calibration", default=None, help="the model's training data, when it has no coach.json")
-    study.add_argument("--tasks", required=True, help="task-set folder (mindmeld-lfd tasks build)")
     study.add_argument("--participants", type=int, default=27, help="people, split evenly over conditions (27)")
-    study.add_argument("--rounds", type=int, default=4, help="rounds of calibration tasks (default 4)")
-    study.add_argument("--dimensions", choices=("over_under", "delay", "both"), default="over_under")
-    study.add_argument("--seed", type=int, default=0, help="seed of people, assignment and noise (default 0)")
-    study.add_argument("--jobs", type=int, default=1, help="processes to fan people out over (default 1)")
     study.add_argument(
         "--teacher-factory", default=None, metavar="FILE.py:NAME", help="NAME(index, truth) -> teacher replaces ours"
     )
-    _add_learner_options(study)
     study.set_defaults(handler=_simulate_study)
 
     power = simulate.add_parser(
         "reciprocal-power",
         help="power of the Reciprocal study's design: the simulated study replicated with new people each time",
     )
-    power.add_argument(
-        "--out", required=True, help="folder: replications.csv, power.csv, power.md, power.png; rerun to resume"
+    _add_study_options(
+        power,
+        out="folder: replications.csv, power.csv, power.md, power.png; rerun to resume",
+        seed="replication r uses seed + r (default 0)",
     )
-    power.add_argument("--model", required=True, help="model folder with coach.json (`train --semantic`)")
-    power.add_argument("--calibration", default=None, help="the model's training data, when it has no coach.json")
-    power.add_argument("--tasks", required=True, help="task-set folder (mindmeld-lfd tasks build)")
-    power.add_argument("--replications", type=int, default=20, help="studies per size (default 20)")
     power.add_argument(
         "--participants", default="27", help="comma-separated study sizes, people split over 3 conditions (27)"
     )
-    power.add_argument("--rounds", type=int, default=4, help="rounds of calibration tasks (default 4)")
-    power.add_argument("--dimensions", choices=("over_under", "delay", "both"), default="over_under")
+    power.add_argument("--replications", type=int, default=20, help="studies per size (default 20)")
     power.add_argument("--alpha", type=float, default=0.05, help="significance level (default 0.05)")
-    power.add_argument("--seed", type=int, default=0, help="replication r uses seed + r (default 0)")
-    power.add_argument("--jobs", type=int, default=1, help="processes to fan people out over (default 1)")
-    _add_learner_options(power)
     power.set_defaults(handler=_simulate_power)
+
+
+def _add_study_options(parser, out: str, seed: str) -> None:
+    """What both simulated-study commands take: the folder, the model and its coach, the tasks, the protocol,
+    the seed, the processes and the learning teachers."""
+    parser.add_argument("--out", required=True, help=out)
+    parser.add_argument("--model", required=True, help="model folder with coach.json (`train --semantic`)")
+    parser.add_argument("--calibration", default=None, help="the model's training data, when it has no coach.json")
+    parser.add_argument("--tasks", required=True, help="task-set folder (mindmeld-lfd tasks build)")
+    parser.add_argument("--rounds", type=int, default=4, help="rounds of calibration tasks (default 4)")
+    parser.add_argument("--dimensions", choices=("over_under", "delay", "both"), default="over_under")
+    parser.add_argument("--seed", type=int, default=0, help=seed)
+    parser.add_argument("--jobs", type=int, default=1, help="processes to fan people out over (default 1)")
+    _add_learner_options(parser)
 
 
 def _add_learner_options(parser) -> None:
@@ -264,7 +266,7 @@ def _simulate_power(args) -> int:
     import time
 
     from mindmeld_lfd.errors import ConfigError
-    from mindmeld_lfd.reciprocal.power import run_power
+    from mindmeld_lfd.reciprocal.power import check_alpha, run_power
     from mindmeld_lfd.reciprocal.study import ReciprocalStudyConfig
     from mindmeld_lfd.tasks.io import load_task_set
 
@@ -273,8 +275,7 @@ def _simulate_power(args) -> int:
         sizes = sorted({int(v) for v in args.participants.split(",")})
     except ValueError:
         raise ConfigError(f"--participants {args.participants!r}: give study sizes like 27 or 27,54") from None
-    if not 0 < args.alpha < 1:
-        raise ConfigError(f"--alpha must be between 0 and 1, got {args.alpha!r}")
+    check_alpha(args.alpha)  # before the model is loaded: a mistake costs nothing
     config = ReciprocalStudyConfig(
         participants=max(sizes),
         rounds=args.rounds,

@@ -64,6 +64,12 @@ def wilson_interval(successes: int, trials: int, z: float = 1.959963984540054) -
     return (0.0 if successes == 0 else low, 1.0 if successes == trials else high)  # exact at the ends
 
 
+def check_alpha(alpha: float) -> None:
+    """Refuse a significance level outside (0, 1)."""
+    if not 0 < alpha < 1:
+        raise ConfigError(f"--alpha must be between 0 and 1, got {alpha!r}")
+
+
 def replication_tests(rounds: pd.DataFrame, dimensions: str) -> list[dict]:
     """The paper's objective tests on one simulated study's rounds frame: one row per dimension and test of
     :data:`PAPER_FINDINGS` with its ``p`` and ``effect``."""
@@ -156,8 +162,7 @@ def power_table(frame: pd.DataFrame, alpha: float = 0.05) -> pd.DataFrame:
     """Per study size, dimension and test: ``replications``, ``paper`` (what the paper found), ``as_paper`` (the
     share that found it too: significant in its direction -- the power --, or for a null finding not
     significant), its Wilson interval ``low`` / ``high``, the ``median_p`` and ``mean_effect``."""
-    if not 0 < alpha < 1:
-        raise ConfigError(f"--alpha must be between 0 and 1, got {alpha!r}")
+    check_alpha(alpha)
     rows = []
     for (n, dimension, test), part in frame.groupby(["participants", "dimension", "test"], sort=False):
         finding, sign = PAPER_FINDINGS[test]
@@ -204,8 +209,7 @@ def run_power(
     from mindmeld_lfd.reciprocal.figures import plot_power
     from mindmeld_lfd.study.study_folder import write_or_check_config
 
-    if not 0 < alpha < 1:
-        raise ConfigError(f"--alpha must be between 0 and 1, got {alpha!r}")
+    check_alpha(alpha)
     sizes = sorted({int(n) for n in participants})
     directory = Path(directory)
     if directory.exists() and not directory.is_dir():
