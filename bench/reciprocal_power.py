@@ -9,6 +9,8 @@ writes the share of replications that found what the paper found into BENCHMARKS
 * ``both``: the default learners, 27 people, both dimensions coached (the issue's delay target);
 * ``step2x``: learners that move twice as far per message (``--learner-step 0.24``), 27 people: how strongly
   people would have to respond for the paper's design to find Cooperative vs None reliably;
+* ``dtw``: the default learners, 27 people, every round's DTW style measured (``--dtw``), so Friedman's test of
+  the DTW over/under magnitude round 1 vs 4 (the paper's Appendix) joins the family;
 * ``semantic`` (with ``--semantic-model DIR``, a ``train --semantic`` model with its ``coach.json``): the default
   learners, 27 people, coached from the semantic space as in the paper.
 
@@ -32,6 +34,7 @@ VARIANTS = {
     "default": ["--participants", "27,54"],
     "both": ["--participants", "27", "--dimensions", "both"],
     "step2x": ["--participants", "27", "--learner-step", "0.24"],
+    "dtw": ["--participants", "27", "--dtw"],
     "semantic": ["--participants", "27"],
 }
 

@@ -133,6 +133,76 @@ def test_a_replications_tests_are_the_analysis_layers_on_its_rounds():
     assert len(both) == 14 and ("delay", "tukey cooperative vs none") in both
 
 
+def _dtw_rounds():
+    """Nine people per condition whose DTW magnitude falls for all 9 (Cooperative), grows for 8 of 9
+    (Adversarial) and grows for 5 of 9 (None), rounds 1 and 4."""
+    rng = np.random.default_rng(3)
+    rows = []
+    for condition, signs in (
+        ("cooperative", [-1] * 9),
+        ("adversarial", [+1] * 8 + [-1]),
+        ("none", [+1] * 5 + [-1] * 4),
+    ):
+        for k, sign in enumerate(signs):
+            first = rng.uniform(0.5, 1.5)
+            for round_, dtw in ((1, first), (4, first + sign * rng.uniform(0.05, 0.4))):
+                rows.append(
+                    {
+                        "participant": f"{condition}{k}",
+                        "condition": condition,
+                        "round": round_,
+                        "epsilon_over_under": rng.standard_normal(),
+                        "epsilon_delay": rng.standard_normal(),
+                        "dtw_over_under": dtw * (-1) ** k,  # the magnitude is tested, not the sign
+                        "dtw_delay": np.nan,
+                    }
+                )
+    return pd.DataFrame(rows)
+
+
+def test_friedman_of_the_dtw_magnitude_joins_the_family_when_the_rounds_carry_it():
+    """The sign patterns of :func:`_dtw_rounds` give Friedman's chi2(1) = 9, 49/9 and 1/9: the paper's p = .0027,
+    .0196 and .74 (Appendix)."""
+    rounds = _dtw_rounds()
+    tests = {r["test"]: r for r in replication_tests(rounds, "over_under")}
+    assert tests["friedman cooperative"]["p"] == pytest.approx(0.0027, abs=5e-5)
+    assert tests["friedman adversarial"]["p"] == pytest.approx(0.0196, abs=5e-5)
+    assert tests["friedman none"]["p"] == pytest.approx(0.74, abs=5e-3)
+    magnitude = rounds.assign(m=rounds.dtw_over_under.abs()).pivot(index="participant", columns="round", values="m")
+    coop = magnitude.loc[[f"cooperative{k}" for k in range(9)]]
+    assert tests["friedman cooperative"]["effect"] == pytest.approx((coop[4] - coop[1]).mean(), rel=1e-12)
+    assert tests["friedman cooperative"]["effect"] < 0 < tests["friedman adversarial"]["effect"]
+    table = power_table(
+        pd.DataFrame(
+            [{"participants": 27, "replication": 0, "seed": 0, **t} for t in tests.values()],
+            columns=list(REPLICATION_COLUMNS),
+        )
+    ).set_index("test")
+    friedman = ["friedman cooperative", "friedman adversarial", "friedman none"]
+    assert table.loc[friedman, "as_paper"].tolist() == [1, 1, 1]
+    # without the DTW measures (or with none measured for the dimension) the family is the seven tests above
+    assert not any(t["test"].startswith("friedman") for t in replication_tests(rounds, "delay"))
+    assert len(replication_tests(rounds.drop(columns=["dtw_over_under", "dtw_delay"]), "over_under")) == 7
+
+
+def test_dtw_measures_are_asked_of_every_replication_and_kept_in_the_folders_config(tmp_path, monkeypatch):
+    from mindmeld_lfd.cli import build_parser
+    from mindmeld_lfd.reciprocal import power
+
+    asked = []
+    monkeypatch.setattr(power, "simulate_reciprocal_study", lambda *a, **k: asked.append(a[3]) or (_dtw_rounds(), None))
+    measured = replace(CONFIG, measure_style=True)
+    power.run_power(tmp_path, None, None, TASKS, measured, 2, (12,), progress=False)
+    assert [c.measure_style for c in asked] == [True, True]
+    stored = pd.read_csv(tmp_path / "replications.csv")
+    assert (stored.groupby("replication")["test"].apply(lambda t: t.str.startswith("friedman").sum()) == 3).all()
+    assert "friedman cooperative" in (tmp_path / "power.md").read_text()
+    with pytest.raises(ConfigError, match="differs in: measure_style"):
+        power.run_power(tmp_path, None, None, TASKS, CONFIG, 2, (12,), progress=False)
+    base = ["simulate", "reciprocal-power", "--out", "o", "--model", "m", "--tasks", "t"]
+    assert build_parser().parse_args([*base, "--dtw"]).dtw and not build_parser().parse_args(base).dtw
+
+
 @pytest.mark.slow
 def test_replication_r_is_the_study_with_seed_plus_r_and_a_resumed_run_redoes_nothing(styled_model, styled_coach):
     calls = []

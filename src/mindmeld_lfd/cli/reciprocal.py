@@ -119,6 +119,11 @@ def add_simulate_commands(simulate) -> None:
     )
     power.add_argument("--replications", type=int, default=20, help="studies per size (default 20)")
     power.add_argument("--alpha", type=float, default=0.05, help="significance level (default 0.05)")
+    power.add_argument(
+        "--dtw",
+        action="store_true",
+        help="also measure every round's DTW style and add Friedman's test of its magnitude (slower)",
+    )
     power.set_defaults(handler=_simulate_power)
 
 
@@ -282,7 +287,7 @@ def _simulate_power(args) -> int:
         dimensions=args.dimensions,
         seed=args.seed,
         learners=_learners(args),
-        measure_style=False,
+        measure_style=args.dtw,
     )
     model, coach = _model_and_coach(args)
     tasks = list(load_task_set(args.tasks).training_tasks)
@@ -290,7 +295,7 @@ def _simulate_power(args) -> int:
         f"mindmeld-lfd simulate reciprocal-power --model {args.model} --tasks {args.tasks} --out {args.out} "
         f"--replications {args.replications} --participants {','.join(map(str, sizes))} --rounds {args.rounds} "
         f"--dimensions {args.dimensions} --alpha {args.alpha} --seed {args.seed} --learner-step {args.learner_step} "
-        f"--delay-step {args.delay_step} --compliance {args.compliance}"
+        f"--delay-step {args.delay_step} --compliance {args.compliance}" + (" --dtw" if args.dtw else "")
     )
     table = run_power(
         args.out,

@@ -13,9 +13,11 @@ replications, per study size and contrast:
 
 The tests are the paper's Sec. V-a objective family on ``|epsilon|`` (the store-free versions of
 :mod:`mindmeld_lfd.analysis.reciprocal`): the one-way ANOVA of ``delta_epsilon = |eps_1| - |eps_last|``,
-its three Tukey contrasts, and per condition the repeated-measures ANOVA of ``|eps|`` round 1 vs the
-last. DTW's Friedman test is not included (it needs each round's DTW measures, the costly part of a
-round). The answer holds for the teacher model simulated (synthetic learning teachers), not for people.
+its three Tukey contrasts, per condition the repeated-measures ANOVA of ``|eps|`` round 1 vs the
+last, and, when the config measures the DTW style (``measure_style``; ``--dtw``, off by default because
+the DTW measures are the costly part of a round), per condition Friedman's test of the DTW magnitude
+round 1 vs the last (the paper's Appendix). The answer holds for the teacher model simulated (synthetic
+learning teachers), not for people.
 
 :func:`run_power` does it into a folder (what ``mindmeld-lfd simulate reciprocal-power`` runs):
 ``config.json`` (the people and teacher model; checked on a rerun), ``replications.csv`` (one row per
@@ -33,7 +35,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mindmeld_lfd.analysis.reciprocal import delta_epsilon, delta_epsilon_anova, epsilon_first_vs_last
+from mindmeld_lfd.analysis.reciprocal import (
+    MEASURE,
+    delta_epsilon,
+    delta_epsilon_anova,
+    dtw_friedman,
+    epsilon_first_vs_last,
+)
 from mindmeld_lfd.analysis.repeated import MIN_SUBJECTS
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.reciprocal.study import ReciprocalStudyConfig, simulate_reciprocal_study
@@ -46,6 +54,9 @@ PAPER_FINDINGS = {
     "rm-anova cooperative": ("significant", -1),
     "rm-anova adversarial": ("significant", +1),
     "rm-anova none": ("not significant", 0),
+    "friedman cooperative": ("significant", -1),
+    "friedman adversarial": ("significant", +1),
+    "friedman none": ("not significant", 0),
 }
 """Test -> what the paper found (Reciprocal Sec. V-a) and the sign its effect had (0: no direction).
 Effects: a Tukey contrast's is the difference of mean ``delta_epsilon`` (first condition minus second); a
@@ -72,7 +83,8 @@ def check_alpha(alpha: float) -> None:
 
 def replication_tests(rounds: pd.DataFrame, dimensions: str) -> list[dict]:
     """The paper's objective tests on one simulated study's rounds frame: one row per dimension and test of
-    :data:`PAPER_FINDINGS` with its ``p`` and ``effect``."""
+    :data:`PAPER_FINDINGS` with its ``p`` and ``effect`` (the Friedman tests only when the rounds carry the DTW
+    measures)."""
     rows = []
     for dimension in ("over_under", "delay") if dimensions == "both" else (dimensions,):
         means = delta_epsilon(rounds, dimension).groupby("condition")["delta_epsilon"].mean()
@@ -94,6 +106,31 @@ def replication_tests(rounds: pd.DataFrame, dimensions: str) -> list[dict]:
                     "effect": -float(means[condition]),
                 }
             )
+        if MEASURE[dimension] in rounds and not rounds[MEASURE[dimension]].isna().all():
+            rows += _friedman_rows(rounds, dimension)
+    return rows
+
+
+def _friedman_rows(rounds: pd.DataFrame, dimension: str) -> list[dict]:
+    """Friedman's test of the DTW magnitude round 1 vs the last per condition, effect = its mean change."""
+    tests = dtw_friedman(rounds, dimension)
+    last = int(rounds["round"].max())
+    magnitude = rounds[rounds["round"].isin([1, last])].assign(magnitude=rounds[MEASURE[dimension]].abs())
+    rows = []
+    for condition in ("cooperative", "adversarial", "none"):
+        row = tests[tests["groups"].str.startswith(f"{condition}:")]
+        wide = magnitude[magnitude["condition"] == condition].pivot(
+            index="participant", columns="round", values="magnitude"
+        )
+        change = (wide[last] - wide[1]).dropna()
+        rows.append(
+            {
+                "dimension": dimension,
+                "test": f"friedman {condition}",
+                "p": float(row["p"].iloc[0]) if len(row) else math.nan,
+                "effect": float(change.mean()) if len(change) else math.nan,
+            }
+        )
     return rows
 
 
@@ -145,7 +182,7 @@ def simulate_power(
         disable=not progress,
     ) as bar:
         for n, r in todo:
-            run = replace(config, participants=n, seed=config.seed + r, measure_style=False)
+            run = replace(config, participants=n, seed=config.seed + r)
             rounds, _ = simulate_reciprocal_study(model, coach, tasks, run, jobs=jobs)
             rows = [
                 {"participants": n, "replication": r, "seed": run.seed, **t}
@@ -215,7 +252,7 @@ def run_power(
     if directory.exists() and not directory.is_dir():
         raise ConfigError(f"--out {directory} is a file; give a folder (it is created if missing)")
     directory.mkdir(parents=True, exist_ok=True)
-    stored = {k: v for k, v in replace(config, measure_style=False).to_dict().items() if k != "participants"}
+    stored = {k: v for k, v in config.to_dict().items() if k != "participants"}
     stored = {"protocol": "reciprocal-power", **stored, "model": str(model_dir), "tasks": str(tasks_dir)}
     write_or_check_config(directory, stored, what="power simulation")
     path = directory / "replications.csv"
