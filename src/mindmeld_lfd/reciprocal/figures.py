@@ -98,7 +98,7 @@ def plot_power(table, path, alpha: float = 0.05) -> Path:
     import matplotlib.pyplot as plt
 
     dimensions = list(dict.fromkeys(table["dimension"]))
-    fig, axes = plt.subplots(1, len(dimensions), figsize=(6.5 * len(dimensions), 4.2), squeeze=False)
+    fig, axes = plt.subplots(1, len(dimensions), figsize=(8.5 * len(dimensions), 4.2), squeeze=False)
     for ax, dimension in zip(axes[0], dimensions, strict=True):
         part = table[table["dimension"] == dimension]
         sizes = sorted(set(part["participants"]))
@@ -114,8 +114,10 @@ def plot_power(table, path, alpha: float = 0.05) -> Path:
         ax.set_ylim(-0.02, 1.02)
         ax.set_xlabel("participants (split over 3 conditions)")
         ax.set_ylabel(f"share of replications as the paper found (alpha {alpha})")
-        ax.set_title(f"epsilon_{dimension}")
-        ax.legend(fontsize=7, loc="lower right")
+        ax.set_title(
+            dimension.replace("_", "/") + ": |eps| tests" + (", DTW Friedman" if "friedman" in str(tests) else "")
+        )
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # beside the axes, over no point
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)
