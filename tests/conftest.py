@@ -1,8 +1,9 @@
-"""Test-run wiring shared by every folder: each top-level folder of ``tests/`` is one xdist group.
+"""Test-run wiring shared by every folder: how ``make test`` spreads the tests over its worker processes.
 
-``make test`` runs pytest in two worker processes (``-n 2 --dist loadgroup``). The session fixtures of a folder
-(a fitted model, a task set with its oracle labels) cost seconds to minutes, so a folder's tests stay together
-on one worker and each fixture is built once per run, as in a serial run.
+``make test`` runs pytest in two worker processes (``-n 2 --dist loadgroup``). A test that uses a session fixture
+of a folder's ``conftest.py`` (a fitted model, a task set with its oracle labels: seconds to minutes each) joins
+that folder's xdist group, so all its users run on one worker and the fixture is built once, as in a serial run;
+every other test file is a group of its own, so long files (the study app's servers, the demo) spread over both.
 """
 
 from pathlib import Path
@@ -12,7 +13,16 @@ import pytest
 TESTS = Path(__file__).parent
 
 
+def xdist_group(item) -> str:
+    """The folder of the first folder-level session fixture the test uses, else the test's file."""
+    info = getattr(item, "_fixtureinfo", None)
+    for definitions in info.name2fixturedefs.values() if info is not None else ():
+        fixture = definitions[-1]
+        if fixture.scope == "session" and fixture.baseid:  # a conftest's; plugins' (tmp_path_factory) have none
+            return fixture.baseid
+    return str(Path(item.path).relative_to(TESTS))
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        parts = Path(item.path).relative_to(TESTS).parts
-        item.add_marker(pytest.mark.xdist_group(parts[0] if len(parts) > 1 else "top"))
+        item.add_marker(pytest.mark.xdist_group(xdist_group(item)))
