@@ -56,8 +56,8 @@ lint: $(DEV_STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
-# pytest in TEST_WORKERS processes (pytest-xdist); each top-level test folder stays on one worker, so its
-# session fixtures are built once (tests/conftest.py). TEST_WORKERS=0 runs everything in this process.
+# pytest in TEST_WORKERS processes (pytest-xdist); the tests that use a folder's session fixtures stay on one
+# worker, so each fixture is built once (tests/conftest.py). TEST_WORKERS=0 runs everything in this process.
 TEST_WORKERS ?= 2
 test: lint
 	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup
