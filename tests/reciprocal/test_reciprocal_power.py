@@ -14,6 +14,7 @@ from mindmeld_lfd.cli import main
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.reciprocal.power import (
     REPLICATION_COLUMNS,
+    _friedman_rows,
     power_table,
     replication_tests,
     simulate_power,
@@ -183,6 +184,12 @@ def test_friedman_of_the_dtw_magnitude_joins_the_family_when_the_rounds_carry_it
     # without the DTW measures (or with none measured for the dimension) the family is the seven tests above
     assert not any(t["test"].startswith("friedman") for t in replication_tests(rounds, "delay"))
     assert len(replication_tests(rounds.drop(columns=["dtw_over_under", "dtw_delay"]), "over_under")) == 7
+    # a condition without a last round's DTW (everyone cut off) gets no p and no effect, the others are unchanged
+    cut = rounds[~((rounds.condition == "none") & (rounds["round"] == 4))].copy()
+    cut.loc[cut.condition == "none", "dtw_over_under"] = np.nan
+    partial = {r["test"]: r for r in _friedman_rows(cut, "over_under")}
+    assert np.isnan(partial["friedman none"]["p"]) and np.isnan(partial["friedman none"]["effect"])
+    assert partial["friedman cooperative"] == tests["friedman cooperative"]
 
 
 def test_dtw_measures_are_asked_of_every_replication_and_kept_in_the_folders_config(tmp_path, monkeypatch):

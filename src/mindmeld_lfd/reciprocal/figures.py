@@ -115,7 +115,9 @@ def plot_power(table, path, alpha: float = 0.05) -> Path:
         ax.set_xlabel("participants (split over 3 conditions)")
         ax.set_ylabel(f"share of replications as the paper found (alpha {alpha})")
         ax.set_title(
-            dimension.replace("_", "/") + ": |eps| tests" + (", DTW Friedman" if "friedman" in str(tests) else "")
+            dimension.replace("_", "/")
+            + ": |eps| tests"
+            + (", DTW Friedman" if any("friedman" in t for t in tests) else "")
         )
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # beside the axes, over no point
     fig.tight_layout()

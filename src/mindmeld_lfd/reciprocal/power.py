@@ -122,7 +122,7 @@ def _friedman_rows(rounds: pd.DataFrame, dimension: str) -> list[dict]:
         wide = magnitude[magnitude["condition"] == condition].pivot(
             index="participant", columns="round", values="magnitude"
         )
-        change = (wide[last] - wide[1]).dropna()
+        change = (wide[last] - wide[1]).dropna() if {1, last} <= set(wide.columns) else pd.Series(dtype=float)
         rows.append(
             {
                 "dimension": dimension,
