@@ -2,7 +2,9 @@
 
 Each benchmark owns a section between ``<!-- bench:NAME -->`` and
 ``<!-- /bench:NAME -->``; re-running it replaces only that section, under a file
-lock so benchmarks run side by side do not clobber each other.
+lock so benchmarks run side by side do not clobber each other. Hand-written notes
+go after a :data:`NOTES` line inside the section: a rerun keeps them (below the
+new figures), so what a person learned about a run is not lost when it is redone.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import re
 from pathlib import Path
 
 BENCHMARKS = Path(__file__).resolve().parent.parent / "BENCHMARKS.md"
+NOTES = "<!-- notes: hand-written, kept when the section is regenerated -->"
 HEADER = (
     "# Benchmarks\n\nEvery figure below was written by the command shown above it; re-run that "
     "command to regenerate its section. Machines here are shared and noisy: compare the ratios "
@@ -29,18 +32,23 @@ def machine_line() -> str:
     )
 
 
-def record(name: str, title: str, command: str, body: str) -> None:
-    """Replace (or append) section ``name`` of BENCHMARKS.md."""
-    section = (
-        f"<!-- bench:{name} -->\n## {title}\n\n`{command}`  \n_{machine_line()}_\n\n"
-        f"{body.strip()}\n<!-- /bench:{name} -->"
-    )
-    BENCHMARKS.touch(exist_ok=True)
-    with open(BENCHMARKS, "r+", encoding="utf-8") as handle:
+def record(name: str, title: str, command: str, body: str, path: Path = BENCHMARKS) -> None:
+    """Replace (or append) section ``name`` of BENCHMARKS.md (``path``), keeping its notes (:data:`NOTES`)."""
+    path = Path(path)
+    path.touch(exist_ok=True)
+    with open(path, "r+", encoding="utf-8") as handle:
         fcntl.flock(handle, fcntl.LOCK_EX)
         text = handle.read() or HEADER
         pattern = re.compile(rf"<!-- bench:{re.escape(name)} -->.*?<!-- /bench:{re.escape(name)} -->", re.S)
-        text = pattern.sub(lambda _: section, text) if pattern.search(text) else text.rstrip() + "\n\n" + section
+        old = pattern.search(text)
+        notes = ""
+        if old and NOTES in old.group(0):
+            notes = "\n\n" + NOTES + old.group(0).split(NOTES, 1)[1].rsplit(f"<!-- /bench:{name} -->", 1)[0].rstrip()
+        section = (
+            f"<!-- bench:{name} -->\n## {title}\n\n`{command}`  \n_{machine_line()}_\n\n"
+            f"{body.strip()}{notes}\n<!-- /bench:{name} -->"
+        )
+        text = pattern.sub(lambda _: section, text) if old else text.rstrip() + "\n\n" + section
         handle.seek(0)
         handle.write(text.rstrip() + "\n")
         handle.truncate()
