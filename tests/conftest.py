@@ -15,11 +15,12 @@ TESTS = Path(__file__).parent
 
 def xdist_group(item) -> str:
     """The folder of the first folder-level session fixture the test uses, else the test's file."""
-    info = getattr(item, "_fixtureinfo", None)
-    for definitions in info.name2fixturedefs.values() if info is not None else ():
+    info = getattr(item, "_fixtureinfo", None)  # pytest's record of a test's fixtures; not public API, so
+    for definitions in info.name2fixturedefs.values() if info is not None else ():  # without it: files only
         fixture = definitions[-1]
-        if fixture.scope == "session" and fixture.baseid:  # a conftest's; plugins' (tmp_path_factory) have none
-            return fixture.baseid
+        folder = getattr(fixture, "baseid", "")  # a conftest's folder; plugins' fixtures (tmp_path_factory): ""
+        if fixture.scope == "session" and folder:
+            return folder
     return str(Path(item.path).relative_to(TESTS))
 
 
