@@ -41,6 +41,7 @@ from mindmeld_lfd.analysis.reciprocal import (
     delta_epsilon_anova,
     dtw_friedman,
     epsilon_first_vs_last,
+    first_and_last,
 )
 from mindmeld_lfd.analysis.repeated import MIN_SUBJECTS
 from mindmeld_lfd.errors import ConfigError
@@ -114,21 +115,17 @@ def replication_tests(rounds: pd.DataFrame, dimensions: str) -> list[dict]:
 def _friedman_rows(rounds: pd.DataFrame, dimension: str) -> list[dict]:
     """Friedman's test of the DTW magnitude round 1 vs the last per condition, effect = its mean change."""
     tests = dtw_friedman(rounds, dimension)
-    last = int(rounds["round"].max())
-    magnitude = rounds[rounds["round"].isin([1, last])].assign(magnitude=rounds[MEASURE[dimension]].abs())
+    pairs = first_and_last(rounds, MEASURE[dimension])
+    change = (pairs["last"].abs() - pairs["first"].abs()).groupby(pairs["condition"]).mean()
     rows = []
     for condition in ("cooperative", "adversarial", "none"):
         row = tests[tests["groups"].str.startswith(f"{condition}:")]
-        wide = magnitude[magnitude["condition"] == condition].pivot(
-            index="participant", columns="round", values="magnitude"
-        )
-        change = (wide[last] - wide[1]).dropna() if {1, last} <= set(wide.columns) else pd.Series(dtype=float)
         rows.append(
             {
                 "dimension": dimension,
                 "test": f"friedman {condition}",
                 "p": float(row["p"].iloc[0]) if len(row) else math.nan,
-                "effect": float(change.mean()) if len(change) else math.nan,
+                "effect": float(change.get(condition, math.nan)),
             }
         )
     return rows
