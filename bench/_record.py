@@ -16,6 +16,8 @@ import platform
 import re
 from pathlib import Path
 
+from mindmeld_lfd.provenance import software_versions, versions_line
+
 BENCHMARKS = Path(__file__).resolve().parent.parent / "BENCHMARKS.md"
 NOTES = "<!-- notes: hand-written, kept when the section is regenerated -->"
 HEADER = (
@@ -26,9 +28,10 @@ HEADER = (
 
 
 def machine_line() -> str:
+    """The machine, the numerical libraries' versions (:mod:`mindmeld_lfd.provenance`) and the date."""
     return (
         f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
-        f"{_dt.date.today().isoformat()}"
+        f"{versions_line(software_versions())}, {_dt.date.today().isoformat()}"
     )
 
 

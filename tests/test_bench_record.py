@@ -30,3 +30,13 @@ def test_a_rerun_replaces_the_figures_keeps_the_notes_and_leaves_other_sections_
     text = path.read_text()
     assert "beta figures" not in text and "new beta" in text and text.rstrip().endswith("<!-- /bench:gamma -->")
     assert text.count("seed 3 stopped early") == 1
+
+
+def test_each_section_names_the_numerical_libraries_it_ran_with(tmp_path):
+    import numpy as np
+    import torch
+
+    path = tmp_path / "BENCHMARKS.md"
+    _record.record("alpha", "Alpha", "python -m bench.alpha", "| figure | 1.0 |", path=path)
+    machine = path.read_text().split("`python -m bench.alpha`  \n_")[1].splitlines()[0]
+    assert f"numpy {np.__version__}" in machine and f"torch {torch.__version__}" in machine

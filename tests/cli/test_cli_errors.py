@@ -4,6 +4,7 @@ a traceback file."""
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 import mindmeld_lfd.cli.scene as scene_commands
@@ -24,6 +25,7 @@ def test_an_internal_error_is_one_line_naming_the_traceback_file(tmp_path, monke
     assert len(files) == 1 and str(files[0]) in err
     text = files[0].read_text()
     assert "Traceback (most recent call last)" in text and "no such key" in text and "'scene', 'list'" in text
+    assert f"numpy {np.__version__}" in text.splitlines()[0]  # the software, for the bug report
 
 
 def test_an_output_path_the_system_refuses_is_a_user_mistake(tmp_path, capsys):

@@ -50,6 +50,8 @@ def test_save_load_gives_identical_outputs(tiny_model, tmp_path):
     assert np.array_equal(tiny_model.correct(labels, w), loaded.correct(labels, w))
     assert loaded.embeddings_.keys() == tiny_model.embeddings_.keys()
     assert loaded.config == tiny_model.config
+    # the versions it was trained with travel with it
+    assert loaded.software_ == tiny_model.software_ and loaded.software_["torch"] == torch.__version__
 
 
 def test_correct_clips_to_the_action_range(tiny_model):
@@ -194,8 +196,10 @@ def test_a_model_saved_before_style_coupling_loads_as_mlp(gain_dataset, tmp_path
     path = model.save(tmp_path / "old") / "config.json"
     meta = json.loads(path.read_text())
     del meta["config"]["style_coupling"]
+    del meta["software"]
     path.write_text(json.dumps(meta))
-    assert MindMeld.load(tmp_path / "old").config.style_coupling == "mlp"
+    old = MindMeld.load(tmp_path / "old")
+    assert old.config.style_coupling == "mlp" and old.software_ is None
 
 
 def test_embedding_noise_acts_in_training_only(gain_dataset):

@@ -259,7 +259,14 @@ def test_the_power_folder_is_written_resumed_and_never_mixed_with_another_config
 
     out = tmp_path / "power"
     table = power.run_power(out, styled_model, styled_coach, TASKS, CONFIG, 2, (12,), progress=False, command="cmd")
-    assert {p.name for p in out.iterdir()} == {"config.json", "replications.csv", "power.csv", "power.md", "power.png"}
+    assert {p.name for p in out.iterdir()} == {
+        "config.json",
+        "software.json",
+        "replications.csv",
+        "power.csv",
+        "power.md",
+        "power.png",
+    }
     stored = pd.read_csv(out / "replications.csv")
     assert len(stored) == 14 and list(stored.columns) == list(REPLICATION_COLUMNS)
     pd.testing.assert_frame_equal(pd.read_csv(out / "power.csv"), table, check_dtype=False)

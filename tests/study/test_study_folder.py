@@ -31,3 +31,32 @@ def test_a_study_begun_before_the_gate_and_censoring_options_resumes_and_its_pol
         write_or_check_config(tmp_path, StudyConfig(censored_corrections=True).to_dict(), added=ADDED_OPTIONS)
     assert StudyConfig(censored_corrections=True).policy_config(3).censored_corrections is True
     assert StudyConfig().policy_config(3).censored_corrections is False
+
+
+def test_the_software_is_recorded_once_and_a_resume_under_other_versions_warns_and_appends(
+    tmp_path, monkeypatch, capsys
+):
+    import mindmeld_lfd.study.study_folder as study_folder
+    from mindmeld_lfd.provenance import software_versions
+
+    write_or_check_config(tmp_path, {"seed": 0})
+    runs = json.loads((tmp_path / "software.json").read_text())["runs"]
+    assert len(runs) == 1 and runs[0]["software"] == software_versions()
+    write_or_check_config(tmp_path, {"seed": 0})  # a resume under the same versions: nothing new, no warning
+    assert len(json.loads((tmp_path / "software.json").read_text())["runs"]) == 1
+    assert capsys.readouterr().err == ""
+    upgraded = {**software_versions(), "numpy": "99.0.0"}
+    monkeypatch.setattr(study_folder, "software_versions", lambda: upgraded)
+    write_or_check_config(tmp_path, {"seed": 0})
+    runs = json.loads((tmp_path / "software.json").read_text())["runs"]
+    assert [run["software"]["numpy"] for run in runs] == [software_versions()["numpy"], "99.0.0"]
+    err = capsys.readouterr().err
+    assert err.startswith("mindmeld-lfd: warning:") and f"numpy {software_versions()['numpy']} -> 99.0.0" in err
+
+
+def test_a_damaged_software_record_is_refused_by_name_and_left_as_it_was(tmp_path):
+    write_or_check_config(tmp_path, {"seed": 0})
+    (tmp_path / "software.json").write_text('{"runs": []}')
+    with pytest.raises(ConfigError, match=r"software\.json is not a software record"):
+        write_or_check_config(tmp_path, {"seed": 0})
+    assert (tmp_path / "software.json").read_text() == '{"runs": []}'

@@ -50,6 +50,7 @@ from mindmeld_lfd.meld.training import (
     validation_rows,
 )
 from mindmeld_lfd.meld.windows import Windows, make_windows, sequence_windows
+from mindmeld_lfd.provenance import software_versions
 from mindmeld_lfd.tasks.dataset import CalibrationDataset
 
 __all__ = ["Embedding", "MindMeld", "MindMeldConfig", "TrainingHistory"]
@@ -215,6 +216,7 @@ class MindMeld:
             network.embeddings = torch.nn.Parameter(table[keep], requires_grad=False)
         self.participants_ = real
         self.fingerprints_ = dataset_fingerprints(dataset)
+        self.software_ = software_versions()
         self.history_ = TrainingHistory(
             epochs=len(train_losses),
             best_epoch=best_epoch + 1,

@@ -44,6 +44,8 @@ def save_model(model, directory) -> Path:
         "style_coupling": model.coupling_,
         "schedule": model.schedule_,
         "selection": None if model.selection_ is None else model.selection_.to_dict(),
+        # the versions it was trained with (mindmeld_lfd.provenance); None for a model fitted before they were kept
+        "software": model.software_,
     }
     (directory / CONFIG_FILE).write_text(json.dumps(meta, indent=2) + "\n")
     torch.save(model.network_.state_dict(), directory / WEIGHTS_FILE)
@@ -74,6 +76,7 @@ def load_model(cls, directory):
         model.action_low_ = np.asarray(meta["action_low"], float).reshape(model.k_)
         model.action_high_ = np.asarray(meta["action_high"], float).reshape(model.k_)
         model.fingerprints_ = meta.get("fingerprints")  # None: saved before fingerprints were kept
+        model.software_ = meta.get("software")  # None: saved before the software versions were kept
         # the coupling the network has: the config's, or what "auto" chose (kept beside it since "auto" existed)
         model.coupling_ = str(meta.get("style_coupling", config.style_coupling))
         model.schedule_ = meta.get("schedule")  # None: saved before the schedule was derived from the data

@@ -1,13 +1,18 @@
-"""A simulated study's folder: its ``config.json`` written once and checked on every rerun (resume)."""
+"""A simulated study's folder: its ``config.json`` written once and checked on every rerun (resume), and
+``software.json``, the versions of the software each part of the study ran with."""
 
 from __future__ import annotations
 
 import json
+import sys
+from datetime import UTC, datetime
 from pathlib import Path
 
 from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.provenance import software_versions, version_changes
 
 CONFIG_FILE = "config.json"
+SOFTWARE_FILE = "software.json"
 
 
 def write_or_check_config(directory: Path, wanted: dict, what: str = "study", added: dict | None = None) -> None:
@@ -32,5 +37,41 @@ def write_or_check_config(directory: Path, wanted: dict, what: str = "study", ad
                 f"{directory} holds a {what} with another config (differs in: {', '.join(differ)}); rerun with the "
                 "same options to resume it, or choose another --out folder"
             )
-        return
-    path.write_text(json.dumps(wanted, indent=2) + "\n", encoding="utf-8")
+    else:
+        path.write_text(json.dumps(wanted, indent=2) + "\n", encoding="utf-8")
+    record_software(directory, what)
+
+
+def record_software(directory: Path, what: str = "study") -> list[str]:
+    """Note this process's software versions in ``directory/software.json``; the changes since the last run.
+
+    The file is ``{"runs": [{"started": ISO time, "software": {...}}, ...]}``: the first run writes it, and a
+    resume under other versions (:func:`~mindmeld_lfd.provenance.version_changes`) appends an entry and warns on
+    stderr, since the parts before and after may differ in float rounding. A resume under the same versions
+    leaves it as it is.
+    """
+    path = Path(directory) / SOFTWARE_FILE
+    current = software_versions()
+    runs = []
+    if path.is_file():
+        try:
+            runs = json.loads(path.read_text(encoding="utf-8"))["runs"]
+            last = runs[-1]["software"]
+        except (ValueError, KeyError, IndexError, TypeError) as exc:
+            raise ConfigError(
+                f"{path} is not a software record ({type(exc).__name__}: {exc}); it should be "
+                '{"runs": [{"started": ..., "software": {...}}]}: restore it, or remove it to start a new record'
+            ) from None
+        changes = version_changes(last, current)
+        if not changes:
+            return []
+        print(
+            f"mindmeld-lfd: warning: {directory}: this {what} resumes under other software ({'; '.join(changes)}); "
+            f"the parts before and after may differ in float rounding (both recorded in {SOFTWARE_FILE})",
+            file=sys.stderr,
+        )
+    else:
+        changes = []
+    runs.append({"started": datetime.now(UTC).isoformat(timespec="seconds"), "software": current})
+    path.write_text(json.dumps({"runs": runs}, indent=2) + "\n", encoding="utf-8")
+    return changes
