@@ -7,28 +7,47 @@ DEV_STAMP := $(VENV)/.installed-dev
 BENCH_STAMP := $(VENV)/.installed-bench
 RAY_STAMP := $(VENV)/.installed-ray
 
-.PHONY: demo demo-quick lint test test-fast bench docs clean install-ray reproduce
+.PHONY: demo demo-quick lint test test-fast bench docs clean install-ray reproduce lock
+
+# Every install into .venv takes the versions in constraints.txt (the lock), so tests, benchmarks and studies
+# run on the same numerical libraries everywhere: a release of numpy or torch moves a fit's float rounding.
+# `make lock` refreshes it from a fresh install of the newest releases that pyproject.toml admits.
+LOCK := constraints.txt
+PIP_INSTALL = $(BIN)/pip install --quiet -c $(LOCK)
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 
-$(STAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/pip install --quiet -e .
+$(STAMP): pyproject.toml $(LOCK) | $(BIN)/python
+	$(PIP_INSTALL) -e .
 	touch $@
 
-$(DEV_STAMP): pyproject.toml $(STAMP)
-	$(BIN)/pip install --quiet -e '.[dev]'
+$(DEV_STAMP): pyproject.toml $(LOCK) $(STAMP)
+	$(PIP_INSTALL) -e '.[dev]'
 	touch $@
 
-$(BENCH_STAMP): pyproject.toml $(STAMP)
-	$(BIN)/pip install --quiet -e '.[bench]'
+$(BENCH_STAMP): pyproject.toml $(LOCK) $(STAMP)
+	$(PIP_INSTALL) -e '.[bench]'
 	touch $@
 
 # the optional Ray backend of the study runner (CI installs it so its test runs)
-$(RAY_STAMP): pyproject.toml $(STAMP)
-	$(BIN)/pip install --quiet -e '.[ray]'
+$(RAY_STAMP): pyproject.toml $(LOCK) $(STAMP)
+	$(PIP_INSTALL) -e '.[ray]'
 	touch $@
+
+# a fresh venv with every extra, unconstrained, frozen into the lock (torch's local "+cpu" tag dropped, so the
+# pin reads as pyproject's); then `make test` and the benchmarks on it before committing the new lock
+LOCK_VENV := .venv-lock
+lock:
+	rm -rf $(LOCK_VENV)
+	$(PYTHON) -m venv $(LOCK_VENV)
+	$(LOCK_VENV)/bin/pip install --quiet --upgrade pip
+	$(LOCK_VENV)/bin/pip install --quiet -e '.[dev,bench,ray,postgres]'
+	{ echo "# The lock: the versions make installs into .venv (pip install -c $(LOCK)). Regenerate with make lock."; \
+	  echo "# Written $$(date -u +%Y-%m-%d) from Python $$($(LOCK_VENV)/bin/python -c 'import platform; print(platform.python_version())')."; \
+	  $(LOCK_VENV)/bin/pip freeze --exclude-editable | sed 's/+cpu$$//'; } > $(LOCK)
+	rm -rf $(LOCK_VENV)
 
 install-ray: $(RAY_STAMP)
 
