@@ -170,6 +170,15 @@ def test_every_statistic_of_the_report_is_the_library_on_the_export(study_dir, t
     cells = [c.strip() for c in table.strip("|").split("|")]
     coop = delta[groups["cooperative"]]
     assert cells[1] == f"{coop.mean():.2f} ({coop.std(ddof=1):.2f})"
+    # the same in pooled SDs: the root of the one-way ANOVA's error mean square (scipy's F = MS_between / MS_within)
+    grand = np.concatenate(samples)
+    between = sum(len(x) * (x.mean() - grand.mean()) ** 2 for x in samples) / (len(samples) - 1)
+    pooled = np.sqrt(between / f)
+    table = next(line for line in report.splitlines() if line.startswith("| delta eps_over_under / pooled SD |"))
+    assert [c.strip() for c in table.strip("|").split("|")][1] == f"{coop.mean() / pooled:.2f}"
+    standardized = summary["delta_epsilon_standardized_by_dimension"]["over_under"]
+    assert standardized["cooperative"] == pytest.approx(coop.mean() / pooled, rel=1e-9)
+    assert "| delta eps / pooled SD (paper) | 1.65 | -1.50 | 0.05 | - |" in report
 
 
 def test_a_round_event_without_a_condition_is_refused():
@@ -195,6 +204,16 @@ def test_delta_epsilon_is_first_minus_last_magnitude():
     assert out.loc["a", "delta_epsilon"] == pytest.approx(0.6)
     assert out.loc["b", "delta_epsilon"] == pytest.approx(-0.3)
     assert out.loc["b", "signed_change"] == pytest.approx(-0.5)
+
+
+def test_standardized_means_divide_by_the_pooled_within_condition_sd():
+    from mindmeld_lfd.analysis.reciprocal import standardized_means
+
+    values = pd.DataFrame({"condition": ["cooperative"] * 3 + ["none"] * 2, "delta_epsilon": [1.0, 2.0, 3.0, 0.0, 2.0]})
+    pooled = np.sqrt((2 * 1.0 + 1 * 2.0) / 3)  # variances 1 and 2 with 2 and 1 degrees of freedom
+    out = standardized_means(values)
+    assert out == pytest.approx({"cooperative": 2.0 / pooled, "none": 1.0 / pooled}, rel=1e-12)
+    assert np.isnan(standardized_means(values.iloc[[0, 3]])["cooperative"])  # one value each: no spread to divide by
 
 
 def test_study_folder_is_checked(tmp_path, styled_model, styled_coach):

@@ -21,6 +21,7 @@ Each returns a tidy frame (:data:`~mindmeld_lfd.analysis.results.RESULT_COLUMNS`
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pandas as pd
@@ -287,15 +288,43 @@ def change_per_round(rounds: pd.DataFrame, column: str) -> pd.DataFrame:
     return out.sort_values(["condition", "round"], key=lambda s: s.map(order) if s.name == "condition" else s)
 
 
+def standardized_means(values: pd.DataFrame, column: str = "delta_epsilon") -> dict[str, float]:
+    """Per condition: the mean of ``values[column]`` over the pooled within-condition SD.
+
+    The pooled SD is ``sqrt(sum_c (n_c - 1) s_c^2 / sum_c (n_c - 1))``, the root of the one-way ANOVA's error mean
+    square that Tukey's HSD divides by, so the differences of these numbers are what the contrasts see. Unlike
+    ``epsilon`` itself (a distance in one model's embedding space) they compare across models and with the paper
+    (Table II: 0.33 / -0.30 / 0.01 with SD 0.2 each is 1.65 / -1.50 / 0.05). NaN for every condition when no
+    condition has two values.
+    """
+    groups = [g[column].dropna() for _, g in values.groupby("condition")]
+    dof = sum(len(g) - 1 for g in groups if len(g) > 1)
+    pooled = math.sqrt(sum((len(g) - 1) * g.var(ddof=1) for g in groups if len(g) > 1) / dof) if dof else math.nan
+    return {
+        c: float(values.loc[values["condition"] == c, column].mean() / pooled) if pooled > 0 else math.nan
+        for c in CONDITIONS
+        if c in set(values["condition"])
+    }
+
+
 def table_two(rounds: pd.DataFrame, dimensions=("over_under",)) -> tuple[tuple, list]:
-    """Table II's objective rows: mean (SD) of ``delta_epsilon`` per condition and the one-way ANOVA's p."""
+    """Table II's objective rows: mean (SD) of ``delta_epsilon`` per condition and the one-way ANOVA's p, and
+    below each the means in pooled SDs (:func:`standardized_means`)."""
     headers = ("metric", *[c.capitalize() if c != "none" else "None" for c in CONDITIONS], "p-value")
-    rows = [
-        table_two_row(
-            f"delta eps_{d}", delta_epsilon(rounds, d), "delta_epsilon", lambda d=d: delta_epsilon_anova(rounds, d)
+    rows = []
+    for d in dimensions:
+        values = delta_epsilon(rounds, d)
+        rows.append(
+            table_two_row(f"delta eps_{d}", values, "delta_epsilon", lambda d=d: delta_epsilon_anova(rounds, d))
         )
-        for d in dimensions
-    ]
+        standardized = standardized_means(values)
+        rows.append(
+            [
+                f"delta eps_{d} / pooled SD",
+                *[f"{standardized[c]:.2f}" if c in standardized else "-" for c in CONDITIONS],
+                "-",
+            ]
+        )
     return headers, rows
 
 

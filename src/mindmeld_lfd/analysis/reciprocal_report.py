@@ -10,6 +10,7 @@ The dimensions reported are those the robot talked about (the study config's ``d
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pandas as pd
@@ -21,7 +22,14 @@ from mindmeld_lfd.figures import pyplot, save_figure
 
 COLOURS = {"cooperative": "tab:green", "adversarial": "tab:red", "none": "tab:gray"}
 NAMES = {"cooperative": "Cooperative", "adversarial": "Adversarial", "none": "None"}
-PAPER_TABLE_TWO = ("0.33 (0.2)", "-0.30 (0.2)", "0.01 (0.2)", "p < .001")
+PAPER_DELTA_EPSILON = {"cooperative": (0.33, 0.2), "adversarial": (-0.30, 0.2), "none": (0.01, 0.2)}
+"""Reciprocal Table II: mean (SD) of delta eps_over_under per condition, nine people each."""
+PAPER_TABLE_TWO = (*(f"{m:.2f} ({s})" for m, s in PAPER_DELTA_EPSILON.values()), "p < .001")
+PAPER_STANDARDIZED = tuple(
+    f"{m / math.sqrt(sum(s**2 for _, s in PAPER_DELTA_EPSILON.values()) / 3):.2f}"
+    for m, _ in PAPER_DELTA_EPSILON.values()
+)
+"""The paper's delta eps_over_under in pooled SDs (equal groups: the root of the mean variance): 1.65 / -1.50 / 0.05."""
 PAPER_SUBJECTIVE = {
     "workload": ("37.5 (16.4)", "46.1 (19.5)", "53.5 (11.6)", "p = .13"),
     "likeability": ("6.69 (2.0)", "6.81 (1.5)", "6.86 (1.4)", "p = .98"),
@@ -158,7 +166,15 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
             s.text("No true styles stored (people, or a --teacher-factory without them): nothing to compare.")
         s = run.section("Table II (objective rows)")
         headers, rows = stats.table_two(rounds, dims)
-        s.table(headers, rows + [["delta eps_over_under (paper)", *PAPER_TABLE_TWO]])
+        paper = [
+            ["delta eps_over_under (paper)", *PAPER_TABLE_TWO],
+            ["delta eps / pooled SD (paper)", *PAPER_STANDARDIZED, "-"],
+        ]
+        s.table(headers, rows + paper)
+        s.text(
+            "epsilon is a distance in this model's embedding space, so its raw values do not compare with the paper's; "
+            "the rows in pooled SDs (the root of the ANOVA's error mean square, which Tukey's HSD divides by) do."
+        )
     subjective = _subjective_section(run, tables, item_set)
     if run.skipped:
         s = run.section("What could not run")
@@ -169,6 +185,11 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
     (out / "report.html").write_text(to_html(title, run.sections), encoding="utf-8")
     by_dim = {
         d: {c: float(f.loc[f["condition"] == c, "delta_epsilon"].mean()) for c in stats.present(f)}
+        for d, f in deltas.items()
+        if f is not None
+    }
+    standardized = {  # JSON has no NaN: a condition without a spread is null
+        d: {c: None if math.isnan(v) else v for c, v in stats.standardized_means(f).items()}
         for d, f in deltas.items()
         if f is not None
     }
@@ -186,6 +207,7 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
             "anova_p": anova.get("over_under"),
             "boundary_spearman": spearman.get("over_under"),
             "delta_epsilon_by_dimension": by_dim,
+            "delta_epsilon_standardized_by_dimension": standardized,
             "anova_p_by_dimension": anova,
             "boundary_spearman_by_dimension": spearman,
             "subjective": subjective,
