@@ -96,6 +96,11 @@ def test_every_section_and_figure_is_there(report):
     assert markdown.count("Made by: mindmeld-lfd report ") == len(FIGURES)
     assert summary["mindmeld_study"]["could_not_run"] == []
     assert set(summary["mindmeld_study"]["conditions"]) == {"mindmeld", "dagger", "bc"}
+    from mindmeld_lfd.provenance import software_versions, versions_line
+
+    (group,) = summary["mindmeld_study"]["software"]  # every participant began in this process
+    assert group["software"] == software_versions() and len(group["participants"]) == 9  # the synthetic store's nine
+    assert f"Software each participant began with: {versions_line(software_versions())}" in markdown
 
 
 def _markdown_test_rows(markdown: str) -> list[list[str]]:

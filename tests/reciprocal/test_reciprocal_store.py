@@ -179,6 +179,11 @@ def test_every_statistic_of_the_report_is_the_library_on_the_export(study_dir, t
     standardized = summary["delta_epsilon_standardized_by_dimension"]["over_under"]
     assert standardized["cooperative"] == pytest.approx(coop.mean() / pooled, rel=1e-9)
     assert "| delta eps / pooled SD (paper) | 1.65 | -1.50 | 0.05 | - |" in report
+    # every participant began under this process's software, and the report says which
+    from mindmeld_lfd.provenance import software_versions, versions_line
+
+    assert summary["software"] == [{"software": software_versions(), "participants": sorted(wide.index)}]
+    assert f"Software each participant began with: {versions_line(software_versions())} (12 participants)." in report
 
 
 def test_a_round_event_without_a_condition_is_refused():

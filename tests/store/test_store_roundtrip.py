@@ -11,6 +11,7 @@ import pytest
 from store_fixtures import CONFIG, START, STUDY, participant, same_ticks, study_record, trial
 
 from mindmeld_lfd.errors import StoreError
+from mindmeld_lfd.provenance import software_versions
 from mindmeld_lfd.store import (
     EmbeddingRecord,
     EventRecord,
@@ -134,6 +135,8 @@ def test_embeddings_policies_events_surveys_round_trip(store, tmp_path):
     feedback = events.iloc[0]
     assert feedback["time"].to_pydatetime() == event_time
     assert json.loads(feedback["payload"]) == {"text": "turn more", "gain": 0.1 + 0.2}
+    # the begin event names the software this participant's data is computed with
+    assert json.loads(events.iloc[1]["payload"]) == {"reset": False, "software": software_versions()}
     surveys = store.surveys(STUDY)
     assert surveys["response"].tolist() == ["5", "it drove well"]
     assert surveys["value"].iloc[0] == 5.0 and math.isnan(surveys["value"].iloc[1])

@@ -22,6 +22,7 @@ from sqlalchemy.orm import Session
 
 from mindmeld_lfd import __version__
 from mindmeld_lfd.errors import StoreError
+from mindmeld_lfd.provenance import software_versions
 from mindmeld_lfd.store import frames
 from mindmeld_lfd.store.engine import database_url, make_engine, migrate
 from mindmeld_lfd.store.records import (
@@ -161,7 +162,7 @@ class StudyStore(frames.StoreReads):
         return added
 
     def begin_participant(self, study: str, participant: str, *, reset: bool = False) -> None:
-        """Mark a pending participant in progress.
+        """Mark a pending participant in progress (a ``begin`` event with the software versions of this process).
 
         A participant already in progress was cut off (or is running in another process): with ``reset``
         its trials, embeddings, policies and surveys are deleted and it starts again, in one transaction;
@@ -181,7 +182,9 @@ class StudyStore(frames.StoreReads):
             row.status = "in_progress"
             row.started_at = _now()
             row.completed_at = None
-            session.add(Event(participant_id=row.id, time=row.started_at, kind="begin", payload={"reset": reset}))
+            # the software this participant's data is computed with (mindmeld_lfd.provenance), people's included
+            payload = {"reset": reset, "software": software_versions()}
+            session.add(Event(participant_id=row.id, time=row.started_at, kind="begin", payload=payload))
 
     def reset_participant(self, study: str, participant: str, *, force: bool = False) -> dict[str, int]:
         """Delete what a participant wrote (not its events) and mark it pending; return the rows deleted per table.
