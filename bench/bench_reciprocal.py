@@ -84,8 +84,8 @@ def _why(rounds: pd.DataFrame, deltas: pd.DataFrame) -> dict:
 
 def _why_from_store(folder: Path) -> dict:
     from mindmeld_lfd.analysis.reciprocal import delta_epsilon, rounds_frame
-    from mindmeld_lfd.reciprocal.runner import STORE_FILE, STUDY
     from mindmeld_lfd.store import StudyStore
+    from mindmeld_lfd.study.reciprocal_runner import STORE_FILE, STUDY
 
     with StudyStore.open(folder / STORE_FILE) as store, store.snapshot():
         rounds = rounds_frame(store.participants(STUDY), store.events(STUDY), store.embeddings(STUDY))
@@ -100,9 +100,9 @@ def bench_model(name, model_dir, run: Path, out: Path, args) -> dict:
     from mindmeld_lfd.meld.evaluate import evaluate
     from mindmeld_lfd.reciprocal.coach import COACH_FILE, Coach
     from mindmeld_lfd.reciprocal.figures import plot_semantic_space
-    from mindmeld_lfd.reciprocal.runner import STORE_FILE, STUDY, run_reciprocal_study
-    from mindmeld_lfd.reciprocal.study import ReciprocalStudyConfig
     from mindmeld_lfd.store import StudyStore
+    from mindmeld_lfd.study.reciprocal_runner import STORE_FILE, STUDY, run_reciprocal_study
+    from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig
     from mindmeld_lfd.tasks.dataset import read_dataset
     from mindmeld_lfd.tasks.io import load_task_set
 

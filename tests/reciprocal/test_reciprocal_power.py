@@ -12,7 +12,7 @@ from test_reciprocal_study import CLEAN, TASKS
 from mindmeld_lfd.analysis.reciprocal import delta_epsilon, delta_epsilon_anova
 from mindmeld_lfd.cli import main
 from mindmeld_lfd.errors import ConfigError
-from mindmeld_lfd.reciprocal.power import (
+from mindmeld_lfd.study.reciprocal_power import (
     REPLICATION_COLUMNS,
     _friedman_rows,
     power_table,
@@ -20,7 +20,7 @@ from mindmeld_lfd.reciprocal.power import (
     simulate_power,
     wilson_interval,
 )
-from mindmeld_lfd.reciprocal.study import ReciprocalStudyConfig, simulate_reciprocal_study
+from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig, simulate_reciprocal_study
 from mindmeld_lfd.teachers.learning import LearnerDistribution
 
 CONFIG = ReciprocalStudyConfig(
@@ -194,7 +194,7 @@ def test_friedman_of_the_dtw_magnitude_joins_the_family_when_the_rounds_carry_it
 
 def test_dtw_measures_are_asked_of_every_replication_and_kept_in_the_folders_config(tmp_path, monkeypatch):
     from mindmeld_lfd.cli import build_parser
-    from mindmeld_lfd.reciprocal import power
+    from mindmeld_lfd.study import reciprocal_power as power
 
     asked = []
     monkeypatch.setattr(power, "simulate_reciprocal_study", lambda *a, **k: asked.append(a[3]) or (_dtw_rounds(), None))
@@ -255,7 +255,7 @@ def test_power_command_mistakes_are_one_line_and_status_2(tmp_path, capsys, opti
 def test_the_power_folder_is_written_resumed_and_never_mixed_with_another_config(
     tmp_path, styled_model, styled_coach, monkeypatch
 ):
-    from mindmeld_lfd.reciprocal import power
+    from mindmeld_lfd.study import reciprocal_power as power
 
     out = tmp_path / "power"
     table = power.run_power(out, styled_model, styled_coach, TASKS, CONFIG, 2, (12,), progress=False, command="cmd")

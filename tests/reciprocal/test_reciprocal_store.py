@@ -15,9 +15,9 @@ from mindmeld_lfd.analysis.reciprocal import delta_epsilon, rounds_frame
 from mindmeld_lfd.analysis.study import from_store
 from mindmeld_lfd.cli import main
 from mindmeld_lfd.errors import AnalysisError, ConfigError
-from mindmeld_lfd.reciprocal.runner import ROUND_EVENT, STORE_FILE, STUDY, run_reciprocal_study
-from mindmeld_lfd.reciprocal.study import ReciprocalStudyConfig, simulate_reciprocal_study, true_style
 from mindmeld_lfd.store import StudyStore
+from mindmeld_lfd.study.reciprocal_runner import ROUND_EVENT, STORE_FILE, STUDY, run_reciprocal_study
+from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig, simulate_reciprocal_study, true_style
 from mindmeld_lfd.study.study_folder import CONFIG_FILE
 from mindmeld_lfd.teachers.learning import LearnerDistribution
 

@@ -8,8 +8,8 @@ from reciprocal_fixtures import DT, smooth_truth
 
 from mindmeld_lfd.analysis.reciprocal import delta_epsilon, delta_epsilon_anova, tracking_spearman
 from mindmeld_lfd.errors import ConfigError
-from mindmeld_lfd.reciprocal.study import ReciprocalStudyConfig, assign_conditions, simulate_reciprocal_study
 from mindmeld_lfd.sim.scene import Goal, Pose, Scene
+from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig, assign_conditions, simulate_reciprocal_study
 from mindmeld_lfd.teachers.learning import LearnerDistribution
 from mindmeld_lfd.teachers.style_model import PopulationDistribution
 

@@ -227,9 +227,9 @@ def _simulate_study(args) -> int:
     from pathlib import Path
 
     from mindmeld_lfd.analysis.reciprocal import delta_epsilon, rounds_frame
-    from mindmeld_lfd.reciprocal.runner import STORE_FILE, STUDY, run_reciprocal_study
-    from mindmeld_lfd.reciprocal.study import ReciprocalStudyConfig
     from mindmeld_lfd.store import StudyStore
+    from mindmeld_lfd.study.reciprocal_runner import STORE_FILE, STUDY, run_reciprocal_study
+    from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig
     from mindmeld_lfd.tasks.io import load_task_set
 
     started = time.perf_counter()
@@ -271,8 +271,8 @@ def _simulate_power(args) -> int:
     import time
 
     from mindmeld_lfd.errors import ConfigError
-    from mindmeld_lfd.reciprocal.power import check_alpha, run_power
-    from mindmeld_lfd.reciprocal.study import ReciprocalStudyConfig
+    from mindmeld_lfd.study.reciprocal_power import check_alpha, run_power
+    from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig
     from mindmeld_lfd.tasks.io import load_task_set
 
     started = time.perf_counter()

@@ -89,7 +89,7 @@ def plot_semantic_space(axes, embeddings: dict, styles, path, quartile_edges=Non
 
 
 def plot_power(table, path, alpha: float = 0.05) -> Path:
-    """The power plot of :func:`~mindmeld_lfd.reciprocal.power.power_table`: per dimension, the share of
+    """The power plot of :func:`~mindmeld_lfd.study.reciprocal_power.power_table`: per dimension, the share of
     replications that found what the paper found against the study size, one line per test, Wilson 95 %
     intervals as bars, 80 % dashed."""
     import matplotlib

@@ -8,4 +8,8 @@
 - :mod:`~mindmeld_lfd.study.teachers`: the simulated participants (built-in population or a teacher factory).
 - :mod:`~mindmeld_lfd.study.runner`: participants over local processes, one progress bar, resumable.
 - :mod:`~mindmeld_lfd.study.summary`: goal count, last-iteration goal rate and final distance per condition.
+- :mod:`~mindmeld_lfd.study.reciprocal_study`: the simulated Reciprocal MIND MELD study (learning teachers, three
+  conditions, four rounds; in memory); :mod:`~mindmeld_lfd.study.reciprocal_runner` runs it into the store;
+  :mod:`~mindmeld_lfd.study.reciprocal_power` replicates it to find the design's power.
+- :mod:`~mindmeld_lfd.study.reciprocal_person`: the Reciprocal protocol for a person in the study app.
 """

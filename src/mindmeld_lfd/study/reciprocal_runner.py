@@ -30,13 +30,6 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from mindmeld_lfd.errors import ConfigError
-from mindmeld_lfd.reciprocal.study import (
-    ReciprocalStudyConfig,
-    assign_conditions,
-    participant_name,
-    run_participant,
-    true_style,
-)
 from mindmeld_lfd.store import (
     EmbeddingRecord,
     EventRecord,
@@ -45,6 +38,13 @@ from mindmeld_lfd.store import (
     StudyStore,
 )
 from mindmeld_lfd.study.calibration import trial_record
+from mindmeld_lfd.study.reciprocal_study import (
+    ReciprocalStudyConfig,
+    assign_conditions,
+    participant_name,
+    run_participant,
+    true_style,
+)
 from mindmeld_lfd.study.study_folder import write_or_check_config
 
 STUDY = "reciprocal-study"

@@ -110,7 +110,7 @@ def participant_name(index: int) -> str:
 
 def simulate_reciprocal_study(model, coach, tasks, config: ReciprocalStudyConfig, teacher_factory=None, jobs: int = 1):
     """Run the study in memory; returns ``(rounds frame, labels frame)``
-    (:data:`~mindmeld_lfd.reciprocal.rounds.ROUND_COLUMNS`). :mod:`~mindmeld_lfd.reciprocal.runner` runs it into
+    (:data:`~mindmeld_lfd.reciprocal.rounds.ROUND_COLUMNS`). :mod:`~mindmeld_lfd.study.reciprocal_runner` runs it into
     the study store instead.
 
     ``tasks``: the calibration tasks of each round (objects with ``name``, ``scene``, ``rollout``).

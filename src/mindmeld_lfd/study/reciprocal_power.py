@@ -1,6 +1,6 @@
 """The power of the Reciprocal study's design: how often the simulated study finds what the paper found.
 
-One simulated study (:func:`~mindmeld_lfd.reciprocal.study.simulate_reciprocal_study`) is one draw of
+One simulated study (:func:`~mindmeld_lfd.study.reciprocal_study.simulate_reciprocal_study`) is one draw of
 people, assignment and noise; whether its Tukey contrast comes out below .05 is partly luck at nine
 people per condition. A *replication* here is the whole study again with the seed ``seed + r`` (new
 people, new assignment, new noise; the same model, coach, tasks and teacher model). Over ``R``
@@ -45,7 +45,7 @@ from mindmeld_lfd.analysis.reciprocal import (
 )
 from mindmeld_lfd.analysis.repeated import MIN_SUBJECTS
 from mindmeld_lfd.errors import ConfigError
-from mindmeld_lfd.reciprocal.study import ReciprocalStudyConfig, simulate_reciprocal_study
+from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig, simulate_reciprocal_study
 
 PAPER_FINDINGS = {
     "anova": ("significant", 0),
