@@ -37,7 +37,8 @@ $(RAY_STAMP): pyproject.toml $(LOCK) $(STAMP)
 	touch $@
 
 # a fresh venv with every extra, unconstrained, frozen into the lock (torch's local "+cpu" tag dropped, so the
-# pin reads as pyproject's); then `make test` and the benchmarks on it before committing the new lock
+# pin reads as pyproject's; run it where pip takes the CPU build, as here: a CUDA build would pin nvidia-* too);
+# then `make test` and the benchmarks on it before committing the new lock
 LOCK_VENV := .venv-lock
 lock:
 	rm -rf $(LOCK_VENV)

@@ -44,3 +44,8 @@ def test_one_group_is_one_plain_line_and_no_begin_events_say_nothing():
     )
     assert software_groups(_events([("p1", "feedback", {})])) == [] and software_text([]) == ""
     assert software_groups(None) == []
+
+
+def test_a_hand_written_begin_event_that_is_not_an_object_counts_as_not_recorded():
+    events = pd.DataFrame({"participant": ["p1", "p2"], "kind": ["begin", "begin"], "payload": ["null", "[1, 2]"]})
+    assert software_groups(events) == [{"software": None, "participants": ["p1", "p2"]}]

@@ -219,6 +219,16 @@ def test_standardized_means_divide_by_the_pooled_within_condition_sd():
     out = standardized_means(values)
     assert out == pytest.approx({"cooperative": 2.0 / pooled, "none": 1.0 / pooled}, rel=1e-12)
     assert np.isnan(standardized_means(values.iloc[[0, 3]])["cooperative"])  # one value each: no spread to divide by
+    # with equal groups of n, Tukey's studentized range statistic is a difference of these numbers times sqrt(n)
+    rng = np.random.default_rng(0)
+    groups = {c: rng.normal(mean, 1.0, 9) for c, mean in (("cooperative", 1.0), ("none", 0.0), ("adversarial", -1.0))}
+    values = pd.DataFrame(
+        {"condition": np.repeat(list(groups), 9), "delta_epsilon": np.concatenate(list(groups.values()))}
+    )
+    out = standardized_means(values)
+    q = (out["cooperative"] - out["none"]) * np.sqrt(9)
+    tukey = stats.tukey_hsd(*groups.values())
+    assert stats.studentized_range.sf(q, 3, 27 - 3) == pytest.approx(tukey.pvalue[0, 1], rel=1e-9)
 
 
 def test_study_folder_is_checked(tmp_path, styled_model, styled_coach):

@@ -60,3 +60,15 @@ def test_a_damaged_software_record_is_refused_by_name_and_left_as_it_was(tmp_pat
     with pytest.raises(ConfigError, match=r"software\.json is not a software record"):
         write_or_check_config(tmp_path, {"seed": 0})
     assert (tmp_path / "software.json").read_text() == '{"runs": []}'
+
+
+def test_a_study_begun_before_the_software_record_gets_an_unknown_first_entry(tmp_path, capsys):
+    from mindmeld_lfd.provenance import software_versions
+
+    (tmp_path / "config.json").write_text(json.dumps({"seed": 0}))  # an older study: no software.json
+    write_or_check_config(tmp_path, {"seed": 0})
+    runs = json.loads((tmp_path / "software.json").read_text())["runs"]
+    assert [run["software"] for run in runs] == [None, software_versions()] and runs[0]["started"] is None
+    assert "began before its software versions were recorded" in capsys.readouterr().err
+    write_or_check_config(tmp_path, {"seed": 0})  # then a resume under the same versions adds nothing
+    assert len(json.loads((tmp_path / "software.json").read_text())["runs"]) == 2

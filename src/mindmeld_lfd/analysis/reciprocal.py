@@ -292,7 +292,8 @@ def standardized_means(values: pd.DataFrame, column: str = "delta_epsilon") -> d
     """Per condition: the mean of ``values[column]`` over the pooled within-condition SD.
 
     The pooled SD is ``sqrt(sum_c (n_c - 1) s_c^2 / sum_c (n_c - 1))``, the root of the one-way ANOVA's error mean
-    square that Tukey's HSD divides by, so the differences of these numbers are what the contrasts see. Unlike
+    square behind Tukey's HSD, so with equal groups of ``n`` a contrast's statistic is the difference of two of
+    these numbers times ``sqrt(n)``. Unlike
     ``epsilon`` itself (a distance in one model's embedding space) they compare across models and with the paper
     (Table II: 0.33 / -0.30 / 0.01 with SD 0.2 each is 1.65 / -1.50 / 0.05). NaN for every condition when no
     condition has two values.
@@ -321,7 +322,7 @@ def table_two(rounds: pd.DataFrame, dimensions=("over_under",)) -> tuple[tuple, 
         rows.append(
             [
                 f"delta eps_{d} / pooled SD",
-                *[f"{standardized[c]:.2f}" if c in standardized else "-" for c in CONDITIONS],
+                *[f"{standardized[c]:.2f}" if np.isfinite(standardized.get(c, np.nan)) else "-" for c in CONDITIONS],
                 "-",
             ]
         )

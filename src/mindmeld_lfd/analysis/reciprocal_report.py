@@ -176,7 +176,7 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
         s.table(headers, rows + paper)
         s.text(
             "epsilon is a distance in this model's embedding space, so its raw values do not compare with the paper's; "
-            "the rows in pooled SDs (the root of the ANOVA's error mean square, which Tukey's HSD divides by) do."
+            "the rows in pooled SDs (the root of the ANOVA's error mean square, the spread Tukey's HSD compares against) do."
         )
     subjective = _subjective_section(run, tables, item_set)
     if run.skipped:

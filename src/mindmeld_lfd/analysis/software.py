@@ -26,8 +26,8 @@ def software_groups(events: pd.DataFrame | None) -> list[dict]:
     begins = events[events["kind"] == "begin"]
     latest = {}
     for participant, payload in zip(begins["participant"], begins["payload"]):  # in time order: the last wins
-        payload = json.loads(payload) if isinstance(payload, str) else dict(payload or {})
-        latest[participant] = payload.get("software")
+        payload = json.loads(payload) if isinstance(payload, str) else payload
+        latest[participant] = payload.get("software") if isinstance(payload, dict) else None
     groups: dict[str, dict] = {}
     for participant in sorted(latest):
         key = json.dumps(latest[participant], sort_keys=True)

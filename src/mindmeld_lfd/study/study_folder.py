@@ -25,7 +25,8 @@ def write_or_check_config(directory: Path, wanted: dict, what: str = "study", ad
     """
     path = Path(directory) / CONFIG_FILE
     wanted = json.loads(json.dumps(wanted))
-    if path.is_file():
+    resumed = path.is_file()
+    if resumed:
         try:
             stored = json.loads(path.read_text(encoding="utf-8"))
         except ValueError as exc:
@@ -39,16 +40,17 @@ def write_or_check_config(directory: Path, wanted: dict, what: str = "study", ad
             )
     else:
         path.write_text(json.dumps(wanted, indent=2) + "\n", encoding="utf-8")
-    record_software(directory, what)
+    record_software(directory, what, resumed=resumed)
 
 
-def record_software(directory: Path, what: str = "study") -> list[str]:
-    """Note this process's software versions in ``directory/software.json``; the changes since the last run.
+def record_software(directory: Path, what: str = "study", resumed: bool = False) -> list[str]:
+    """Note this process's software versions in ``directory/software.json``; the changes since the last entry.
 
     The file is ``{"runs": [{"started": ISO time, "software": {...}}, ...]}``: the first run writes it, and a
     resume under other versions (:func:`~mindmeld_lfd.provenance.version_changes`) appends an entry and warns on
     stderr, since the parts before and after may differ in float rounding. A resume under the same versions
-    leaves it as it is.
+    leaves it as it is. A folder ``resumed`` without the file (a study begun before it was kept) gets a first
+    entry with ``null`` time and software for the part that ran under unknown versions, and a warning.
     """
     path = Path(directory) / SOFTWARE_FILE
     current = software_versions()
@@ -68,6 +70,14 @@ def record_software(directory: Path, what: str = "study") -> list[str]:
         print(
             f"mindmeld-lfd: warning: {directory}: this {what} resumes under other software ({'; '.join(changes)}); "
             f"the parts before and after may differ in float rounding (both recorded in {SOFTWARE_FILE})",
+            file=sys.stderr,
+        )
+    elif resumed:
+        changes = ["software before this run not recorded"]
+        runs = [{"started": None, "software": None}]
+        print(
+            f"mindmeld-lfd: warning: {directory}: this {what} began before its software versions were recorded; "
+            f"{SOFTWARE_FILE} now records them from this run on",
             file=sys.stderr,
         )
     else:
