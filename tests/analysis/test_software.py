@@ -4,7 +4,7 @@ import json
 
 import pandas as pd
 
-from mindmeld_lfd.analysis.software import software_groups, software_text
+from mindmeld_lfd.analysis.software import software_changes, software_groups, software_text
 
 OLD = {"numpy": "2.4.6", "scipy": "1.17.1", "torch": "2.13.0", "pandas": "3.1.2"}
 NEW = {**OLD, "numpy": "2.5.0"}
@@ -49,3 +49,19 @@ def test_one_group_is_one_plain_line_and_no_begin_events_say_nothing():
 def test_a_hand_written_begin_event_that_is_not_an_object_counts_as_not_recorded():
     events = pd.DataFrame({"participant": ["p1", "p2"], "kind": ["begin", "begin"], "payload": ["null", "[1, 2]"]})
     assert software_groups(events) == [{"software": None, "participants": ["p1", "p2"]}]
+
+
+def test_a_resume_under_other_software_is_named_until_the_participant_begins_again():
+    events = _events(
+        [
+            ("p1", "begin", {"software": OLD}),
+            ("p1", "software", {"software": NEW}),  # resumed by an upgraded server
+            ("p2", "begin", {"software": OLD}),
+            ("p2", "software", {"software": NEW}),
+            ("p2", "begin", {"reset": True, "software": NEW}),  # then redone from the start: all NEW
+        ]
+    )
+    assert software_changes(events) == {"p1": ["numpy 2.4.6 -> 2.5.0"]}
+    text = software_text(software_groups(events), software_changes(events))
+    assert text.endswith(" p1 was resumed under other software (numpy 2.4.6 -> 2.5.0).")
+    assert software_changes(None) == {}

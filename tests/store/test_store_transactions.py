@@ -113,3 +113,23 @@ def test_a_snapshot_does_not_see_later_writes(store, tmp_path):
         assert len(store.trials(STUDY)) == 1
         assert len(store.ticks(STUDY)) == 60
     assert len(store.trials(STUDY)) == 2
+
+
+def test_a_participant_resumed_under_other_software_gets_one_software_event(store, monkeypatch):
+    import json
+
+    from mindmeld_lfd.provenance import software_versions
+
+    assert store.note_software(STUDY, "p01") == []  # the same process that began them: nothing to log
+    assert store.note_software(STUDY, "p02") == []  # never begun: their begin will say
+    upgraded = {**software_versions(), "torch": "9.9.9"}
+    monkeypatch.setattr(store_module, "software_versions", lambda: upgraded)
+    assert store.note_software(STUDY, "p01") == [f"torch {software_versions()['torch']} -> 9.9.9"]
+    assert store.note_software(STUDY, "p01") == []  # the latest record is now the upgrade's
+    events = store.events(STUDY)
+    logged = events[events["kind"] == "software"]
+    assert logged["participant"].tolist() == ["p01"] and json.loads(logged["payload"].iloc[0]) == {"software": upgraded}
+    monkeypatch.setattr(store_module, "software_versions", lambda: {})  # a begin with nothing recorded
+    store.begin_participant(STUDY, "p02")
+    monkeypatch.setattr(store_module, "software_versions", lambda: upgraded)
+    assert store.note_software(STUDY, "p02") == ["versions before not recorded"]

@@ -73,7 +73,10 @@ def test_a_synthetic_teacher_labels_all_16_tasks_as_the_simulation_does(tmp_path
         assert row["duration"] == pytest.approx(task.rollout.duration)
 
 
-def test_a_participant_cut_off_mid_task_resumes_there_without_loss_or_duplicate(tmp_path, task_set):
+def test_a_participant_cut_off_mid_task_resumes_there_without_loss_or_duplicate(tmp_path, task_set, monkeypatch):
+    from mindmeld_lfd.analysis.software import software_changes
+    from mindmeld_lfd.provenance import software_versions
+
     store = _store(tmp_path, task_set, ["p001"])
     population = Population(1, seed=5)
     cut = CutOff(population.teacher(0, _truth(task_set)), "task_07", ticks=30)
@@ -83,11 +86,15 @@ def test_a_participant_cut_off_mid_task_resumes_there_without_loss_or_duplicate(
     assert now.status == "in_progress" and len(now.done) == 6 and now.remaining[0] == "task_07"
     assert len(store.trials("mindmeld-calibration")) == 6
     resumed = CutOff(population.teacher(0, _truth(task_set)), "none", ticks=0)
+    import mindmeld_lfd.store.store as store_module  # resumed by a server upgraded in between
+
+    monkeypatch.setattr(store_module, "software_versions", lambda: {**software_versions(), "numpy": "99.0"})
     shown = []
     resumed.begin_episode = lambda episode: (shown.append(episode.name), CutOff.begin_episode(resumed, episode))
     result = calibration.run_calibration(store, "mindmeld-calibration", "p001", resumed, task_set, seed=2)
     assert result.status == "complete"
     assert shown == [t.name for t in task_set.tasks][6:]  # resumed at task_07, the one cut off
+    assert software_changes(store.events("mindmeld-calibration")) == {"p001": [f"numpy {np.__version__} -> 99.0"]}
     trials = store.trials("mindmeld-calibration")
     assert len(trials) == 16 and trials["task"].is_unique
     expected, _ = record_calibration(population, task_set, seed=2)

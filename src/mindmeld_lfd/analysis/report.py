@@ -28,7 +28,7 @@ from mindmeld_lfd.analysis.correlation import (
 from mindmeld_lfd.analysis.paper import paper_rows, table_one
 from mindmeld_lfd.analysis.render import Section, number, test_records, to_html, to_markdown
 from mindmeld_lfd.analysis.results import LFD_CONDITIONS, conditions_present
-from mindmeld_lfd.analysis.software import software_groups, software_text
+from mindmeld_lfd.analysis.software import software_changes, software_groups, software_text
 from mindmeld_lfd.analysis.study import StudyTables
 from mindmeld_lfd.errors import AnalysisError
 
@@ -85,7 +85,7 @@ def _study_section(run: _Run, tables: StudyTables, trials: pd.DataFrame) -> None
         f"Study {tables.name!r} (kind {tables.kind}, seed {tables.seed}): {len(p)} participants "
         f"({', '.join(f'{n} {g}' for g, n in sorted(groups.items())) or 'none'}), {len(trials)} evaluations."
     )
-    if software := software_text(software_groups(tables.events)):
+    if software := software_text(software_groups(tables.events), software_changes(tables.events)):
         s.text(software)
     present = conditions_present(trials)
     missing = [c for c in LFD_CONDITIONS if c not in present]
@@ -308,6 +308,7 @@ def write_report(tables: StudyTables, out_dir, *, command: str = "mindmeld-lfd r
             "study": tables.name,
             "seed": tables.seed,
             "software": software_groups(tables.events),
+            "software_changes": software_changes(tables.events),
             "tests": run.tests,
             "conditions": _conditions(trials),
             "rollout_labels": _records(run.frames.get("rollout_labels")),

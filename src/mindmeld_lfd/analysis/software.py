@@ -2,8 +2,10 @@
 
 :meth:`StudyStore.begin_participant <mindmeld_lfd.store.StudyStore.begin_participant>` records this process's
 versions (:mod:`mindmeld_lfd.provenance`) each time a participant begins, simulated or in the study app; a
-participant counts under the versions of their latest begin. The reports print the groups, so a study whose
-participants ran under different releases of numpy or torch says so.
+participant counts under the versions of their latest begin. A person resumed in the study app under other
+versions gets a ``software`` event (:meth:`~mindmeld_lfd.store.StudyStore.note_software`), listed by
+:func:`software_changes`. The reports print both, so a study whose participants ran under different releases of
+numpy or torch says so.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import json
 
 import pandas as pd
 
-from mindmeld_lfd.provenance import versions_line
+from mindmeld_lfd.provenance import version_changes, versions_line
 
 
 def software_groups(events: pd.DataFrame | None) -> list[dict]:
@@ -37,8 +39,33 @@ def software_groups(events: pd.DataFrame | None) -> list[dict]:
     return sorted(groups.values(), key=lambda g: -len(g["participants"]))
 
 
-def software_text(groups: list[dict]) -> str:
-    """One sentence for a report's study section (empty when nothing was recorded)."""
+def software_changes(events: pd.DataFrame | None) -> dict[str, list[str]]:
+    """``{participant: ["numpy 2.4.6 -> 2.5.0", ...]}``: what changed at each ``software`` event since their latest
+    ``begin`` (a resume under other versions); participants without one are left out."""
+    if events is None or not len(events):
+        return {}
+    changes: dict[str, list[str]] = {}
+    last: dict[str, dict | None] = {}
+    for participant, kind, payload in zip(events["participant"], events["kind"], events["payload"]):
+        if kind not in ("begin", "software"):
+            continue
+        payload = json.loads(payload) if isinstance(payload, str) else payload
+        software = payload.get("software") if isinstance(payload, dict) else None
+        if kind == "begin":
+            changes.pop(participant, None)
+        else:
+            moved = version_changes(last.get(participant), software or {}) if last.get(participant) else []
+            changes.setdefault(participant, []).extend(moved or ["versions before not recorded"])
+        last[participant] = software
+    return changes
+
+
+def software_text(groups: list[dict], changes: dict[str, list[str]] | None = None) -> str:
+    """One or two sentences for a report's study section (empty when nothing was recorded)."""
+    resumed = "".join(
+        f" {participant} was resumed under other software ({'; '.join(moved)})."
+        for participant, moved in (changes or {}).items()
+    )
 
     def describe(group: dict) -> str:
         software = group["software"]
@@ -49,8 +76,8 @@ def software_text(groups: list[dict]) -> str:
     if not groups:
         return ""
     if len(groups) == 1:
-        return f"Software each participant began with: {describe(groups[0])}."
+        return f"Software each participant began with: {describe(groups[0])}.{resumed}"
     return (
         f"The participants began under {len(groups)} different software versions, which may differ in float "
-        f"rounding: {'; '.join(describe(g) for g in groups)}. `summary.json` lists who ran under which."
+        f"rounding: {'; '.join(describe(g) for g in groups)}. `summary.json` lists who ran under which.{resumed}"
     )

@@ -22,7 +22,7 @@ from sqlalchemy.orm import Session
 
 from mindmeld_lfd import __version__
 from mindmeld_lfd.errors import StoreError
-from mindmeld_lfd.provenance import software_versions
+from mindmeld_lfd.provenance import software_versions, version_changes
 from mindmeld_lfd.store import frames
 from mindmeld_lfd.store.engine import database_url, make_engine, migrate
 from mindmeld_lfd.store.records import (
@@ -368,6 +368,27 @@ class StudyStore(frames.StoreReads):
                         f"{response.instrument!r} item {response.item!r}; nothing of this survey was written"
                     ) from None
         return len(responses)
+
+    def note_software(self, study: str, participant: str) -> list[str]:
+        """On resuming a participant in progress: log a ``software`` event when this process's versions differ from
+        those their data so far was computed with (their latest ``begin`` or ``software`` event); the changes
+        (:func:`~mindmeld_lfd.provenance.version_changes`; empty: nothing logged)."""
+        current = software_versions()
+        with self._write() as session:
+            row = self._participant_row(session, study, participant)
+            last = session.scalars(
+                select(Event)
+                .where(Event.participant_id == row.id, Event.kind.in_(("begin", "software")))
+                .order_by(Event.time.desc(), Event.id.desc())
+                .limit(1)
+            ).first()
+            if last is None:  # never begun: begin_participant records the software
+                return []
+            recorded = last.payload.get("software") if isinstance(last.payload, dict) else None
+            changes = version_changes(recorded, current) if recorded else ["versions before not recorded"]
+            if changes:
+                session.add(Event(participant_id=row.id, time=_now(), kind="software", payload={"software": current}))
+            return changes
 
     def record_event(self, study: str, record: EventRecord) -> None:
         """Log an event of a participant (any status: events are the study's history and survive a reset)."""

@@ -183,6 +183,8 @@ def run_calibration(
         return now
     if now.status == "pending":
         store.begin_participant(study, participant)
+    else:  # resumed: a server upgraded in between says so in the participant's events
+        store.note_software(study, participant)
     for name in now.remaining:
         task = task_set.task(name)
         started = datetime.now(UTC)

@@ -208,6 +208,8 @@ def begin_person(
         return record, status
     if status == "pending":
         store.begin_participant(study, participant)
+    else:  # reopened: a server upgraded in between says so in the person's events
+        store.note_software(study, participant)
     if not surveys.ask_consent(store, study, participant, respondent):
         raise Declined(f"participant {participant} did not consent")
     for instrument in PRE_SURVEYS:
