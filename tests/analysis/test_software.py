@@ -43,6 +43,8 @@ def test_one_group_is_one_plain_line_and_no_begin_events_say_nothing():
         "Software each participant began with: numpy 2.4.6, scipy 1.17.1, torch 2.13.0, pandas 3.1.2 (2 participants)."
     )
     assert software_groups(_events([("p1", "feedback", {})])) == [] and software_text([]) == ""
+    old_store = software_groups(_events([("p1", "begin", {"reset": False}), ("p2", "begin", {"reset": False})]))
+    assert software_text(old_store) == "Software versions not recorded: the 2 participants began before they were kept."
     assert software_groups(None) == []
 
 

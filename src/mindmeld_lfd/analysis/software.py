@@ -75,6 +75,9 @@ def software_text(groups: list[dict], changes: dict[str, list[str]] | None = Non
 
     if not groups:
         return ""
+    if len(groups) == 1 and groups[0]["software"] is None:
+        n = len(groups[0]["participants"])
+        return f"Software versions not recorded: the {n} participants began before they were kept.{resumed}"
     if len(groups) == 1:
         return f"Software each participant began with: {describe(groups[0])}.{resumed}"
     return (
