@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -47,7 +48,8 @@ def test_tiny_demo_writes_report_figures_and_consistent_numbers(tmp_path):
         "study/study.db",
     ):
         assert (out / name).stat().st_size > 0, name
-    assert json.loads((out / "config.json").read_text())["seed"] == 3
+    stored = json.loads((out / "config.json").read_text())
+    assert stored["seed"] == 3 and stored["software"]["numpy"] == np.__version__
     assert summary["scripted_drive"]["outcome"] == "goal"
     assert summary["tasks"]["calibration"] == 16 and len(summary["tasks"]["practice"]) == 4
     assert sum(summary["tasks"]["outcomes"].values()) == 16

@@ -119,6 +119,7 @@ def run_demo(config: DemoConfig, out_dir="runs/demo", cache_dir=None) -> dict:
     """Run the whole pipeline into ``out_dir``; returns the summary written to ``summary.json``."""
     from mindmeld_lfd.meld.model import MindMeldConfig
     from mindmeld_lfd.meld.report import evaluate_population, train_model, write_meld_report
+    from mindmeld_lfd.provenance import software_versions
     from mindmeld_lfd.style.measures import measure_dataset
     from mindmeld_lfd.tasks.calibration import CalibrationConfig, build_task_set
     from mindmeld_lfd.tasks.dataset import from_frame, write_dataset
@@ -129,7 +130,8 @@ def run_demo(config: DemoConfig, out_dir="runs/demo", cache_dir=None) -> dict:
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(asdict(config), indent=2) + "\n")
+    # the demo's options and the software they ran with (mindmeld_lfd.provenance)
+    (out / "config.json").write_text(json.dumps({**asdict(config), "software": software_versions()}, indent=2) + "\n")
     timings: dict[str, float] = {}
     started = time.perf_counter()
 

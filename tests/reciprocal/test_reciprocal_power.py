@@ -271,6 +271,7 @@ def test_the_power_folder_is_written_resumed_and_never_mixed_with_another_config
     assert len(stored) == 14 and list(stored.columns) == list(REPLICATION_COLUMNS)
     pd.testing.assert_frame_equal(pd.read_csv(out / "power.csv"), table, check_dtype=False)
     assert (table["replications"] == 2).all() and "`cmd`" in (out / "power.md").read_text()
+    assert f"Software of this run: numpy {np.__version__}, " in (out / "power.md").read_text()
     # a rerun asking for 3 runs only the third study; a cut-off replication leaves the file as it was
     ran = []
     real = power.simulate_reciprocal_study

@@ -45,6 +45,7 @@ from mindmeld_lfd.analysis.reciprocal import (
 )
 from mindmeld_lfd.analysis.repeated import MIN_SUBJECTS
 from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.provenance import software_versions, versions_line
 from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig, simulate_reciprocal_study
 
 PAPER_FINDINGS = {
@@ -280,6 +281,7 @@ def power_markdown(table: pd.DataFrame, alpha: float, command: str = "") -> str:
     lines = ["# Power of the Reciprocal study's design (simulated)", ""]
     if command:
         lines += [f"`{command}`", ""]
+    lines += [f"Software of this run: {versions_line(software_versions())} (every run's in `software.json`).", ""]
     lines += [
         "Each replication is the whole simulated study with new synthetic learning teachers (seed + r): "
         "these figures hold for that teacher model, not for people. *as paper*: the share of replications "
