@@ -53,3 +53,15 @@ def test_every_command_group_is_registered(command, capsys):
     with pytest.raises(SystemExit) as raised:
         main([command, "--help"])
     assert raised.value.code == 0 and command in capsys.readouterr().out
+
+
+def test_the_version_names_the_numerical_libraries_for_a_bug_report(capsys):
+    import torch
+
+    from mindmeld_lfd import __version__
+
+    with pytest.raises(SystemExit) as stop:
+        main(["--version"])
+    out = capsys.readouterr().out.strip()
+    assert stop.value.code == 0 and out.startswith(f"mindmeld-lfd {__version__} (Python ")
+    assert f"numpy {np.__version__}" in out and f"torch {torch.__version__}" in out

@@ -16,6 +16,7 @@ contract of the command line:
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 import traceback
@@ -39,11 +40,25 @@ def build_parser() -> Parser:
         prog="mindmeld-lfd",
         description="MIND MELD and Reciprocal MIND MELD: learn from, correct and coach suboptimal human teachers.",
     )
-    parser.add_argument("--version", action="version", version=f"mindmeld-lfd {__version__}")
+    parser.add_argument(
+        "--version",
+        action=_Version,
+        nargs=0,
+        help="print this package's version and the numerical libraries' (for a bug report)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     for group in COMMAND_GROUPS:
         group.add_commands(sub)
     return parser
+
+
+class _Version(argparse.Action):
+    """``--version``: this package's and the numerical libraries' versions on one line (argparse's own wraps it)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        software = software_versions()
+        print(f"mindmeld-lfd {__version__} (Python {software['python']}; {versions_line(software)})")
+        parser.exit()
 
 
 def crash_directory() -> Path:
