@@ -18,7 +18,7 @@ import pandas as pd
 from mindmeld_lfd.analysis import reciprocal as stats
 from mindmeld_lfd.analysis import reciprocal_subjective as subjective_stats
 from mindmeld_lfd.analysis.render import number, to_html, to_markdown
-from mindmeld_lfd.analysis.software import software_changes, software_groups, software_text
+from mindmeld_lfd.analysis.software import software_record, software_text
 from mindmeld_lfd.figures import pyplot, save_figure
 
 COLOURS = {"cooperative": "tab:green", "adversarial": "tab:red", "none": "tab:gray"}
@@ -112,6 +112,7 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
     out.mkdir(parents=True, exist_ok=True)
     run = _Run(out, command)
     dims = _dimensions(tables.config)
+    software = software_record(tables.events)
     s = run.section("Reciprocal study")
     rounds = run.attempt(
         s, "the rounds of the study", lambda: stats.rounds_frame(tables.participants, tables.events, tables.embeddings)
@@ -129,8 +130,8 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
             + ", ".join(f"{d} {number(v, 3)}" for d, v in spearman.items())
             + "."
         )
-        if software := software_text(software_groups(tables.events), software_changes(tables.events)):
-            s.text(software)
+        if text := software_text(software["software"], software["software_changes"]):
+            s.text(text)
         for dim in dims:
             deltas[dim] = run.attempt(s, f"delta epsilon ({dim})", lambda d=dim: stats.delta_epsilon(rounds, d))
         s = run.section("Epsilon round 1 vs the last round, per condition (repeated-measures ANOVA)")
@@ -205,8 +206,7 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
         "reciprocal_study": {
             "study": tables.name,
             "seed": tables.seed,
-            "software": software_groups(tables.events),
-            "software_changes": software_changes(tables.events),
+            **software,
             "dimensions": list(dims),
             "delta_epsilon": by_dim.get("over_under", {}),
             "anova_p": anova.get("over_under"),

@@ -28,7 +28,7 @@ from mindmeld_lfd.analysis.correlation import (
 from mindmeld_lfd.analysis.paper import paper_rows, table_one
 from mindmeld_lfd.analysis.render import Section, number, test_records, to_html, to_markdown
 from mindmeld_lfd.analysis.results import LFD_CONDITIONS, conditions_present
-from mindmeld_lfd.analysis.software import software_changes, software_groups, software_text
+from mindmeld_lfd.analysis.software import software_record, software_text
 from mindmeld_lfd.analysis.study import StudyTables
 from mindmeld_lfd.errors import AnalysisError
 
@@ -77,7 +77,7 @@ class _Run:
             section.figure(path, f"{caption} Made by: {self.command}")
 
 
-def _study_section(run: _Run, tables: StudyTables, trials: pd.DataFrame) -> None:
+def _study_section(run: _Run, tables: StudyTables, trials: pd.DataFrame, software: dict) -> None:
     s = run.section("Study")
     p = tables.participants
     groups = p["group"].value_counts().to_dict() if len(p) else {}
@@ -85,8 +85,8 @@ def _study_section(run: _Run, tables: StudyTables, trials: pd.DataFrame) -> None
         f"Study {tables.name!r} (kind {tables.kind}, seed {tables.seed}): {len(p)} participants "
         f"({', '.join(f'{n} {g}' for g, n in sorted(groups.items())) or 'none'}), {len(trials)} evaluations."
     )
-    if software := software_text(software_groups(tables.events), software_changes(tables.events)):
-        s.text(software)
+    if text := software_text(software["software"], software["software_changes"]):
+        s.text(text)
     present = conditions_present(trials)
     missing = [c for c in LFD_CONDITIONS if c not in present]
     if missing:
@@ -281,7 +281,8 @@ def write_report(tables: StudyTables, out_dir, *, command: str = "mindmeld-lfd r
     trials = tables.trials
     trials = trials[trials["condition"].isin(LFD_CONDITIONS)] if len(trials) else trials
     present = conditions_present(trials)
-    _study_section(run, tables, trials)
+    software = software_record(tables.events)
+    _study_section(run, tables, trials, software)
     _goal_sections(run, trials)
     _distance_sections(run, trials, tables.participants)
     _style_sections(run, tables, trials)
@@ -307,8 +308,7 @@ def write_report(tables: StudyTables, out_dir, *, command: str = "mindmeld-lfd r
         "mindmeld_study": {
             "study": tables.name,
             "seed": tables.seed,
-            "software": software_groups(tables.events),
-            "software_changes": software_changes(tables.events),
+            **software,
             "tests": run.tests,
             "conditions": _conditions(trials),
             "rollout_labels": _records(run.frames.get("rollout_labels")),

@@ -17,6 +17,12 @@ import pandas as pd
 from mindmeld_lfd.provenance import version_changes, versions_line
 
 
+def _software(payload) -> dict | None:
+    """The ``software`` of an event payload (JSON text from the store or its export); None when it has none."""
+    payload = json.loads(payload) if isinstance(payload, str) else payload
+    return payload.get("software") if isinstance(payload, dict) else None
+
+
 def software_groups(events: pd.DataFrame | None) -> list[dict]:
     """``[{"software": {...} or None, "participants": [...]}, ...]``, largest group first.
 
@@ -28,8 +34,7 @@ def software_groups(events: pd.DataFrame | None) -> list[dict]:
     begins = events[events["kind"] == "begin"]
     latest = {}
     for participant, payload in zip(begins["participant"], begins["payload"]):  # in time order: the last wins
-        payload = json.loads(payload) if isinstance(payload, str) else payload
-        latest[participant] = payload.get("software") if isinstance(payload, dict) else None
+        latest[participant] = _software(payload)
     groups: dict[str, dict] = {}
     for participant in sorted(latest):
         key = json.dumps(latest[participant], sort_keys=True)
@@ -49,15 +54,20 @@ def software_changes(events: pd.DataFrame | None) -> dict[str, list[str]]:
     for participant, kind, payload in zip(events["participant"], events["kind"], events["payload"]):
         if kind not in ("begin", "software"):
             continue
-        payload = json.loads(payload) if isinstance(payload, str) else payload
-        software = payload.get("software") if isinstance(payload, dict) else None
+        software, before = _software(payload), last.get(participant)
         if kind == "begin":
             changes.pop(participant, None)
         else:
-            moved = version_changes(last.get(participant), software or {}) if last.get(participant) else []
-            changes.setdefault(participant, []).extend(moved or ["versions before not recorded"])
+            moved = version_changes(before, software or {}) if before else ["versions before not recorded"]
+            changes.setdefault(participant, []).extend(moved)
         last[participant] = software
     return changes
+
+
+def software_record(events: pd.DataFrame | None) -> dict:
+    """``{"software": software_groups(events), "software_changes": software_changes(events)}``: what a report's
+    ``summary.json`` carries and :func:`software_text` says."""
+    return {"software": software_groups(events), "software_changes": software_changes(events)}
 
 
 def software_text(groups: list[dict], changes: dict[str, list[str]] | None = None) -> str:

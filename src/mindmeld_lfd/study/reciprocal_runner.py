@@ -30,6 +30,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.reciprocal.rounds import ROUND_COLUMNS
 from mindmeld_lfd.store import (
     EmbeddingRecord,
     EventRecord,
@@ -52,21 +53,9 @@ STORE_FILE = "study.db"
 ROUND_EVENT = "reciprocal_round"
 STORE_CONDITIONS = {"cooperative": "cooperative", "adversarial": "adversarial", "none": "no_feedback"}
 """The paper's condition -> the store's name for it (``none`` there means "outside any condition")."""
-PAYLOAD_FIELDS = (
-    "round",
-    "epsilon_over_under",
-    "epsilon_delay",
-    "amortized_epsilon_over_under",
-    "amortized_epsilon_delay",
-    "quartile_over_under",
-    "quartile_delay",
-    "message",
-    "true_log_gain",
-    "true_delay",
-    "dtw_over_under",
-    "dtw_delay",
-)
-"""The fields of a round's event payload (a number is None where it is not known)."""
+PAYLOAD_FIELDS = tuple(c for c in ROUND_COLUMNS if c not in ("participant", "condition", "w", "amortized_w"))
+"""The fields of a round's event payload: a round's columns less who (the participant's own record) and the
+embeddings (the ``embeddings`` table); a number is None where it is not known."""
 
 
 def study_config(config: ReciprocalStudyConfig, coach, model_dir, tasks_dir, teacher_factory: str | None) -> dict:

@@ -43,8 +43,8 @@ def write_or_check_config(directory: Path, wanted: dict, what: str = "study", ad
     record_software(directory, what, resumed=resumed)
 
 
-def record_software(directory: Path, what: str = "study", resumed: bool = False) -> list[str]:
-    """Note this process's software versions in ``directory/software.json``; the changes since the last entry.
+def record_software(directory: Path, what: str = "study", resumed: bool = False) -> None:
+    """Note this process's software versions in ``directory/software.json``.
 
     The file is ``{"runs": [{"started": ISO time, "software": {...}}, ...]}``: the first run writes it, and a
     resume under other versions (:func:`~mindmeld_lfd.provenance.version_changes`) appends an entry and warns on
@@ -66,22 +66,18 @@ def record_software(directory: Path, what: str = "study", resumed: bool = False)
             ) from None
         changes = version_changes(last, current)
         if not changes:
-            return []
+            return
         print(
             f"mindmeld-lfd: warning: {directory}: this {what} resumes under other software ({'; '.join(changes)}); "
             f"the parts before and after may differ in float rounding (both recorded in {SOFTWARE_FILE})",
             file=sys.stderr,
         )
     elif resumed:
-        changes = ["software before this run not recorded"]
         runs = [{"started": None, "software": None}]
         print(
             f"mindmeld-lfd: warning: {directory}: this {what} began before its software versions were recorded; "
             f"{SOFTWARE_FILE} now records them from this run on",
             file=sys.stderr,
         )
-    else:
-        changes = []
     runs.append({"started": datetime.now(UTC).isoformat(timespec="seconds"), "software": current})
     path.write_text(json.dumps({"runs": runs}, indent=2) + "\n", encoding="utf-8")
-    return changes
