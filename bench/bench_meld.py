@@ -183,7 +183,7 @@ def bench_replicates(seeds: list[int], overrides: dict | None = None) -> str:
             {
                 "seed": seed,
                 "held_out": report.held_out.improvement_mae,
-                "linear": personal_linear_baseline(test, model.config.half_width),
+                "linear": personal_linear_baseline(test, model.half_width_),
                 "in_sample": report.in_sample.improvement_mae,
                 "log_gain": float(spearman.get("log_gain", np.nan)),
                 "tau": float(spearman.get("tau", np.nan)),

@@ -61,7 +61,7 @@ def toy_run(seed: int, options: dict | None = None) -> dict:
     started, cpu = time.perf_counter(), cpu_seconds()
     model = MindMeld(config).fit(train)
     seconds, cpu = time.perf_counter() - started, cpu_seconds() - cpu
-    windows = make_windows(test, config.half_width)
+    windows = make_windows(test, model.half_width_)
     corrected = model.correct_windows(windows, np.stack([model.embeddings_[p] for p in windows.participant]))
     # the authors scored windows l..l+9 at their centre l+5: steps 5 .. len-6 of each trial
     centre = (windows.position >= 5) & (windows.position <= windows.length - 6)
@@ -189,8 +189,8 @@ def render_toy(measured: dict, full: FullRun) -> str:
         lines += [
             f"**{what}**: time-to-quality ratio (original / ours, medians): **{bound}{wall:.1f}x** wall"
             + (f", **{bound}{cpu:.1f}x** CPU" if cpu is not None else "")
-            + f"; median test MAE reduction {mae:.3f} (target >= {TARGET}: {'met' if mae >= TARGET else 'NOT met'}),"
-            f" lowest seed {worst:.3f} (target >= 0.955: {'met' if worst >= 0.955 else 'NOT met'}); ratio target "
+            + f"; median test MAE reduction {mae:.4f} (target >= {TARGET}: {'met' if mae >= TARGET else 'NOT met'}),"
+            f" lowest seed {worst:.4f} (target >= 0.955: {'met' if worst >= 0.955 else 'NOT met'}); ratio target "
             f">= 15x (goal 25x): {'met' if min(wall, cpu or wall) >= 15 else 'NOT shown' if bound else 'NOT met'} on "
             + ("the lower of wall and CPU." if cpu is not None else "wall time."),
             "All test steps (edges included), per seed: "

@@ -12,8 +12,8 @@ from mindmeld_lfd.meld.windows import sequence_windows
 
 
 def test_the_option_chooses_the_encoder_and_its_size():
-    lstm = MeldNetwork(MindMeldConfig().network_shape(1, 0, "mlp"), 2)
-    conv = MeldNetwork(MindMeldConfig(encoder="conv").network_shape(1, 0, "mlp"), 2)
+    lstm = MeldNetwork(MindMeldConfig().network_shape(1, 0, "mlp", 8), 2)
+    conv = MeldNetwork(MindMeldConfig(encoder="conv").network_shape(1, 0, "mlp", 8), 2)
     assert isinstance(lstm.encoder.lstm, torch.nn.LSTM) and not hasattr(lstm.encoder, "conv")
     assert [type(m).__name__ for m in conv.encoder.conv] == ["Conv1d", "GELU"] * 3 and not hasattr(conv.encoder, "lstm")
     assert [m.dilation[0] for m in conv.encoder.conv if isinstance(m, torch.nn.Conv1d)] == [1, 2, 4]

@@ -12,7 +12,7 @@ def add_commands(sub) -> None:
         "--epochs",
         type=int,
         default=None,
-        help="maximum epochs (default: 50, more for a small data set, so it gets about 4 million window passes)",
+        help="maximum epochs (default: 30, more for a small data set, so it gets about 2.7 million window passes)",
     )
     train.add_argument(
         "--label-scale",
@@ -34,6 +34,14 @@ def add_commands(sub) -> None:
         default=None,
         help="how the embedding enters f_theta (default: auto, short pilot fits on held-out tasks choose between "
         "affine_residual and mlp; docs/meld_defaults.md)",
+    )
+    train.add_argument(
+        "--half-width",
+        type=_half_width,
+        default=None,
+        metavar="STEPS",
+        help="window a_{t-STEPS..t+STEPS} the encoder reads (default: auto, 2 steps past the longest lag between "
+        "a training person's labels and the optimal ones, at most 8; src/mindmeld_lfd/meld/window_width.py)",
     )
     train.add_argument(
         "--preset",
@@ -115,6 +123,17 @@ def _add_membership_options(parser) -> None:
     )
 
 
+def _half_width(text: str) -> int | str:
+    """``--half-width``: ``auto`` or a number of steps >= 0."""
+    import argparse
+
+    if text == "auto":
+        return text
+    if not text.isdigit():
+        raise argparse.ArgumentTypeError(f"give 'auto' or a number of steps >= 0, got {text!r}")
+    return int(text)
+
+
 def _meld_train(args) -> int:
     import math
 
@@ -143,6 +162,8 @@ def _meld_train(args) -> int:
         changes["virtual_people"] = args.virtual_people
     if args.style_coupling is not None:
         changes["style_coupling"] = args.style_coupling
+    if args.half_width is not None:
+        changes["half_width"] = args.half_width
     if args.semantic:
         from mindmeld_lfd.meld.config import SEMANTIC_WEIGHT
 
@@ -161,6 +182,8 @@ def _meld_train(args) -> int:
             f"training L2 {min(h.validation_correction):.4g}; no held-out tasks, since no participant has two "
             f"tasks, so early stopping watched the training fit"
         )
+    if model.window_ is not None:
+        print(model.window_.describe())
     if model.selection_ is not None:
         print(model.selection_.describe())
     print(

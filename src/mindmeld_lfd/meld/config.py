@@ -42,8 +42,9 @@ PRESETS = {
 class MindMeldConfig:
     """Hyper-parameters of MIND MELD (Alg. 1, Eq. 2 and Eq. 4)."""
 
-    half_width: int = 8
-    """Δ: the window is ``a_{t-Δ..t+Δ}`` (2Δ+1 steps)."""
+    half_width: int | str = "auto"
+    """Δ: the window is ``a_{t-Δ..t+Δ}`` (2Δ+1 steps); ``"auto"``: chosen by the fit from the lags of the
+    training people, ``min(8, longest lag + 2)`` (:mod:`~mindmeld_lfd.meld.window_width`)."""
     embedding_dim: int = 2
     """Dimension of the personalized embedding ``w`` (2 so it can be plotted)."""
     hidden_size: int = 16
@@ -159,7 +160,7 @@ class MindMeldConfig:
 
     def __post_init__(self):
         checks = [
-            ("half_width", self.half_width >= 0),
+            ("half_width", self.half_width == "auto" or (_is_int(self.half_width) and self.half_width >= 0)),
             ("embedding_dim", self.embedding_dim >= 1),
             ("hidden_size", self.hidden_size >= 1),
             ("encoder", self.encoder in ENCODERS),
@@ -238,15 +239,20 @@ class MindMeldConfig:
             epochs = min(4 * self.max_epochs, max(epochs, math.ceil(self.min_window_passes / n_train)))
         return batch, epochs
 
-    def network_shape(self, k: int, state_dim: int, style_coupling: str | None = None) -> NetworkShape:
+    def network_shape(
+        self, k: int, state_dim: int, style_coupling: str | None = None, half_width: int | None = None
+    ) -> NetworkShape:
         """The shape of the networks for ``k`` label dimensions and ``state_dim`` state features (with
-        ``style_coupling``, the one chosen when the config says 'auto')."""
+        ``style_coupling`` and ``half_width``, the ones chosen where the config says 'auto')."""
         coupling = style_coupling or self.style_coupling
         if coupling not in STYLE_COUPLINGS:
             raise ConfigError(f"style_coupling {coupling!r} has no network; give one of {', '.join(STYLE_COUPLINGS)}")
+        width = self.half_width if half_width is None else half_width
+        if not _is_int(width):
+            raise ConfigError(f"half_width {width!r} has no network; give a number of steps")
         return NetworkShape(
             k=k,
-            half_width=self.half_width,
+            half_width=int(width),
             embedding_dim=self.embedding_dim,
             hidden_size=self.hidden_size,
             head_size=self.head_size,
@@ -257,3 +263,7 @@ class MindMeldConfig:
             semantic_outputs=2 if self.semantic_weight > 0 else 0,
             encoder=self.encoder,
         )
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, int | np.integer) and not isinstance(value, bool)

@@ -203,7 +203,7 @@ def evaluate(
     if first < 0 or last < 0:
         raise ModelError(f"exclude_edges = {exclude_edges}: must be >= 0")
     trained = in_sample_participants(getattr(model, "fingerprints_", None), model.participants_, dataset, membership)
-    windows = make_windows(dataset, model.config.half_width, model.state_columns_)
+    windows = make_windows(dataset, model.half_width_, model.state_columns_)
     w_rows = np.zeros((len(windows), model.config.embedding_dim))
     scored = np.zeros(len(windows), dtype=bool)
     embeddings, info = {}, {}
@@ -307,7 +307,7 @@ def correct_dataset(
     model._check_dataset(dataset, need_truth=False, what="correct")
     embeddings = {str(p): _embedding_vector(model, p, w) for p, w in (embeddings or {}).items()}
     trained = in_sample_participants(getattr(model, "fingerprints_", None), model.participants_, dataset, membership)
-    windows = make_windows(dataset, model.config.half_width, model.state_columns_)
+    windows = make_windows(dataset, model.half_width_, model.state_columns_)
     w_rows = np.zeros((len(windows), model.config.embedding_dim))
     for person in dataset.participants:
         if person in embeddings:

@@ -107,7 +107,7 @@ class CorrectionGate:
         if getattr(model, "network_", None) is None:
             raise ModelError("fit the MIND MELD model before its gate")
         cfg = self.config
-        windows = make_windows(calibration, model.config.half_width, model.state_columns_ or None)
+        windows = make_windows(calibration, model.half_width_, model.state_columns_ or None)
         if len(windows) < 10:
             raise ConfigError(f"the gate needs at least 10 calibration windows, got {len(windows)}")
         rows = np.arange(len(windows))
@@ -121,7 +121,7 @@ class CorrectionGate:
         self.precision_ = np.linalg.pinv(covariance + ridge * np.eye(len(covariance)))
         self.threshold_ = float(np.quantile(mahalanobis(codes, self.mean_, self.precision_), cfg.quantile))
         self.shortest_ = int(windows.length.min())
-        self.half_width_ = int(model.config.half_width)
+        self.half_width_ = int(model.half_width_)
         self.lock_ = (np.asarray(model.action_low_, float), np.asarray(model.action_high_, float))
         return self
 

@@ -49,6 +49,8 @@ from mindmeld_lfd.meld.training import (
     TrainingInputs,
     validation_rows,
 )
+from mindmeld_lfd.meld.window_width import AUTO as WINDOW_AUTO
+from mindmeld_lfd.meld.window_width import choose_half_width
 from mindmeld_lfd.meld.windows import Windows, make_windows, sequence_windows
 from mindmeld_lfd.provenance import software_versions
 from mindmeld_lfd.tasks.dataset import CalibrationDataset
@@ -98,7 +100,7 @@ class MindMeld:
                 )
 
     def _windows(self, dataset: CalibrationDataset) -> Windows:
-        return make_windows(dataset, self.config.half_width, self.state_columns_)
+        return make_windows(dataset, self.half_width_, self.state_columns_)
 
     def _inputs(self, windows: Windows):
         x = _tensor(windows.labels / self.label_scale_)
@@ -119,7 +121,16 @@ class MindMeld:
     def fit(self, dataset: CalibrationDataset) -> MindMeld:
         """Meta-train the networks and one embedding per participant of ``dataset`` (Alg. 1 lines 1-3)."""
         cfg = self.config
-        for attr in ("k_", "state_columns_", "network_", "selection_", "coupling_", "schedule_"):
+        for attr in (
+            "k_",
+            "state_columns_",
+            "network_",
+            "selection_",
+            "coupling_",
+            "schedule_",
+            "half_width_",
+            "window_",
+        ):
             if hasattr(self, attr):
                 delattr(self, attr)
         self._check_dataset(dataset, need_truth=True, what="training")
@@ -151,6 +162,8 @@ class MindMeld:
 
             training = with_virtual_people(dataset, cfg, self.action_low_, self.action_high_)
         names = list(training.participants)  # real and virtual, sorted: the rows of the embedding table
+        self.window_ = choose_half_width(training) if cfg.half_width == WINDOW_AUTO else None  # virtual people too
+        self.half_width_ = int(cfg.half_width) if self.window_ is None else self.window_.half_width
         windows = self._windows(training)
         person = np.searchsorted(np.array(names), windows.participant)
         validation = validation_rows(windows, names, cfg.validation_fraction, rng)
@@ -180,7 +193,8 @@ class MindMeld:
             torch.manual_seed(cfg.seed)
             run_generator = torch.Generator().manual_seed(cfg.seed)
             option = scheduled.replace(style_coupling=coupling)
-            network = MeldNetwork(option.network_shape(self.k_, state_dim), len(names), generator=run_generator)
+            shape = option.network_shape(self.k_, state_dim, half_width=self.half_width_)
+            network = MeldNetwork(shape, len(names), generator=run_generator)
             return Training(network, inputs, train_rows, held_out, option, copy.deepcopy(rng), run_generator)
 
         self.selection_ = None
@@ -320,7 +334,7 @@ class MindMeld:
         """``d_hat_t = f_theta(E_phi'(a_{t-Δ..t+Δ}), w)`` for one task's labels ``(T, k)``, in label units."""
         self._check_fitted()
         labels = self._labels_array(labels)
-        window, mask = sequence_windows(labels, self.config.half_width)
+        window, mask = sequence_windows(labels, self.half_width_)
         return self._difference(window, mask, self._w(w), states)
 
     def correct(self, labels: np.ndarray, w, states: np.ndarray | None = None) -> np.ndarray:

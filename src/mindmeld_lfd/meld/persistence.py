@@ -19,6 +19,7 @@ from mindmeld_lfd.meld.config import MindMeldConfig
 from mindmeld_lfd.meld.network import MeldNetwork
 from mindmeld_lfd.meld.selection import CouplingSelection
 from mindmeld_lfd.meld.training import TrainingHistory
+from mindmeld_lfd.meld.window_width import WindowChoice
 
 CONFIG_FILE = "config.json"
 WEIGHTS_FILE = "weights.pt"
@@ -44,6 +45,8 @@ def save_model(model, directory) -> Path:
         "style_coupling": model.coupling_,
         "schedule": model.schedule_,
         "selection": None if model.selection_ is None else model.selection_.to_dict(),
+        "half_width": model.half_width_,
+        "window": None if model.window_ is None else model.window_.to_dict(),
         # the versions it was trained with (mindmeld_lfd.provenance); None for a model fitted before they were kept
         "software": model.software_,
     }
@@ -82,6 +85,10 @@ def load_model(cls, directory):
         model.schedule_ = meta.get("schedule")  # None: saved before the schedule was derived from the data
         selection = meta.get("selection")
         model.selection_ = None if selection is None else CouplingSelection.from_dict(selection)
+        # the window the network has: the config's, or what "auto" chose (kept beside it since "auto" existed)
+        model.half_width_ = int(meta.get("half_width", config.half_width))
+        window = meta.get("window")
+        model.window_ = None if window is None else WindowChoice.from_dict(window)
         h = meta["history"]
         model.history_ = TrainingHistory(
             h["epochs"],
@@ -95,7 +102,7 @@ def load_model(cls, directory):
         what = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
         raise ModelError(f"{config_path}: unreadable model config ({what}); write the model again with train") from None
     try:
-        shape = config.network_shape(model.k_, len(model.state_columns_), model.coupling_)
+        shape = config.network_shape(model.k_, len(model.state_columns_), model.coupling_, model.half_width_)
     except MindMeldError as exc:
         raise ModelError(f"{config_path}: unreadable model config ({exc}); write the model again with train") from None
     network = MeldNetwork(shape, len(model.participants_))
