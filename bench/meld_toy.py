@@ -70,6 +70,7 @@ def toy_run(seed: int, options: dict | None = None) -> dict:
         "seed": seed,
         "options": "toy options" if options is None else "defaults" if not options else str(options),
         "coupling": model.coupling_,
+        "half_width": model.half_width_,
         "selection": None if model.selection_ is None else model.selection_.describe(),
         "seconds": seconds,
         "cpu": cpu,
@@ -86,7 +87,9 @@ def toy_run(seed: int, options: dict | None = None) -> dict:
 
 def _toy_rows(runs: list[dict], what: str) -> list[str]:
     lines = [
-        f"| mindmeld-lfd ({what}, training seed {r['seed']}; {r['coupling']} coupling) | {r['mae']:.3f} | "
+        f"| mindmeld-lfd ({what}, training seed {r['seed']}; {r['coupling']} coupling"
+        + (f", half-width {r['half_width']}" if "half_width" in r else "")  # runs before it was kept lack it
+        + f") | {r['mae']:.3f} | "
         f"{r['percent_better']:.3f} | {r['epochs']} (best {r['best_epoch']}) | {r['seconds']:.1f} s | {r['cpu']:.1f} s |"
         for r in runs
     ]
