@@ -54,9 +54,37 @@ def test_a_stretch_without_truth_leaves_the_other_pairs_to_correlate():
     frame = shifted_frame({"p_late4": 4}, tasks=1)
     truth = frame["truth_0"].to_numpy().copy()
     truth[20:35] = np.nan
-    correlations = lag_correlations(frame[["label_0"]].to_numpy(), truth[:, None], np.zeros(len(frame), int), LARGEST)
+    correlations, pairs = lag_correlations(
+        frame[["label_0"]].to_numpy(), truth[:, None], np.zeros(len(frame), int), LARGEST
+    )
+    assert pairs[0, LARGEST + 4] == len(frame) - 4 - 15  # the 15 steps without truth pair with nothing
     assert np.isfinite(correlations).all() and int(np.argmax(correlations[0])) - LARGEST == 4
     assert correlations[0, LARGEST + 4] > 0.95
+
+
+def test_pairs_never_straddle_two_tasks():
+    # tasks of 4 steps: no pair 5 steps apart lies inside one task, whatever the neighbouring task holds
+    rng = np.random.default_rng(0)
+    values = rng.normal(size=(40, 1))
+    correlations, pairs = lag_correlations(values, np.roll(values, 5), np.repeat(np.arange(10), 4), LARGEST)
+    assert (pairs[:, LARGEST + 5] == 0).all() and (correlations[:, LARGEST + 5] == 0).all()
+    assert (pairs[:, LARGEST + 3] == 0).all()  # 1 pair per task at lag 3: under 3, so none counted
+    assert (pairs[:, LARGEST + 1] == 3).all()
+
+
+def test_people_with_constant_or_opposite_labels_have_no_lag_and_do_not_widen_the_window():
+    frame = shifted_frame({"p_late1": 1}, tasks=2)
+    frame[["label_0", "truth_0"]] *= 300  # wheel degrees
+    still = frame.assign(participant="p_still", label_0=3.7)  # never moves the wheel: rounding is all its spread
+    opposite = frame.assign(participant="p_opposite", label_0=-frame["truth_0"])  # no shift correlates positively
+    people = from_frame(pd.concat([frame, still, opposite], ignore_index=True), "still.csv")
+    assert person_lags(people) == {"p_late1": 1, "p_opposite": 0, "p_still": 0}
+    assert choose_half_width(people).half_width == 3
+
+
+def test_a_data_set_shorter_than_the_lags_searched_still_gets_a_window():
+    tiny = from_frame(shifted_frame({"p_late1": 1}, tasks=1, steps=5, noise=0.0), "tiny.csv")
+    assert len(tiny.table) < LARGEST and choose_half_width(tiny).half_width <= LARGEST
 
 
 def test_a_task_without_truth_is_left_out_of_the_lag():
@@ -90,7 +118,6 @@ def test_auto_fits_the_very_model_of_the_half_width_it_chose(toy_kind, tmp_path)
     auto, explicit = fit(toy_kind, "auto"), fit(toy_kind, 5)
     assert auto.half_width_ == 5 and auto.window_ == WindowChoice(3, "p_early_0.6", 5)
     assert explicit.half_width_ == 5 and explicit.window_ is None
-    assert auto.network_.encoder.lstm.input_size == explicit.network_.encoder.lstm.input_size
     for (name, a), (_, b) in zip(auto.network_.state_dict().items(), explicit.network_.state_dict().items()):
         assert torch.equal(a, b), name
     auto.save(tmp_path / "m")
@@ -114,6 +141,10 @@ def test_a_model_saved_before_auto_reads_its_half_width_from_its_config(toy_kind
 
 
 def test_half_width_takes_auto_or_a_number_of_steps(tmp_path, capsys):
+    assert (
+        MindMeldConfig(half_width=np.int64(5)).half_width == 5
+        and type(MindMeldConfig(half_width=np.int64(5)).half_width) is int
+    )
     for bad in ("eight", -1, 2.5, True):
         with pytest.raises(ConfigError, match="half_width"):
             MindMeldConfig(half_width=bad)

@@ -194,6 +194,8 @@ class MindMeldConfig:
         for name, ok in checks:  # comparisons with NaN are False, so NaN is out of range too
             if not ok:
                 raise ConfigError(f"MindMeldConfig.{name} = {getattr(self, name)!r} is out of range")
+        if self.half_width != "auto":
+            object.__setattr__(self, "half_width", int(self.half_width))  # numpy integers too, for config.json
         for name in ("label_scale", "action_low", "action_high"):
             value = getattr(self, name)
             if value is not None:

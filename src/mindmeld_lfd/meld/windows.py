@@ -85,14 +85,19 @@ def _windows(values: np.ndarray, lengths: np.ndarray, half_width: int) -> tuple[
     return windows * mask[..., None], mask
 
 
+def task_starts(table) -> np.ndarray:
+    """``(N,)`` True at the first row of each (participant, task) of a dataset's table, which is sorted by
+    participant, task, step, so each task is one contiguous run of rows."""
+    key = table["participant"].to_numpy(str).astype(object) + "\x00" + table["task"].to_numpy(str).astype(object)
+    change = np.ones(len(table), dtype=bool)
+    change[1:] = key[1:] != key[:-1]
+    return change
+
+
 def make_windows(dataset: CalibrationDataset, half_width: int, state_columns: list[str] | None = None) -> Windows:
     """Every step of every (participant, task) of ``dataset`` as a centred window of half-width ``Δ``."""
     table = dataset.table
-    group = table["participant"].to_numpy(str).astype(object) + "\x00" + table["task"].to_numpy(str).astype(object)
-    # the table is sorted by participant, task, step: groups are contiguous runs
-    change = np.ones(len(table), dtype=bool)
-    change[1:] = group[1:] != group[:-1]
-    starts = np.flatnonzero(change)
+    starts = np.flatnonzero(task_starts(table))
     lengths = np.diff(np.append(starts, len(table)))
     labels = table[dataset.label_columns].to_numpy(np.float64)
     truth_cols = dataset.truth_columns
