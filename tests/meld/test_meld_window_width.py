@@ -167,7 +167,9 @@ def test_train_prints_the_window_it_chose(tmp_path, capsys):
         capsys.readouterr().out
     )
     assert main([*args[:3], str(tmp_path / "e"), *args[4:], "--half-width", "4"]) == 0
-    assert "window half-width" not in capsys.readouterr().out and MindMeld.load(tmp_path / "e").half_width_ == 4
+    out = capsys.readouterr().out
+    assert "chosen from the lags" not in out and "window half-width 4 steps" in out
+    assert MindMeld.load(tmp_path / "e").half_width_ == 4
 
 
 def test_virtual_people_count_among_the_training_people_whose_lags_the_window_covers():

@@ -187,7 +187,8 @@ def _meld_train(args) -> int:
     if model.selection_ is not None:
         print(model.selection_.describe())
     print(
-        f"trained on {len(model.participants_)} participants (k = {model.k_}, {model.coupling_} coupling, batch "
+        f"trained on {len(model.participants_)} participants (k = {model.k_}, {model.coupling_} coupling, window "
+        f"half-width {model.half_width_} steps, batch "
         f"{model.schedule_['batch_size']}) for {h.epochs} of up to {model.schedule_['max_epochs']} epochs "
         f"(best {h.best_epoch}, {scored}) in {h.seconds:.1f} s; wrote {args.out}"
         f"{' (with coach.json)' if args.semantic else ''}"
