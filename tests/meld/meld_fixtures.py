@@ -17,25 +17,26 @@ def smooth_truth(task: int, steps: int, k: int) -> np.ndarray:
     return np.column_stack(cols)
 
 
+def task_frame(person: str, task: int, labels: np.ndarray, truth: np.ndarray | None) -> pd.DataFrame:
+    """One person's rows of one task, 0.1 s a step: ``labels`` (and ``truth`` unless None) are ``(steps, k)``."""
+    steps = len(labels)
+    frame = pd.DataFrame(
+        {"participant": person, "task": f"task_{task:02d}", "step": np.arange(steps), "time": np.arange(steps) * 0.1}
+    )
+    for i in range(labels.shape[1]):
+        frame[f"label_{i}"] = labels[:, i]
+        if truth is not None:
+            frame[f"truth_{i}"] = truth[:, i]
+    return frame
+
+
 def gain_frame(gains=GAINS, tasks=6, steps=40, k=1, truth=True) -> pd.DataFrame:
     """Participants whose labels are their gain times the optimal label (a pure-gain style)."""
     rows = []
     for person, gain in gains.items():
         for task in range(tasks):
             o = smooth_truth(task, steps, k)
-            frame = pd.DataFrame(
-                {
-                    "participant": person,
-                    "task": f"task_{task:02d}",
-                    "step": np.arange(steps),
-                    "time": np.arange(steps) * 0.1,
-                }
-            )
-            for i in range(k):
-                frame[f"label_{i}"] = gain * o[:, i]
-                if truth:
-                    frame[f"truth_{i}"] = o[:, i]
-            rows.append(frame)
+            rows.append(task_frame(person, task, gain * o, o if truth else None))
     return pd.concat(rows, ignore_index=True)
 
 
@@ -50,20 +51,8 @@ def style_type_frame(tasks=6, steps=40) -> pd.DataFrame:
     }
     for person, (shift, gain) in people.items():
         for task in range(tasks):
-            o = smooth_truth(task, steps, 1)[:, 0]
-            a = gain * o[np.clip(np.arange(steps) + shift, 0, steps - 1)]
-            rows.append(
-                pd.DataFrame(
-                    {
-                        "participant": person,
-                        "task": f"task_{task:02d}",
-                        "step": np.arange(steps),
-                        "time": np.arange(steps) * 0.1,
-                        "label_0": a,
-                        "truth_0": o,
-                    }
-                )
-            )
+            o = smooth_truth(task, steps, 1)
+            rows.append(task_frame(person, task, gain * o[np.clip(np.arange(steps) + shift, 0, steps - 1)], o))
     return pd.concat(rows, ignore_index=True)
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from meld_fixtures import TINY, smooth_truth, style_type_frame
+from meld_fixtures import TINY, smooth_truth, style_type_frame, task_frame
 
 from mindmeld_lfd.cli import main
 from mindmeld_lfd.errors import ConfigError
@@ -27,17 +27,7 @@ def shifted_frame(lags: dict[str, int], tasks=4, steps=80, k=1, noise=0.05, seed
         for task in range(tasks):
             o = smooth_truth(task, steps, k)
             a = gain * o[np.clip(np.arange(steps) - lag, 0, steps - 1)] + noise * rng.standard_normal((steps, k))
-            frame = pd.DataFrame(
-                {
-                    "participant": person,
-                    "task": f"task_{task:02d}",
-                    "step": np.arange(steps),
-                    "time": np.arange(steps) * 0.1,
-                }
-            )
-            for i in range(k):
-                frame[f"label_{i}"], frame[f"truth_{i}"] = a[:, i], o[:, i]
-            rows.append(frame)
+            rows.append(task_frame(person, task, a, o))
     return pd.concat(rows, ignore_index=True)
 
 

@@ -163,7 +163,7 @@ class MindMeld:
             training = with_virtual_people(dataset, cfg, self.action_low_, self.action_high_)
         names = list(training.participants)  # real and virtual, sorted: the rows of the embedding table
         self.window_ = choose_half_width(training) if cfg.half_width == WINDOW_AUTO else None  # virtual people too
-        self.half_width_ = int(cfg.half_width) if self.window_ is None else self.window_.half_width
+        self.half_width_ = cfg.half_width if self.window_ is None else self.window_.half_width
         windows = self._windows(training)
         person = np.searchsorted(np.array(names), windows.participant)
         validation = validation_rows(windows, names, cfg.validation_fraction, rng)
