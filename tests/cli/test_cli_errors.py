@@ -65,3 +65,57 @@ def test_the_version_names_the_numerical_libraries_for_a_bug_report(capsys):
     out = capsys.readouterr().out.strip()
     assert stop.value.code == 0 and out.startswith(f"mindmeld-lfd {__version__} (Python ")
     assert f"numpy {np.__version__}" in out and f"torch {torch.__version__}" in out
+
+
+HEAVY = ("torch", "pandas", "scipy", "sqlalchemy", "matplotlib", "fastapi", "sklearn")
+
+
+def test_help_and_a_usage_mistake_start_without_the_numerical_libraries(tmp_path):
+    """A command whose options need a layer builds them when it is asked for, so `--help` and a mistake in
+    another command cost no torch / pandas import (5-6 s before, 0.5 s after)."""
+    probe = (
+        "import sys\n"
+        "from mindmeld_lfd.cli import main\n"
+        "try:\n"
+        "    main(sys.argv[1:])\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        f"print('loaded:', sorted(m for m in {HEAVY!r} if m in sys.modules))\n"
+    )
+    for argv in (["--help"], ["simulate", "--help"], ["train", "data.parquet", "--epochs", "many"]):
+        proc = subprocess.run([sys.executable, "-c", probe, *argv], capture_output=True, text=True, cwd=tmp_path)
+        assert "loaded: []" in proc.stdout, (argv, proc.stdout[-300:], proc.stderr[-300:])
+    assert "--epochs" in proc.stderr and proc.stderr.count("\n") == 1
+
+
+@pytest.mark.parametrize(
+    ("argv", "option"),
+    [
+        (["simulate", "mindmeld-study", "--help"], "--warm-trainable {all,last_conv,head}"),
+        (["simulate", "reciprocal-study", "--help"], "--learner-step"),
+        (["simulate", "reciprocal-power", "--help"], "--replications"),
+        (["bot", "--help"], "--protocol {mindmeld-calibration,"),
+    ],
+)
+def test_the_commands_built_on_demand_show_their_options(argv, option, capsys):
+    with pytest.raises(SystemExit) as raised:
+        main(argv)
+    assert raised.value.code == 0 and option in capsys.readouterr().out
+
+
+def test_a_command_built_on_demand_parses_its_defaults_from_the_layer():
+    from mindmeld_lfd.cli import build_parser
+    from mindmeld_lfd.study.mindmeld_study import StudyConfig
+
+    args = build_parser().parse_args(["simulate", "mindmeld-study", "--out", "x"])
+    d = StudyConfig()
+    assert (args.iterations, args.meld_epochs, args.policy_epochs, args.warm_trainable) == (
+        d.iterations,
+        d.meld_epochs,
+        d.policy_epochs,
+        d.warm_trainable,
+    )
+    assert args.handler.__name__ == "_simulate_study"
+    with pytest.raises(SystemExit) as raised:
+        build_parser().parse_args(["simulate", "mindmeld-study", "--out", "x", "--warm-trainable", "some"])
+    assert raised.value.code == 2

@@ -6,9 +6,13 @@ import json
 
 
 def add_commands(sub) -> None:
+    sub.add_parser("bot", help="synthetic teachers take part in a running study app, like browsers", build=_options)
+
+
+def _options(p) -> None:
+    """``bot``'s options (added when it is asked for: the protocols' module imports pandas)."""
     from mindmeld_lfd.web.bot import PROTOCOLS
 
-    p = sub.add_parser("bot", help="synthetic teachers take part in a running study app, like browsers")
     p.add_argument("--url", required=True, help="the server, e.g. http://127.0.0.1:8000")
     p.add_argument("--participants", type=int, default=1, help="how many bots (default: 1)")
     p.add_argument("--protocol", default=PROTOCOLS[0], choices=PROTOCOLS, help="what they take part in")

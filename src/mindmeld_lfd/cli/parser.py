@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 
 USAGE_ERROR = 2
 """Exit status of every user mistake (a bad option, file, row or column)."""
@@ -11,7 +12,23 @@ INTERNAL_ERROR = 1
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse, but a usage mistake is one readable line and status 2, no usage dump."""
+    """argparse, but a usage mistake is one readable line and status 2, no usage dump.
+
+    ``build``: a function that adds this parser's arguments, called the first time the parser parses (its ``--help``
+    included). A command whose options read their defaults from a layer (``StudyConfig``, the bots' protocols)
+    passes one, so the layer, and torch or pandas with it, is imported only when that command is asked for:
+    ``mindmeld-lfd --help`` and every other command start without them.
+    """
+
+    def __init__(self, *args, build: Callable[[Parser], None] | None = None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._build = build
+
+    def parse_known_args(self, args=None, namespace=None):
+        build, self._build = self._build, None
+        if build is not None:
+            build(self)
+        return super().parse_known_args(args, namespace)
 
     def error(self, message: str):  # noqa: D401 - argparse API
         self.exit(USAGE_ERROR, f"{self.prog}: error: {message} (see {self.prog} --help)\n")

@@ -90,10 +90,21 @@ def _coach(args) -> int:
 
 
 def add_simulate_commands(simulate) -> None:
-    """``simulate reciprocal-study`` and ``simulate reciprocal-power`` (registered under the ``simulate`` group)."""
-    study = simulate.add_parser(
-        "reciprocal-study", help="simulated Reciprocal MIND MELD study: learning teachers, 3 conditions, rounds"
+    """``simulate reciprocal-study`` and ``simulate reciprocal-power`` (registered under the ``simulate`` group;
+    their options are added when one is asked for: the learners' defaults come from ``teachers/``)."""
+    simulate.add_parser(
+        "reciprocal-study",
+        help="simulated Reciprocal MIND MELD study: learning teachers, 3 conditions, rounds",
+        build=_study_options,
     )
+    simulate.add_parser(
+        "reciprocal-power",
+        help="power of the Reciprocal study's design: the simulated study replicated with new people each time",
+        build=_power_options,
+    )
+
+
+def _study_options(study) -> None:
     _add_study_options(
         study,
         out="study folder: study.db (the study store) and config.json; rerun to resume",
@@ -105,10 +116,8 @@ def add_simulate_commands(simulate) -> None:
     )
     study.set_defaults(handler=_simulate_study)
 
-    power = simulate.add_parser(
-        "reciprocal-power",
-        help="power of the Reciprocal study's design: the simulated study replicated with new people each time",
-    )
+
+def _power_options(power) -> None:
     _add_study_options(
         power,
         out="folder: replications.csv, power.csv, power.md, power.png; rerun to resume",

@@ -8,15 +8,20 @@ from mindmeld_lfd.cli.parser import Parser
 
 
 def add_simulate_command(simulate) -> None:
-    """Register ``simulate mindmeld-study`` under the ``simulate`` group's sub-parsers."""
+    """Register ``simulate mindmeld-study`` under the ``simulate`` group's sub-parsers (its options are added
+    when it is asked for: their defaults are ``StudyConfig``'s, whose module imports torch)."""
+    simulate.add_parser(
+        "mindmeld-study",
+        help="the simulated MIND MELD study: calibration group, MIND MELD, test group x BC/DAgger/MIND MELD-DAgger",
+        build=_simulate_study_options,
+    )
+
+
+def _simulate_study_options(p: Parser) -> None:
     from mindmeld_lfd.lfd.policy import WARM_TRAINABLE
     from mindmeld_lfd.study.mindmeld_study import StudyConfig
 
     d = StudyConfig()
-    p = simulate.add_parser(
-        "mindmeld-study",
-        help="the simulated MIND MELD study: calibration group, MIND MELD, test group x BC/DAgger/MIND MELD-DAgger",
-    )
     p.add_argument("--out", required=True, help="study folder: study.db, config.json, tasks/, meld/, policies/")
     p.add_argument(
         "--participants",
