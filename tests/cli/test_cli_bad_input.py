@@ -233,3 +233,33 @@ def test_style_measures_say_who_was_left_out(tmp_path, capsys):
     captured = capsys.readouterr()
     assert captured.out.splitlines()[0] == "4 participants"
     assert "x_no_truth" in captured.err
+
+
+NEGATIVE_SEEDS = [
+    ["scene", "render", "generated", "--seed", "-1", "--out", "g.png"],
+    ["expert", "check", "--scenes", "1", "--seed", "-1"],
+    ["tasks", "build", "--seed", "-1", "--out", "tasks"],
+    ["simulate", "calibration", "--seed", "-1", "--out", "sim"],
+    ["simulate", "mindmeld-study", "--seed", "-1", "--out", "study"],
+    ["simulate", "reciprocal-study", "--seed", "-1", "--out", "r", "--model", "m", "--tasks", "t"],
+    ["simulate", "reciprocal-power", "--seed", "-1", "--out", "p", "--model", "m", "--tasks", "t"],
+    ["train", "data.csv", "--seed", "-1", "--out", "model"],
+    ["coach", "model", "data.csv", "--seed", "-1"],
+    ["serve", "--task-seed", "-1"],
+    ["serve", "--seed", "-1"],
+    ["bot", "--url", "http://127.0.0.1:1", "--token", "t", "--seed", "-1"],
+    ["demo", "--quick", "--seed", "-1", "--out", "demo"],
+]
+
+
+@pytest.mark.parametrize("argv", NEGATIVE_SEEDS, ids=lambda argv: " ".join(argv[:2]))
+def test_a_negative_seed_is_a_usage_error_before_anything_runs(argv, tmp_path, monkeypatch, capsys):
+    """numpy's generators refuse a negative seed; every command says so in one line (it was an internal error,
+    status 1, after the demo had written its first figures)."""
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as raised:
+        main(argv)
+    err = capsys.readouterr().err.strip()
+    assert raised.value.code == USAGE_ERROR and len(err.splitlines()) == 1
+    assert "seed" in err and "integer >= 0, got -1" in err
+    assert _files(tmp_path) == set()

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+from mindmeld_lfd.cli.parser import seed_argument
+
 
 def add_commands(sub) -> None:
     sub.add_parser("bot", help="synthetic teachers take part in a running study app, like browsers", build=_options)
@@ -17,7 +19,7 @@ def _options(p) -> None:
     p.add_argument("--participants", type=int, default=1, help="how many bots (default: 1)")
     p.add_argument("--protocol", default=PROTOCOLS[0], choices=PROTOCOLS, help="what they take part in")
     p.add_argument("--token", required=True, help="the experimenter token (bots create their own participants)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the synthetic population (default: 0)")
+    p.add_argument("--seed", type=seed_argument, default=0, help="seed of the synthetic population (default: 0)")
     p.add_argument("--tasks", default=None, help="task-set folder (default: build it from the server's task seed)")
     p.add_argument("--cache-dir", default=None, help="label-oracle cache used when building the task set")
     p.add_argument("--reconnect-for", type=float, default=60.0, help="seconds a bot keeps reconnecting (default: 60)")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from mindmeld_lfd.cli.parser import Parser
+from mindmeld_lfd.cli.parser import Parser, seed_argument
 
 
 def add_commands(sub) -> None:
@@ -15,7 +15,7 @@ def add_commands(sub) -> None:
         default=20,
         help="how many generated scenes (difficulty 0.5) besides the named ones (default: 20)",
     )
-    check.add_argument("--seed", type=int, default=0, help="seed of the first generated scene (default: 0)")
+    check.add_argument("--seed", type=seed_argument, default=0, help="seed of the first generated scene (default: 0)")
     check.add_argument(
         "--gain", type=float, default=1.0, help="execute the oracle's command times this (default: 1, exactly)"
     )

@@ -11,6 +11,18 @@ INTERNAL_ERROR = 1
 """Exit status of a bug of ours (the traceback goes to a file, see :func:`mindmeld_lfd.cli.main`)."""
 
 
+def seed_argument(text: str) -> int:
+    """The argparse ``type`` of every ``--seed``: an integer >= 0 (numpy's and torch's generators take no
+    negative seed)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a seed is an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"a seed is an integer >= 0, got {value}")
+    return value
+
+
 class Parser(argparse.ArgumentParser):
     """argparse, but a usage mistake is one readable line and status 2, no usage dump.
 

@@ -4,6 +4,8 @@ replications of it: how often the design finds what the paper found)."""
 
 from __future__ import annotations
 
+from mindmeld_lfd.cli.parser import seed_argument
+
 
 def add_commands(sub) -> None:
     coach = sub.add_parser(
@@ -27,7 +29,7 @@ def add_commands(sub) -> None:
         help="what the message is about (default over_under, the paper's)",
     )
     coach.add_argument("--participants", default=None, help="comma-separated participants (default: all)")
-    coach.add_argument("--seed", type=int, default=0, help="seed of the w* search when fitting (default: 0)")
+    coach.add_argument("--seed", type=seed_argument, default=0, help="seed of the w* search when fitting (default: 0)")
     coach.add_argument("--json", action="store_true", help="print one JSON object per participant (a JSON list)")
     coach.set_defaults(handler=_coach)
 
@@ -145,7 +147,7 @@ def _add_study_options(parser, out: str, seed: str) -> None:
     parser.add_argument("--tasks", required=True, help="task-set folder (mindmeld-lfd tasks build)")
     parser.add_argument("--rounds", type=int, default=4, help="rounds of calibration tasks (default 4)")
     parser.add_argument("--dimensions", choices=("over_under", "delay", "both"), default="over_under")
-    parser.add_argument("--seed", type=int, default=0, help=seed)
+    parser.add_argument("--seed", type=seed_argument, default=0, help=seed)
     parser.add_argument("--jobs", type=int, default=1, help="processes to fan people out over (default 1)")
     _add_learner_options(parser)
 

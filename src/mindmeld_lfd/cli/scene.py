@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from mindmeld_lfd.cli.parser import Parser
+from mindmeld_lfd.cli.parser import Parser, seed_argument
 
 
 def add_commands(sub) -> None:
@@ -13,7 +13,7 @@ def add_commands(sub) -> None:
     render = scene.add_parser("render", help="write a PNG: the scene from above beside the front camera view")
     render.add_argument("name", metavar="NAME", help="a named scene (see `scene list`) or 'generated'")
     render.add_argument("--out", required=True, help="PNG file to write")
-    render.add_argument("--seed", type=int, default=None, help="seed of the generated scene (NAME=generated)")
+    render.add_argument("--seed", type=seed_argument, default=None, help="seed of the generated scene (NAME=generated)")
     render.add_argument(
         "--difficulty",
         type=float,

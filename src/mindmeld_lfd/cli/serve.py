@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+from mindmeld_lfd.cli.parser import seed_argument
+
 
 def add_commands(sub) -> None:
     p = sub.add_parser("serve", help="run the study app (browser client, participant sockets, experimenter API)")
@@ -17,8 +19,8 @@ def add_commands(sub) -> None:
         "--time-scale", type=float, default=1.0, help="simulated seconds per wall second; != 1 is lock-step (bots)"
     )
     p.add_argument("--tasks", default=None, help="task-set folder (tasks build); default: build it from --task-seed")
-    p.add_argument("--task-seed", type=int, default=0, help="seed of the calibration task set (default: 0)")
-    p.add_argument("--seed", type=int, default=0, help="the study's seed (default: 0)")
+    p.add_argument("--task-seed", type=seed_argument, default=0, help="seed of the calibration task set (default: 0)")
+    p.add_argument("--seed", type=seed_argument, default=0, help="the study's seed (default: 0)")
     p.add_argument(
         "--study", default="mindmeld-calibration", help="study name in the store (default: the protocol's name)"
     )

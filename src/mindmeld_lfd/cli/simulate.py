@@ -3,7 +3,7 @@ the simulated MIND MELD study (``simulate mindmeld-study``, in :mod:`mindmeld_lf
 
 from __future__ import annotations
 
-from mindmeld_lfd.cli.parser import Parser
+from mindmeld_lfd.cli.parser import Parser, seed_argument
 
 
 def add_commands(sub) -> None:
@@ -13,7 +13,9 @@ def add_commands(sub) -> None:
         "calibration", help="a population labels the calibration tasks (dataset + true styles)"
     )
     calibration.add_argument("--participants", type=int, default=76, help="number of people (default: 76)")
-    calibration.add_argument("--seed", type=int, default=0, help="seed of the styles and the noise (default: 0)")
+    calibration.add_argument(
+        "--seed", type=seed_argument, default=0, help="seed of the styles and the noise (default: 0)"
+    )
     calibration.add_argument(
         "--out",
         required=True,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from mindmeld_lfd.cli.parser import Parser
+from mindmeld_lfd.cli.parser import Parser, seed_argument
 
 
 def add_simulate_command(simulate) -> None:
@@ -34,7 +34,7 @@ def _simulate_study_options(p: Parser) -> None:
     p.add_argument(
         "--backend", choices=("local", "ray"), default="local", help="local processes or Ray (the [ray] extra)"
     )
-    p.add_argument("--seed", type=int, default=d.seed, help="study seed (default: 0)")
+    p.add_argument("--seed", type=seed_argument, default=d.seed, help="study seed (default: 0)")
     p.add_argument("--teacher-factory", default=None, help="FILE.py:NAME, NAME(participant_id, seed) -> Teacher")
     p.add_argument(
         "--policy-epochs",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from mindmeld_lfd.cli.parser import Parser
+from mindmeld_lfd.cli.parser import Parser, seed_argument
 
 
 def add_commands(sub) -> None:
@@ -12,7 +12,7 @@ def add_commands(sub) -> None:
     tasks = p.add_subparsers(dest="tasks_command", metavar="TASKS_COMMAND", parser_class=Parser, required=True)
     build = tasks.add_parser("build", help="generate the 16 calibration rollouts and their optimal labels")
     build.add_argument("--out", default="runs/tasks", help="task-set folder to write (default: runs/tasks)")
-    build.add_argument("--seed", type=int, default=0, help="seed of the rollout perturbations (default: 0)")
+    build.add_argument("--seed", type=seed_argument, default=0, help="seed of the rollout perturbations (default: 0)")
     build.add_argument(
         "--cache-dir",
         default=None,
