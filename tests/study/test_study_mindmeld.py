@@ -388,3 +388,23 @@ def test_a_bad_warm_trainable_is_one_line_and_status_2(tmp_path, capsys):
     assert stop.value.code == 2
     err = capsys.readouterr().err
     assert "--warm-trainable" in err and "last_conv" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    ("options", "says"),
+    [
+        (["--iterations", "0"], "--iterations must be an integer >= 1, got 0"),
+        (["--policy-epochs", "0"], "--policy-epochs must be an integer >= 1, got 0"),
+        (["--meld-epochs", "0"], "--meld-epochs must be an integer >= 1, got 0"),
+        (["--policy-min-updates", "-1"], "--policy-min-updates must be an integer >= 0, got -1"),
+        (["--time-limit", "-5"], "--time-limit must be > 0 seconds"),
+    ],
+)
+def test_a_study_option_out_of_range_is_named_as_the_option_and_nothing_is_written(options, says, tmp_path, capsys):
+    """A study with no iteration ran "complete" with no evaluation to report (it was accepted); each refusal
+    names the option the user typed, not StudyConfig's field."""
+    out = tmp_path / "o"
+    assert main(["simulate", "mindmeld-study", "--out", str(out), *options]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and says in err and "StudyConfig" not in err
+    assert not out.exists()

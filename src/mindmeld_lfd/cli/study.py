@@ -116,6 +116,14 @@ def _participants(text: str) -> tuple[int, int]:
     return values[0], values[1]
 
 
+def _option_names(message: str) -> str:
+    """``StudyConfig.time_limit`` -> ``--time-limit`` (and both group sizes -> ``--participants``) in a message."""
+    import re
+
+    message = re.sub(r"StudyConfig\.(calibration|test)_participants", "--participants", message)
+    return re.sub(r"StudyConfig\.(\w+)", lambda m: "--" + m.group(1).replace("_", "-"), message)
+
+
 def _simulate_study(args) -> int:
     import time
 
@@ -128,22 +136,25 @@ def _simulate_study(args) -> int:
     if args.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
     get_scene(args.scene)  # an unknown scene fails here, naming the known ones
-    config = StudyConfig(
-        calibration_participants=calibration,
-        test_participants=test,
-        iterations=args.iterations,
-        scene=args.scene,
-        seed=args.seed,
-        teacher_factory=args.teacher_factory,
-        policy_epochs=args.policy_epochs,
-        policy_min_updates=args.policy_min_updates,
-        meld_epochs=args.meld_epochs,
-        time_limit=args.time_limit,
-        correction_gate=args.correction_gate,
-        censored_corrections=args.censored_corrections,
-        oracle_dagger=not args.no_oracle_dagger,
-        warm_trainable=args.warm_trainable,
-    )
+    try:
+        config = StudyConfig(
+            calibration_participants=calibration,
+            test_participants=test,
+            iterations=args.iterations,
+            scene=args.scene,
+            seed=args.seed,
+            teacher_factory=args.teacher_factory,
+            policy_epochs=args.policy_epochs,
+            policy_min_updates=args.policy_min_updates,
+            meld_epochs=args.meld_epochs,
+            time_limit=args.time_limit,
+            correction_gate=args.correction_gate,
+            censored_corrections=args.censored_corrections,
+            oracle_dagger=not args.no_oracle_dagger,
+            warm_trainable=args.warm_trainable,
+        )
+    except ConfigError as error:  # StudyConfig names its field; the user typed the option
+        raise ConfigError(_option_names(str(error))) from None
     started = time.perf_counter()
     status = run_study(
         args.out,

@@ -111,14 +111,17 @@ class StudyConfig:
         for name in ("calibration_participants", "test_participants"):
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
                 raise ConfigError(f"StudyConfig.{name} must be an integer >= 1, got {getattr(self, name)!r}")
-        for name in ("iterations", "policy_epochs", "policy_min_updates", "meld_epochs", "seed", "task_seed"):
+        for name in ("policy_min_updates", "seed", "task_seed"):
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 0):
                 raise ConfigError(f"StudyConfig.{name} must be an integer >= 0, got {getattr(self, name)!r}")
-        if self.meld_epochs < 1:
-            raise ConfigError(f"StudyConfig.meld_epochs must be >= 1, got {self.meld_epochs}")
+        for name in ("iterations", "policy_epochs", "meld_epochs"):  # no iteration: no policy is ever evaluated
+            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
+                raise ConfigError(f"StudyConfig.{name} must be an integer >= 1, got {getattr(self, name)!r}")
         PolicyConfig(warm_trainable=self.warm_trainable)  # a bad value fails here, naming the field
         if self.time_limit is not None and not self.time_limit > 0:
-            raise ConfigError(f"StudyConfig.time_limit must be > 0 seconds or None, got {self.time_limit!r}")
+            raise ConfigError(
+                f"StudyConfig.time_limit must be > 0 seconds (None: the scene's), got {self.time_limit!r}"
+            )
 
     def to_dict(self) -> dict:
         return {"protocol": PROTOCOL, **asdict(self)}
