@@ -408,3 +408,16 @@ def test_a_study_option_out_of_range_is_named_as_the_option_and_nothing_is_writt
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and says in err and "StudyConfig" not in err
     assert not out.exists()
+
+
+def test_summary_of_a_store_holding_only_a_reciprocal_study_says_so(tmp_path, capsys):
+    """It printed an empty bc / dagger / mindmeld / oracle table and exit status 0."""
+    from mindmeld_lfd.store import StudyRecord
+
+    with StudyStore.create(tmp_path / "study.db") as store:
+        store.add_study(StudyRecord("reciprocal-study", "reciprocal", {}, 0))
+    before = (tmp_path / "study.db").read_bytes()
+    assert main(["study", "summary", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "'reciprocal-study'" in err and "is a reciprocal study" in err
+    assert "mindmeld-lfd report" in err and (tmp_path / "study.db").read_bytes() == before

@@ -212,10 +212,17 @@ def _status(args) -> int:
 
 def _summary(args) -> int:
     from mindmeld_lfd.analysis.study import choose_study
+    from mindmeld_lfd.errors import AnalysisError
     from mindmeld_lfd.study.summary import condition_summary
 
     with _open(args) as store:
         name = choose_study(store, args.study)
+        kind = store.study(name).kind
+        if kind != "mindmeld":  # its table would be empty rows of conditions the study never had
+            raise AnalysisError(
+                f"study {name!r} of {store.url} is a {kind} study; `study summary` reads a MIND MELD study's "
+                "conditions (`mindmeld-lfd report DIR` reads every kind)"
+            )
         with store.snapshot():
             summary = condition_summary(store.trials(name, kind="evaluation"), store.participants(name))
             summary["costs"] = _costs(store, name, args.dir)
