@@ -33,7 +33,7 @@ from mindmeld_lfd.study.demo_study import DemoStudy
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """What ``mindmeld-lfd demo`` runs. ``quick`` is the one-minute first look."""
+    """What ``mindmeld-lfd demo`` runs. ``quick`` is the short first look (16 + 8 teachers, 25 epochs)."""
 
     seed: int = 0
     calibration_participants: int = 76
@@ -139,7 +139,7 @@ def run_demo(config: DemoConfig, out_dir="runs/demo", cache_dir=None) -> dict:
     drive = _scripted_drive(config, out)
     timings["sim"] = time.perf_counter() - started
 
-    _say("[2/6] tasks: 16 calibration rollouts with RRT* + MPC optimal labels (cached after the first run)")
+    _say("[2/6] tasks: 16 calibration rollouts, optimal labels from the label oracle (cached after the first run)")
     t = time.perf_counter()
     task_set = build_task_set(CalibrationConfig(seed=config.seed), cache_dir=cache_dir)
     write_task_set(task_set, out / "tasks")

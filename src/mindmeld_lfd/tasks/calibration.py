@@ -3,8 +3,8 @@
 MIND MELD (Sec. V-B) learns a teacher's style from *calibration tasks*: pre-recorded
 robot rollouts, "representative of successful and unsuccessful trajectories", that a
 person watches and corrects, and for which the optimal label ``o_t`` is known at
-every step (RRT* and an MPC controller along its path; here
-:class:`mindmeld_lfd.expert.oracle.LabelOracle`). The first four are practice tasks,
+every step (the paper: RRT* and an MPC controller along its path; here
+:class:`mindmeld_lfd.expert.oracle.LabelOracle`, a cost-to-go field and a receding-horizon MPC). The first four are practice tasks,
 not used to train MIND MELD (Sec. V-E).
 
 The robot of each rollout is a scripted driver (:mod:`mindmeld_lfd.tasks.robot`):
