@@ -112,12 +112,17 @@ def test_a_study_or_participant_is_not_redefined(store):
 def test_targets_that_are_not_a_store(tmp_path):
     text = tmp_path / "notes.db"
     text.write_text("these are my notes, not a database\n")
-    with pytest.raises(StoreError, match=r"notes.db is not a SQLite database \(it starts with b'these ar'\)"):
+    with pytest.raises(
+        StoreError, match=r"notes.db is not a SQLite database \(it starts with b'these ar'\)"
+    ) as refused:
         StudyStore.open(text)
+    assert "new path" not in str(refused.value)  # opening never creates: no such advice
+    with pytest.raises(StoreError, match="give the study.db a study wrote, or a new path to create one"):
+        StudyStore.create(text)
     assert text.read_text() == "these are my notes, not a database\n"  # untouched
     with pytest.raises(StoreError, match="is a folder; give the database file inside it, e.g. .*study.db"):
         StudyStore.open(tmp_path)
-    with pytest.raises(StoreError, match="no study database at .*missing.db; StudyStore.create"):
+    with pytest.raises(StoreError, match="no study database at .*missing.db; a study run or `mindmeld-lfd serve"):
         StudyStore.open(tmp_path / "missing.db")
     assert not (tmp_path / "missing.db").exists()
     with pytest.raises(StoreError, match="unknown database dialect 'mongodb' in 'mongodb://me:\\*\\*\\*@host/db'"):

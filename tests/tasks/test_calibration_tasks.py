@@ -314,6 +314,9 @@ def _copy(task_dir, tmp_path):
 def test_load_refuses_missing_folder_and_index(tmp_path):
     with pytest.raises(DatasetError, match="no such folder"):
         load_task_set(tmp_path / "nothing")
+    (tmp_path / "tasks.parquet").write_text("a file")
+    with pytest.raises(DatasetError, match="tasks.parquet: a file, not a task-set folder"):
+        load_task_set(tmp_path / "tasks.parquet")
     with pytest.raises(DatasetError, match=r"tasks\.json: missing"):
         load_task_set(tmp_path)
 

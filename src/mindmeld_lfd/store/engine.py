@@ -77,15 +77,18 @@ def _check_sqlite_file(url: URL, *, create: bool) -> None:
         raise StoreError(f"{path} is a folder; give the database file inside it, e.g. {path / 'study.db'}")
     if not path.exists():
         if not create:
-            raise StoreError(f"no study database at {path}; StudyStore.create({str(path)!r}) makes a new one")
+            raise StoreError(
+                f"no study database at {path}; a study run or `mindmeld-lfd serve --db` writes one "
+                "(from Python: StudyStore.create)"
+            )
         path.parent.mkdir(parents=True, exist_ok=True)
         return
     with open(path, "rb") as file:
         header = file.read(len(_SQLITE_HEADER))
     if header and header != _SQLITE_HEADER:
         raise StoreError(
-            f"{path} is not a SQLite database (it starts with {header[:8]!r}); give the study.db a study wrote, "
-            "or a new path to create one"
+            f"{path} is not a SQLite database (it starts with {header[:8]!r}); give the study.db a study wrote"
+            + (", or a new path to create one" if create else "")
         )
 
 

@@ -205,7 +205,8 @@ def load_task_set(directory) -> CalibrationTaskSet:
     directory = Path(directory)
     hint = "build one with `mindmeld-lfd tasks build --out DIR`"
     if not directory.is_dir():
-        raise DatasetError(f"{directory}: no such folder; {hint}")
+        what = "a file, not a task-set folder" if directory.exists() else "no such folder"
+        raise DatasetError(f"{directory}: {what}; {hint}")
     index_path = directory / INDEX_FILE
     if not index_path.is_file():
         raise DatasetError(f"{index_path}: missing, so {directory} is not a (complete) task set; {hint}")
