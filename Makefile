@@ -70,7 +70,7 @@ reproduce: $(STAMP)
 	echo "make reproduce: $$(( $$(date +%s) - start )) s; report in $(REPRODUCE)/report/report.md"
 
 demo-quick: $(STAMP)
-	$(BIN)/mindmeld-lfd demo --quick --out runs/demo
+	$(BIN)/mindmeld-lfd demo --quick --out runs/demo-quick
 
 lint: $(DEV_STAMP)
 	$(BIN)/ruff check .

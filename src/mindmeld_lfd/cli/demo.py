@@ -12,7 +12,11 @@ def add_commands(sub) -> None:
     p.add_argument(
         "--quick", action="store_true", help="a first look: 16 + 8 teachers, 25 epochs (about 3.5 min on 2 cores)"
     )
-    p.add_argument("--cache-dir", default=None, help="oracle cache (default ~/.cache/mindmeld-lfd/oracle)")
+    p.add_argument(
+        "--cache-dir",
+        default=None,
+        help="label-oracle cache (default: $MINDMELD_LFD_CACHE/oracle, else ~/.cache/mindmeld-lfd/oracle)",
+    )
     p.set_defaults(handler=_run_demo)
 
 
