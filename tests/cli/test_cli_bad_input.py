@@ -188,7 +188,7 @@ def test_model_with_corrupt_weights(tmp_path, capsys, model_dir, content):
     copy = _copy_model(model_dir, tmp_path)
     (copy / "weights.pt").write_bytes(content)
     data = _csv(tmp_path, gain_frame(tasks=2, steps=20))
-    run_refused(["embed", str(copy), str(data)], tmp_path, capsys, "weights.pt", "not the weights of this model")
+    run_refused(["embed", str(copy), str(data)], tmp_path, capsys, "weights.pt", "not a PyTorch weights file")
 
 
 def test_model_weights_of_another_shape(tmp_path, capsys, model_dir):
@@ -197,7 +197,7 @@ def test_model_weights_of_another_shape(tmp_path, capsys, model_dir):
     meta["config"]["hidden_size"] = 5
     (copy / "config.json").write_text(json.dumps(meta))
     data = _csv(tmp_path, gain_frame(tasks=2, steps=20))
-    run_refused(["embed", str(copy), str(data)], tmp_path, capsys, "weights.pt", "size mismatch")
+    run_refused(["embed", str(copy), str(data)], tmp_path, capsys, "not the weights of this model", "size mismatch")
 
 
 def test_one_task_per_participant_says_there_was_no_held_out_data(tmp_path, capsys):

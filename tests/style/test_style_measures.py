@@ -240,3 +240,15 @@ def test_a_rollout_the_measure_refuses_is_named_by_file_participant_and_task(rol
     dataset = CalibrationDataset(frame, 1, "made.csv")
     with pytest.raises(DatasetError, match=r"made.csv: participant 'p0', task 't0': dt must be > 0"):
         measure_dataset(dataset)
+
+
+@pytest.mark.parametrize("value", ["nan", "-1"])
+def test_a_label_limit_that_is_no_number_is_named_as_the_option(value, tmp_path, capsys):
+    """NaN slipped past the >= 0 check and came back as StyleMeasureConfig's field name."""
+    from mindmeld_lfd.cli import main
+
+    data = tmp_path / "labels.csv"
+    data.write_text("participant,task,t,label_0,optimal_0\np1,a,0,1.0,1.0\n")
+    assert main(["style", "measure", str(data), "--label-limit", value]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--label-limit must be >= 0" in err and "StyleMeasureConfig" not in err

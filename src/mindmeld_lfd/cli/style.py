@@ -31,7 +31,7 @@ def _style_config(label_limit: float):
     from mindmeld_lfd.errors import ConfigError
     from mindmeld_lfd.style.measures import StyleMeasureConfig
 
-    if label_limit < 0:
+    if not label_limit >= 0:  # NaN too
         raise ConfigError(f"--label-limit must be >= 0 (0: no saturation), got {label_limit:g}")
     return StyleMeasureConfig(label_limit=label_limit or None)
 
@@ -42,7 +42,8 @@ def _style_measure(args) -> int:
     from mindmeld_lfd.style.measures import measure_dataset
     from mindmeld_lfd.tasks.dataset import read_dataset
 
-    measured = measure_dataset(read_dataset(args.data), _style_config(args.label_limit))
+    config = _style_config(args.label_limit)  # the option is checked before the data is read
+    measured = measure_dataset(read_dataset(args.data), config)
     _note_left_out(measured)
     if args.json:
         print(

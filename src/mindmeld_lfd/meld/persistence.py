@@ -108,15 +108,21 @@ def load_model(cls, directory):
     network = MeldNetwork(shape, len(model.participants_))
     try:
         state = torch.load(weights_path, weights_only=True)
-        network.load_state_dict(state)
     except Exception as exc:  # torch raises many kinds for a corrupt, truncated or foreign file
-        reason = " ".join(str(exc).split())[:200]
-        raise ModelError(
-            f"{weights_path}: not the weights of this model ({type(exc).__name__}: {reason}); "
-            f"write the model again with `mindmeld-lfd train`"
-        ) from None
+        raise _weights_error(weights_path, "not a PyTorch weights file (corrupt or truncated?)", exc) from None
+    try:
+        network.load_state_dict(state)
+    except Exception as exc:
+        raise _weights_error(weights_path, "not the weights of this model", exc) from None
     network.eval()
     for q in network.parameters():
         q.requires_grad_(False)
     model.network_ = network
     return model
+
+
+def _weights_error(path: Path, what: str, exc: Exception) -> ModelError:
+    reason = " ".join(str(exc).split())[:200]
+    return ModelError(
+        f"{path}: {what} ({type(exc).__name__}: {reason}); write the model again with `mindmeld-lfd train`"
+    )
