@@ -3,6 +3,7 @@ a traceback file."""
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -119,3 +120,26 @@ def test_a_command_built_on_demand_parses_its_defaults_from_the_layer():
     with pytest.raises(SystemExit) as raised:
         build_parser().parse_args(["simulate", "mindmeld-study", "--out", "x", "--warm-trainable", "some"])
     assert raised.value.code == 2
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["expert", "check", "--scenes", "0"],
+        ["tasks", "build", "--out", "tasks"],
+        ["simulate", "calibration", "--out", "sim"],
+        ["simulate", "mindmeld-study", "--out", "study"],
+        ["demo", "--quick", "--out", "demo"],
+    ],
+    ids=lambda argv: " ".join(argv[:2]),
+)
+def test_a_cache_dir_that_is_a_file_is_refused_before_any_work(argv, tmp_path, monkeypatch, capsys):
+    """`expert check --cache-dir FILE` failed only after driving every scene."""
+    monkeypatch.chdir(tmp_path)
+    Path("notes.txt").write_text("mine")
+    with pytest.raises(SystemExit) as raised:
+        main([*argv, "--cache-dir", "notes.txt"])
+    err = capsys.readouterr().err.strip()
+    assert raised.value.code == USAGE_ERROR and len(err.splitlines()) == 1
+    assert "--cache-dir" in err and "notes.txt is a file, not a folder" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"] and Path("notes.txt").read_text() == "mine"

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from mindmeld_lfd.cli.parser import seed_argument
+from mindmeld_lfd.cli.parser import folder_argument, seed_argument
 
 
 def add_commands(sub) -> None:
@@ -14,6 +14,7 @@ def add_commands(sub) -> None:
     )
     p.add_argument(
         "--cache-dir",
+        type=folder_argument,
         default=None,
         help="label-oracle cache (default: $MINDMELD_LFD_CACHE/oracle, else ~/.cache/mindmeld-lfd/oracle)",
     )

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from mindmeld_lfd.cli.parser import Parser, seed_argument
+from mindmeld_lfd.cli.parser import Parser, folder_argument, seed_argument
 
 
 def add_commands(sub) -> None:
@@ -24,6 +24,7 @@ def add_commands(sub) -> None:
     check.add_argument("--json", action="store_true", help="print the full result as JSON")
     check.add_argument(
         "--cache-dir",
+        type=folder_argument,
         default=None,
         help="label-oracle cache (default: $MINDMELD_LFD_CACHE/oracle or ~/.cache/mindmeld-lfd/oracle)",
     )

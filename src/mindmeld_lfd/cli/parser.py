@@ -23,6 +23,16 @@ def seed_argument(text: str) -> int:
     return value
 
 
+def folder_argument(text: str) -> str:
+    """The argparse ``type`` of a folder the command writes into (``--cache-dir``): refused at once when it is
+    an existing file, before any work whose result would have nowhere to go."""
+    from pathlib import Path
+
+    if Path(text).expanduser().exists() and not Path(text).expanduser().is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a file, not a folder")
+    return text
+
+
 class Parser(argparse.ArgumentParser):
     """argparse, but a usage mistake is one readable line and status 2, no usage dump.
 

@@ -3,7 +3,7 @@ the simulated MIND MELD study (``simulate mindmeld-study``, in :mod:`mindmeld_lf
 
 from __future__ import annotations
 
-from mindmeld_lfd.cli.parser import Parser, seed_argument
+from mindmeld_lfd.cli.parser import Parser, folder_argument, seed_argument
 
 
 def add_commands(sub) -> None:
@@ -24,7 +24,9 @@ def add_commands(sub) -> None:
     calibration.add_argument(
         "--tasks", default=None, help="task-set folder (mindmeld-lfd tasks build); default: build the default set"
     )
-    calibration.add_argument("--cache-dir", default=None, help="label-oracle cache when building the task set")
+    calibration.add_argument(
+        "--cache-dir", type=folder_argument, default=None, help="label-oracle cache when building the task set"
+    )
     calibration.set_defaults(handler=_simulate_calibration)
     from mindmeld_lfd.cli.study import add_simulate_command
 

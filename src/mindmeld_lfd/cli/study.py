@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from mindmeld_lfd.cli.parser import Parser, seed_argument
+from mindmeld_lfd.cli.parser import Parser, folder_argument, seed_argument
 
 
 def add_simulate_command(simulate) -> None:
@@ -76,7 +76,12 @@ def _simulate_study_options(p: Parser) -> None:
         help="leave out oracle-DAgger, the report's upper bound (not a study condition; ~20%% of the CPU time)",
     )
     p.add_argument("--tasks", default=None, help="calibration task-set folder (default: build the default set)")
-    p.add_argument("--cache-dir", default=None, help="label-oracle cache (default: the oracle's own cache folder)")
+    p.add_argument(
+        "--cache-dir",
+        type=folder_argument,
+        default=None,
+        help="label-oracle cache (default: the oracle's own cache folder)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(handler=_simulate_study)
 

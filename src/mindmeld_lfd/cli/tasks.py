@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from mindmeld_lfd.cli.parser import Parser, seed_argument
+from mindmeld_lfd.cli.parser import Parser, folder_argument, seed_argument
 
 
 def add_commands(sub) -> None:
@@ -15,6 +15,7 @@ def add_commands(sub) -> None:
     build.add_argument("--seed", type=seed_argument, default=0, help="seed of the rollout perturbations (default: 0)")
     build.add_argument(
         "--cache-dir",
+        type=folder_argument,
         default=None,
         help="label-oracle cache (default: $MINDMELD_LFD_CACHE/oracle or ~/.cache/mindmeld-lfd/oracle)",
     )
