@@ -263,3 +263,74 @@ def test_a_negative_seed_is_a_usage_error_before_anything_runs(argv, tmp_path, m
     assert raised.value.code == USAGE_ERROR and len(err.splitlines()) == 1
     assert "seed" in err and "integer >= 0, got -1" in err
     assert _files(tmp_path) == set()
+
+
+def test_train_semantic_with_too_few_participants_writes_nothing_and_trains_nothing(tmp_path, capsys, monkeypatch):
+    """The coach's quartiles need 4 calibration participants: `train --semantic` on 3 says so before training (it
+    wrote config.json and weights.pt, then failed on the coach with "need 3+")."""
+    from mindmeld_lfd.meld import MindMeld
+    from mindmeld_lfd.reciprocal.coach import MIN_CALIBRATION_PARTICIPANTS
+
+    assert MIN_CALIBRATION_PARTICIPANTS == 4
+    path = _csv(tmp_path, gain_frame({"a": 0.8, "b": 1.2, "c": 1.6}, tasks=2, steps=20))
+
+    def no_training(*args, **kwargs):
+        raise AssertionError("trained before finding that the coach cannot be fitted")
+
+    monkeypatch.setattr(MindMeld, "fit", no_training)
+    run_refused(
+        ["train", str(path), "--out", str(tmp_path / "ms"), "--epochs", "1", "--semantic", "--quiet"],
+        tmp_path,
+        capsys,
+        str(path),
+        "only 3 participant(s)",
+        "at least 4 participants",
+        "--semantic",
+    )
+
+
+def test_train_semantic_whose_coach_fails_after_training_writes_nothing(tmp_path, capsys):
+    """4 people who all over-correct: the model trains, the over/under boundary cannot be fitted; no model folder."""
+    path = _csv(tmp_path, gain_frame({"a": 1.2, "b": 1.4, "c": 1.6, "d": 1.8}, tasks=2, steps=20))
+    argv = ["train", str(path), "--out", str(tmp_path / "ms"), "--epochs", "1", "--semantic", "--quiet"]
+    argv += ["--style-coupling", "affine_residual", "--half-width", "2"]
+    run_refused(argv, tmp_path, capsys, "fall in one category")
+    assert not (tmp_path / "ms").exists()
+
+
+def test_coach_states_the_same_participant_minimum_as_train(tmp_path, capsys, model_dir):
+    path = _csv(tmp_path, gain_frame({"a": 0.8, "b": 1.2, "c": 1.6}, tasks=2, steps=30))
+    run_refused(
+        ["coach", str(model_dir), str(path), "--calibration", str(path)],
+        tmp_path,
+        capsys,
+        "only 3 participant(s)",
+        "at least 4 participants",
+    )
+
+
+def test_exclude_edges_names_the_limit_of_the_shortest_scored_task(tmp_path, capsys, model_dir):
+    """The suggested --exclude-edges works at once (it named the first too-short task: at most 19, then 14, ...)."""
+    from meld_fixtures import smooth_truth, task_frame
+
+    lengths = {"newcomer": [40, 40, 40, 30], "other": [40, 40, 25, 21]}  # the last two of each are scored
+    frames = []
+    for person, steps in lengths.items():
+        for task, n in enumerate(steps):
+            o = smooth_truth(task, n, 1)
+            frames.append(task_frame(person, task, 1.1 * o, o))
+    path = _csv(tmp_path, pd.concat(frames, ignore_index=True))
+    for too_many in ("5000", "15", "11"):
+        err = run_refused(
+            ["evaluate", str(model_dir), str(path), "--exclude-edges", too_many],
+            tmp_path,
+            capsys,
+            "task 'task_03' of participant 'other' (21 steps)",
+            "shortest scored task",
+            "at most 10)",
+        )
+        assert f"exclude_edges = ({too_many}, {too_many})" in err
+    capsys.readouterr()
+    assert main(["evaluate", str(model_dir), str(path), "--exclude-edges", "10", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["participants"]
+    assert [r["n_scored"] for r in rows] == [(40 - 20) + (30 - 20), (25 - 20) + (21 - 20)]

@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pandas as pd
 import pytest
 from meld_fixtures import TINY, gain_frame
 
@@ -92,3 +93,32 @@ def test_a_model_saved_without_fingerprints_asks_which_rule(named_model, tmp_pat
     with pytest.raises(ModelError, match="saved without fingerprints"):
         evaluate(old, train)
     assert evaluate(old, train, membership="in-sample").participants["in_sample"].all()
+
+
+def test_a_given_embedding_is_used_without_the_training_name_check(named_model, tmp_path, capsys):
+    """Same-name new people with a given embedding are corrected with it; only the others must match or be --new."""
+    model, _ = named_model
+    new = from_frame(gain_frame(NEW_GAINS, tasks=4, steps=30), "new.csv")
+    given = {p: model.embed(new.subset(participants=[p])).w.tolist() for p in new.participants}
+    corrected = correct_dataset(model, new, given)
+    # the same people under names the model never saw, with the same embeddings: no name check at all
+    renamed = new.table.assign(participant="x_" + new.table["participant"])
+    expected = correct_dataset(model, from_frame(renamed, "renamed.csv"), {f"x_{p}": w for p, w in given.items()})
+    np.testing.assert_array_equal(corrected.table["corrected_0"], expected.table["corrected_0"])
+    # and each is what its own w gives: someone else's w gives other labels
+    swapped = correct_dataset(model, new, {**given, "p001": given["p004"]})
+    rows = new.table["participant"].to_numpy() == "p001"
+    assert not np.allclose(swapped.table["corrected_0"][rows], corrected.table["corrected_0"][rows])
+    np.testing.assert_array_equal(swapped.table["corrected_0"][~rows], corrected.table["corrected_0"][~rows])
+
+    # a person without a given embedding is still checked against the training names
+    with pytest.raises(ModelError, match=r"participant 'p002' has the name of a training participant but different"):
+        correct_dataset(model, new, {"p001": given["p001"]})
+
+    model.save(tmp_path / "model")
+    new.table.to_csv(tmp_path / "new.csv", index=False)
+    (tmp_path / "w.json").write_text(json.dumps({p: {"w": w} for p, w in given.items()}))
+    argv = ["correct", str(tmp_path / "model"), str(tmp_path / "new.csv"), "--out", str(tmp_path / "c.csv")]
+    assert main([*argv, "--embeddings", str(tmp_path / "w.json")]) == 0
+    written = pd.read_csv(tmp_path / "c.csv")
+    np.testing.assert_allclose(written["corrected_0"], corrected.table["corrected_0"], rtol=1e-12)

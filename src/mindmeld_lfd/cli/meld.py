@@ -145,6 +145,10 @@ def _meld_train(args) -> int:
     from mindmeld_lfd.tasks.dataset import read_dataset
 
     dataset = read_dataset(args.data)
+    if args.semantic:  # before the slow training: the coach it would end with cannot be fitted
+        from mindmeld_lfd.reciprocal.coach import check_calibration_size
+
+        check_calibration_size(dataset.participants, args.data, "; give more participants or leave out --semantic")
     changes = {"seed": args.seed, "progress": not args.quiet}
     if args.epochs is not None:
         if args.epochs < 1:
@@ -171,11 +175,14 @@ def _meld_train(args) -> int:
 
         changes["semantic_weight"] = SEMANTIC_WEIGHT
     model = MindMeld(MindMeldConfig.preset(args.preset, **changes)).fit(dataset)
-    model.save(args.out)
-    if args.semantic:
+    coach = None
+    if args.semantic:  # fitted before anything is written: a coach that cannot be fitted leaves no model behind
         from mindmeld_lfd.reciprocal.coach import Coach
 
-        Coach(seed=args.seed).fit(model, dataset).save(args.out)
+        coach = Coach(seed=args.seed).fit(model, dataset)
+    model.save(args.out)
+    if coach is not None:
+        coach.save(args.out)
     h = model.history_
     if h.validation == HELD_OUT_TASKS:
         scored = f"held-out L2 {min(h.validation_correction):.4g}"

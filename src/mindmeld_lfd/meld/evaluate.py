@@ -206,22 +206,25 @@ def evaluate(
     windows = make_windows(dataset, model.half_width_, model.state_columns_)
     w_rows = np.zeros((len(windows), model.config.embedding_dim))
     scored = np.zeros(len(windows), dtype=bool)
-    embeddings, info = {}, {}
+    info = {}  # person -> (in sample, tasks used to embed, scored tasks)
+    for person in dataset.participants:
+        if person in trained:
+            info[person] = (True, [], dataset.tasks(person))
+        else:
+            info[person] = (False, *split_tasks(dataset.tasks(person), embed_tasks))
+    _check_edges(windows, {p: score_tasks for p, (_, _, score_tasks) in info.items()}, first, last)
+    embeddings = {}
     for person in dataset.participants:
         rows = windows.participant == person
-        if person in trained:
+        in_sample, used, score_tasks = info[person]
+        if in_sample:
             embedding = model.training_embedding(person)
-            score_tasks = dataset.tasks(person)
-            used = []
         else:
-            used, score_tasks = split_tasks(dataset.tasks(person), embed_tasks)
             part = dataset.subset(participants=[person], tasks=used)
             embedding = model.embed(part) if method == "gradient" else model.embed_amortized(part)
         embeddings[person] = embedding
         w_rows[rows] = embedding.w
         scored |= rows & np.isin(windows.task, score_tasks)
-        info[person] = (person in trained, used, score_tasks)
-        _check_edges(windows, rows, score_tasks, first, last, person)
     scored &= (windows.position >= first) & (windows.position <= windows.length - 1 - last)
     corrected = model.correct_windows(windows, w_rows)
 
@@ -259,16 +262,23 @@ def evaluate(
     )
 
 
-def _check_edges(windows, rows, tasks, first: int, last: int, person: str) -> None:
-    """Every scored task must keep at least one step after leaving out ``first`` + ``last`` edge steps."""
-    for task in tasks:
-        length = int(windows.length[rows & (windows.task == task)][0])
-        if first + last >= length:
-            raise ModelError(
-                f"exclude_edges = ({first}, {last}) leaves no step of task {task!r} of participant {person!r} "
-                f"({length} steps) to score; leave out fewer than {length} steps in all "
-                f"(--exclude-edges at most {(length - 1) // 2})"
-            )
+def _check_edges(windows, score_tasks: dict[str, list[str]], first: int, last: int) -> None:
+    """Every scored task (``score_tasks``: participant -> tasks) must keep at least one step after leaving out
+    ``first`` + ``last`` edge steps; the error names the shortest scored task, the one that limits them."""
+    shortest = None  # (length, participant, task), the first of the shortest in participant and task order
+    for person, tasks in score_tasks.items():
+        rows = windows.participant == person
+        for task in tasks:
+            length = int(windows.length[rows & (windows.task == task)][0])
+            if shortest is None or length < shortest[0]:
+                shortest = (length, person, task)
+    if shortest is not None and first + last >= shortest[0]:
+        length, person, task = shortest
+        raise ModelError(
+            f"exclude_edges = ({first}, {last}) leaves no step of task {task!r} of participant {person!r} "
+            f"({length} steps) to score; it is the shortest scored task, so leave out fewer than {length} steps "
+            f"in all (--exclude-edges at most {(length - 1) // 2})"
+        )
 
 
 def _embedding_vector(model: MindMeld, person, w) -> np.ndarray:
@@ -306,7 +316,9 @@ def correct_dataset(
     dataset = _select_participants(dataset, participants)
     model._check_dataset(dataset, need_truth=False, what="correct")
     embeddings = {str(p): _embedding_vector(model, p, w) for p, w in (embeddings or {}).items()}
-    trained = in_sample_participants(getattr(model, "fingerprints_", None), model.participants_, dataset, membership)
+    # a given embedding wins, so only the others are matched against the training names (and data)
+    others = dataset.subset(participants=[p for p in dataset.participants if p not in embeddings])
+    trained = in_sample_participants(getattr(model, "fingerprints_", None), model.participants_, others, membership)
     windows = make_windows(dataset, model.half_width_, model.state_columns_)
     w_rows = np.zeros((len(windows), model.config.embedding_dim))
     for person in dataset.participants:

@@ -19,11 +19,22 @@ import pandas as pd
 
 from mindmeld_lfd.errors import ConfigError, ModelError
 from mindmeld_lfd.reciprocal.boundaries import DIMENSIONS, SemanticAxes, StyleBoundary, fit_semantic_axes
-from mindmeld_lfd.reciprocal.feedback import Advice, QuartileAdvisor
+from mindmeld_lfd.reciprocal.feedback import MIN_CALIBRATION_PARTICIPANTS, Advice, QuartileAdvisor
 from mindmeld_lfd.reciprocal.perfect import PerfectDemonstrator
 
 COACH_FILE = "coach.json"
 _KIND = "mindmeld-lfd reciprocal coach"
+
+
+def check_calibration_size(participants, source: str, remedy: str = "") -> None:
+    """A :class:`ConfigError` unless ``participants`` holds at least :data:`MIN_CALIBRATION_PARTICIPANTS`
+    (``remedy``: what else the user could do, appended to the message)."""
+    n = len(participants)
+    if n < MIN_CALIBRATION_PARTICIPANTS:
+        raise ConfigError(
+            f"{source}: only {n} participant(s); the coach (the quartiles of Table I) needs the calibration data "
+            f"of at least {MIN_CALIBRATION_PARTICIPANTS} participants{remedy}"
+        )
 
 
 class Coach:
@@ -41,6 +52,7 @@ class Coach:
         self.starts, self.steps, self.C, self.seed = starts, steps, C, seed
 
     def fit(self, model, calibration, styles: pd.DataFrame | None = None) -> Coach:
+        check_calibration_size(calibration.participants, calibration.source)
         perfect = PerfectDemonstrator(self.starts, self.steps, seed=self.seed).fit(model, calibration)
         if styles is None:
             from mindmeld_lfd.style.measures import measure_dataset

@@ -48,12 +48,20 @@ def load_messages() -> dict:
     return json.loads(text)
 
 
+MIN_CALIBRATION_PARTICIPANTS = 4
+"""The fewest calibration participants whose ``epsilon`` make the quartiles of Table I (the boundaries alone
+would do with 3); the coach checks it before anything is trained (``train --semantic``)."""
+
+
 def quartile_edges(calibration_epsilon) -> np.ndarray:
     """The three inner edges (25th, 50th, 75th percentile) of the calibration participants' ``|epsilon|``."""
     values = np.abs(np.asarray(calibration_epsilon, float).reshape(-1))
     values = values[np.isfinite(values)]
-    if len(values) < 4:
-        raise ModelError(f"quartiles need the epsilon of at least 4 calibration participants, got {len(values)}")
+    if len(values) < MIN_CALIBRATION_PARTICIPANTS:
+        raise ModelError(
+            f"quartiles need the epsilon of at least {MIN_CALIBRATION_PARTICIPANTS} calibration participants, "
+            f"got {len(values)}"
+        )
     return np.quantile(values, [0.25, 0.5, 0.75])
 
 
