@@ -125,21 +125,26 @@ def test_a_command_built_on_demand_parses_its_defaults_from_the_layer():
 @pytest.mark.parametrize(
     "argv",
     [
-        ["expert", "check", "--scenes", "0"],
-        ["tasks", "build", "--out", "tasks"],
-        ["simulate", "calibration", "--out", "sim"],
-        ["simulate", "mindmeld-study", "--out", "study"],
-        ["demo", "--quick", "--out", "demo"],
+        ["expert", "check", "--scenes", "0", "--cache-dir"],
+        ["tasks", "build", "--out", "tasks", "--cache-dir"],
+        ["simulate", "calibration", "--out", "sim", "--cache-dir"],
+        ["simulate", "mindmeld-study", "--out", "study", "--cache-dir"],
+        ["demo", "--quick", "--out", "demo", "--cache-dir"],
+        ["tasks", "build", "--out"],
+        ["simulate", "calibration", "--out"],
+        ["simulate", "mindmeld-study", "--out"],
+        ["demo", "--quick", "--out"],
+        ["train", "data.csv", "--out"],
     ],
-    ids=lambda argv: " ".join(argv[:2]),
+    ids=lambda argv: " ".join(argv[:2] + argv[-1:]),
 )
-def test_a_cache_dir_that_is_a_file_is_refused_before_any_work(argv, tmp_path, monkeypatch, capsys):
-    """`expert check --cache-dir FILE` failed only after driving every scene."""
+def test_a_folder_to_write_that_is_a_file_is_refused_before_any_work(argv, tmp_path, monkeypatch, capsys):
+    """`expert check --cache-dir FILE` failed only after driving every scene, `train --out FILE` after training."""
     monkeypatch.chdir(tmp_path)
     Path("notes.txt").write_text("mine")
     with pytest.raises(SystemExit) as raised:
-        main([*argv, "--cache-dir", "notes.txt"])
+        main([*argv, "notes.txt"])
     err = capsys.readouterr().err.strip()
     assert raised.value.code == USAGE_ERROR and len(err.splitlines()) == 1
-    assert "--cache-dir" in err and "notes.txt is a file, not a folder" in err
+    assert argv[-1] in err and "notes.txt is a file, not a folder" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"] and Path("notes.txt").read_text() == "mine"

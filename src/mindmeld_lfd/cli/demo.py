@@ -7,7 +7,7 @@ from mindmeld_lfd.cli.parser import folder_argument, seed_argument
 
 def add_commands(sub) -> None:
     p = sub.add_parser("demo", help="run the whole pipeline on simulated teachers and write a report")
-    p.add_argument("--out", default="runs/demo", help="output folder (default runs/demo)")
+    p.add_argument("--out", type=folder_argument, default="runs/demo", help="output folder (default runs/demo)")
     p.add_argument("--seed", type=seed_argument, default=0, help="seed of every random draw (default 0)")
     p.add_argument(
         "--quick", action="store_true", help="a first look: 16 + 8 teachers, 25 epochs (about 3.5 min on 2 cores)"

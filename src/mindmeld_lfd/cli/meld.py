@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
-from mindmeld_lfd.cli.parser import seed_argument
+from mindmeld_lfd.cli.parser import folder_argument, seed_argument
 
 
 def add_commands(sub) -> None:
     train = sub.add_parser("train", help="MIND MELD: meta-train the networks and embeddings on calibration data")
     train.add_argument("data", help="exchange-format dataset (.parquet/.csv) with truth for every participant")
-    train.add_argument("--out", required=True, help="model folder to write (config.json + weights.pt)")
+    train.add_argument(
+        "--out", required=True, type=folder_argument, help="model folder to write (config.json + weights.pt)"
+    )
     train.add_argument("--seed", type=seed_argument, default=0, help="seed of initialisation and batching (default: 0)")
     train.add_argument(
         "--epochs",

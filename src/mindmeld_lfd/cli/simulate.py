@@ -19,6 +19,7 @@ def add_commands(sub) -> None:
     calibration.add_argument(
         "--out",
         required=True,
+        type=folder_argument,
         help="folder to write calibration.parquet, styles.parquet, config.json and teachers.png into",
     )
     calibration.add_argument(

@@ -22,7 +22,12 @@ def _simulate_study_options(p: Parser) -> None:
     from mindmeld_lfd.study.mindmeld_study import StudyConfig
 
     d = StudyConfig()
-    p.add_argument("--out", required=True, help="study folder: study.db, config.json, tasks/, meld/, policies/")
+    p.add_argument(
+        "--out",
+        required=True,
+        type=folder_argument,
+        help="study folder: study.db, config.json, tasks/, meld/, policies/",
+    )
     p.add_argument(
         "--participants",
         default=f"{d.calibration_participants},{d.test_participants}",

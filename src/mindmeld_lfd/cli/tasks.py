@@ -11,7 +11,9 @@ def add_commands(sub) -> None:
     p = sub.add_parser("tasks", help="the calibration task set: build, show, render")
     tasks = p.add_subparsers(dest="tasks_command", metavar="TASKS_COMMAND", parser_class=Parser, required=True)
     build = tasks.add_parser("build", help="generate the 16 calibration rollouts and their optimal labels")
-    build.add_argument("--out", default="runs/tasks", help="task-set folder to write (default: runs/tasks)")
+    build.add_argument(
+        "--out", type=folder_argument, default="runs/tasks", help="task-set folder to write (default: runs/tasks)"
+    )
     build.add_argument("--seed", type=seed_argument, default=0, help="seed of the rollout perturbations (default: 0)")
     build.add_argument(
         "--cache-dir",
