@@ -334,3 +334,15 @@ def test_exclude_edges_names_the_limit_of_the_shortest_scored_task(tmp_path, cap
     assert main(["evaluate", str(model_dir), str(path), "--exclude-edges", "10", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)["participants"]
     assert [r["n_scored"] for r in rows] == [(40 - 20) + (30 - 20), (25 - 20) + (21 - 20)]
+
+
+@pytest.mark.parametrize(("tasks", "says"), [("5", "need at least 1 task to embed and 1 to score"), ("x,y", "unknown")])
+def test_embed_tasks_that_cannot_be_split_names_the_option(tasks, says, tmp_path, capsys, model_dir):
+    data = _csv(tmp_path, gain_frame(tasks=2, steps=20))
+    run_refused(
+        ["evaluate", str(model_dir), str(data), "--new", "--embed-tasks", tasks],
+        tmp_path,
+        capsys,
+        "--embed-tasks",
+        says,
+    )

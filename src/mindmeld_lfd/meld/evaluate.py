@@ -94,7 +94,7 @@ def split_tasks(tasks: list[str], embed_tasks=None) -> tuple[list[str], list[str
     elif isinstance(embed_tasks, (int, np.integer)):
         if not 1 <= embed_tasks < len(tasks):
             raise ModelError(
-                f"embed_tasks = {embed_tasks}: need at least 1 task to embed and 1 to score, "
+                f"embed_tasks (--embed-tasks) = {embed_tasks}: need at least 1 task to embed and 1 to score, "
                 f"but the participant has {len(tasks)} task(s)"
             )
         chosen = tasks[: int(embed_tasks)]
@@ -102,7 +102,9 @@ def split_tasks(tasks: list[str], embed_tasks=None) -> tuple[list[str], list[str
         chosen = [str(t) for t in embed_tasks]
         unknown = sorted(set(chosen) - set(tasks))
         if unknown:
-            raise ModelError(f"embed_tasks: unknown task(s) {', '.join(unknown)}; known: {', '.join(tasks)}")
+            raise ModelError(
+                f"embed_tasks (--embed-tasks): unknown task(s) {', '.join(unknown)}; known: {', '.join(tasks)}"
+            )
     scored = [t for t in tasks if t not in set(chosen)]
     if not scored:
         raise ModelError(
