@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -313,5 +314,47 @@ def test_learner_options_reach_the_learning_teachers_of_both_commands():
             compliance_low=0.2,
             compliance_high=0.7,
         )
-    with pytest.raises(ConfigError, match="compliance_low <= compliance_high"):
+    with pytest.raises(ConfigError, match="--compliance '0.9,0.1': give LOW,HIGH with 0 <= LOW <= HIGH <= 1"):
         _learners(build_parser().parse_args([*base, "--compliance", "0.9,0.1"]))
+
+
+@pytest.mark.parametrize(
+    ("option", "message"),
+    [
+        (["--participants", "3"], "--participants: each study size must be >= 12 (4 per condition"),
+        (["--participants", "12,3"], "--participants: each study size must be >= 12"),
+        (["--replications", "0"], "--replications must be an integer >= 1, got 0"),
+        (["--rounds", "1"], "--rounds must be >= 2 (feedback happens between rounds), got 1"),
+        (["--alpha", "nan"], "--alpha must be between 0 and 1, got nan"),
+        (["--learner-step", "nan"], "--learner-step must be a finite number >= 0"),
+        (["--delay-step", "inf"], "--delay-step must be a finite number >= 0"),
+    ],
+)
+def test_power_sizes_and_replications_are_refused_before_the_model_is_loaded_or_a_file_written(
+    tmp_path, capsys, option, message
+):
+    out = tmp_path / "pw"
+    args = ["simulate", "reciprocal-power", "--out", str(out), "--tasks", str(tmp_path)]
+    # the model folder does not exist: the option is refused before it is looked at
+    assert main([*args, "--model", str(tmp_path / "no_model"), *option]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not out.exists()
+
+
+def test_run_power_checks_its_inputs_before_writing_the_folder(tmp_path):
+    from mindmeld_lfd.study import reciprocal_power as power
+
+    out = tmp_path / "pw"
+    for replications, sizes, alpha, message in (
+        (0, (12,), 0.05, "--replications must be an integer >= 1, got 0"),
+        (2, (3,), 0.05, "--participants: each study size must be >= 12"),
+        (2, (), 0.05, "--participants: each study size must be >= 12"),
+        (2, (12,), 1.5, "--alpha must be between 0 and 1, got 1.5"),
+    ):
+        with pytest.raises(ConfigError, match=re.escape(message)):
+            power.run_power(out, None, None, TASKS, CONFIG, replications, sizes, alpha=alpha, progress=False)
+        assert not out.exists()  # no config.json or software.json to refuse the corrected rerun
+    with pytest.raises(ConfigError, match="needs a ReciprocalStudyConfig, got dict"):
+        power.run_power(out, None, None, TASKS, CONFIG.to_dict(), 2, (12,), progress=False)
+    assert not out.exists()

@@ -86,3 +86,83 @@ def test_feedback_moves_epsilon_the_way_each_condition_says(styled_model, styled
     assert abs(summary["none"]) < 0.5 * min(summary["cooperative"], -summary["adversarial"])
     assert delta_epsilon_anova(rounds)["p"].iloc[0] < 0.05
     assert tracking_spearman(rounds)["statistic"].iloc[0] > 0.7
+
+
+@pytest.mark.parametrize(
+    ("option", "message"),
+    [
+        (["--learner-step", "nan"], "--learner-step must be a finite number >= 0 (log gain units, e.g. 0.12), got nan"),
+        (["--delay-step", "inf"], "--delay-step must be a finite number >= 0 (seconds, e.g. 0.08), got inf"),
+        (["--learner-step", "-0.1"], "--learner-step must be a finite number >= 0"),
+        (["--compliance", "nan,1"], "--compliance 'nan,1': give LOW,HIGH with 0 <= LOW <= HIGH <= 1"),
+        (["--compliance", "0.9,0.1"], "--compliance '0.9,0.1': give LOW,HIGH with 0 <= LOW <= HIGH <= 1"),
+        (["--participants", "2"], "--participants must be >= 3 (one per condition), got 2"),
+        (["--rounds", "1"], "--rounds must be >= 2 (feedback happens between rounds), got 1"),
+    ],
+)
+def test_study_option_mistakes_name_the_option_before_the_model_is_loaded_and_write_nothing(
+    tmp_path, capsys, option, message
+):
+    from mindmeld_lfd.cli import main
+
+    out = tmp_path / "r"
+    args = ["simulate", "reciprocal-study", "--out", str(out), "--tasks", str(tmp_path), "--rounds", "2"]
+    # the model folder does not exist: the option is refused before it is looked at
+    assert main([*args, "--participants", "3", "--model", str(tmp_path / "no_model"), *option]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0] and len(err[0]) < 160, err
+    assert not out.exists()  # nothing to trip a corrected rerun into the same folder
+
+
+def _coach_stub(spearman=0.9):
+    from types import SimpleNamespace
+
+    return SimpleNamespace(
+        perfect_embedding_=np.zeros(2),
+        predicted_correction_=0.0,
+        axes_=SimpleNamespace(
+            boundaries={"over_under": SimpleNamespace(normal_=np.ones(2))},
+            spearman={"over_under": spearman},
+            signed_spearman={"over_under": spearman},
+        ),
+        labels_from_="dtw",
+        calibration_epsilon_={"over_under": [0.1, -0.2]},
+    )
+
+
+def test_the_runner_refuses_what_it_cannot_store_before_writing_a_file(tmp_path):
+    from dataclasses import replace
+
+    from mindmeld_lfd.study.reciprocal_runner import run_reciprocal_study
+
+    config = ReciprocalStudyConfig(participants=3, rounds=2, population=CLEAN)
+    smuggled = LearnerDistribution()
+    object.__setattr__(smuggled, "log_gain_step_median", float("nan"))  # past the checks, as an older build let it
+    cases = [
+        (
+            replace(config, learners=LearnerDistribution()),
+            _coach_stub(spearman=float("nan")),
+            "coach.boundary_spearman",
+        ),
+        (replace(config, learners=smuggled), _coach_stub(), "config.learners.log_gain_step_median = nan"),
+    ]
+    for run, coach, where in cases:
+        with pytest.raises(ConfigError, match="the study's config is not plain JSON data") as error:
+            run_reciprocal_study(tmp_path / "r", None, coach, TASKS, run)
+        assert where in str(error.value) and len(str(error.value)) < 160
+        assert not (tmp_path / "r").exists()  # no config.json, software.json or study.db
+    with pytest.raises(ConfigError, match="needs a ReciprocalStudyConfig, got dict"):
+        run_reciprocal_study(tmp_path / "r", None, _coach_stub(), TASKS, config.to_dict())
+    assert not (tmp_path / "r").exists()
+
+
+def test_study_config_refuses_non_integers_and_names_what_the_caller_calls_it():
+    from mindmeld_lfd.study.reciprocal_study import check_design
+
+    with pytest.raises(ConfigError, match="participants must be a whole number >= 3, got 3.5"):
+        ReciprocalStudyConfig(participants=3.5)
+    with pytest.raises(ConfigError, match="learners must be a LearnerDistribution, got dict"):
+        ReciprocalStudyConfig(learners={})
+    with pytest.raises(ConfigError, match="^--rounds must be >= 2"):
+        check_design(3, 1, "--participants", "--rounds")
+    check_design(np.int64(3), 2)  # numpy integers are whole numbers

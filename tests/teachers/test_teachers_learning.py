@@ -1,6 +1,7 @@
 """The learning teacher: its style moves as the advice says (the wrong way when the advice is wrong)."""
 
 import math
+from dataclasses import fields
 
 import numpy as np
 import pytest
@@ -89,3 +90,20 @@ def test_distribution_and_bad_input():
         Learner(compliance=1.5)
     with pytest.raises(ConfigError, match="takes Instructions"):
         LearningTeacher(OVER_LATE).hear(["turn less"])
+
+
+@pytest.mark.parametrize("field", [f.name for f in fields(LearnerDistribution)])
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
+def test_learner_distribution_refuses_nan_and_infinity_naming_the_field(field, value):
+    with pytest.raises(ConfigError, match=f"LearnerDistribution.{field} must be a finite number, got {value!r}"):
+        LearnerDistribution(**{field: value})
+
+
+def test_learner_distribution_refuses_negative_steps_noise_and_drift_naming_the_field():
+    for field in ("log_gain_step_median", "delay_step_median", "step_log_sd", "step_noise", "log_gain_drift"):
+        with pytest.raises(ConfigError, match=f"LearnerDistribution.{field} must be >= 0, got -0.1"):
+            LearnerDistribution(**{field: -0.1})
+    with pytest.raises(ConfigError, match=r"0 <= compliance_low <= compliance_high <= 1, got \[0.9, 0.5\]"):
+        LearnerDistribution(compliance_low=0.9, compliance_high=0.5)
+    still = LearnerDistribution(log_gain_step_median=0.0, delay_step_median=0.0, step_log_sd=0.0, delay_drift=0.0)
+    assert still.draw(np.random.default_rng(0)).log_gain_step == 0.0  # zero is a person who never moves

@@ -180,15 +180,26 @@ def _add_learner_options(parser) -> None:
 
 
 def _learners(args):
+    """The learner distribution of ``--learner-step``, ``--delay-step`` and ``--compliance``, each checked here so
+    that a mistake names the option (before the model is loaded or anything is written)."""
+    import math
     from dataclasses import replace
 
     from mindmeld_lfd.errors import ConfigError
     from mindmeld_lfd.teachers.learning import LearnerDistribution
 
+    for option, value, what in (
+        ("--learner-step", args.learner_step, "log gain units, e.g. 0.12"),
+        ("--delay-step", args.delay_step, "seconds, e.g. 0.08"),
+    ):
+        if not (math.isfinite(value) and value >= 0):
+            raise ConfigError(f"{option} must be a finite number >= 0 ({what}), got {value!r}")
     try:
         low, high = (float(v) for v in args.compliance.split(","))
     except ValueError:
         raise ConfigError(f"--compliance {args.compliance!r}: give LOW,HIGH, two numbers in [0, 1]") from None
+    if not 0 <= low <= high <= 1:  # also refuses nan and inf
+        raise ConfigError(f"--compliance {args.compliance!r}: give LOW,HIGH with 0 <= LOW <= HIGH <= 1, e.g. 0.6,1.0")
     return replace(
         LearnerDistribution(),
         log_gain_step_median=args.learner_step,
@@ -237,13 +248,11 @@ def _simulate_study(args) -> int:
     import time
     from pathlib import Path
 
-    from mindmeld_lfd.analysis.reciprocal import delta_epsilon, rounds_frame
-    from mindmeld_lfd.store import StudyStore
-    from mindmeld_lfd.study.reciprocal_runner import STORE_FILE, STUDY, run_reciprocal_study
-    from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig
-    from mindmeld_lfd.tasks.io import load_task_set
+    from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig, check_design
 
     started = time.perf_counter()
+    # the options are checked first, before torch and the analysis layer are imported: a mistake answers at once
+    check_design(args.participants, args.rounds, "--participants", "--rounds")
     config = ReciprocalStudyConfig(
         participants=args.participants,
         rounds=args.rounds,
@@ -251,6 +260,12 @@ def _simulate_study(args) -> int:
         seed=args.seed,
         learners=_learners(args),
     )
+
+    from mindmeld_lfd.analysis.reciprocal import delta_epsilon, rounds_frame
+    from mindmeld_lfd.store import StudyStore
+    from mindmeld_lfd.study.reciprocal_runner import STORE_FILE, STUDY, run_reciprocal_study
+    from mindmeld_lfd.tasks.io import load_task_set
+
     factory = _load_factory(args.teacher_factory) if args.teacher_factory else None
     model, coach = _model_and_coach(args)
     tasks = list(load_task_set(args.tasks).training_tasks)
@@ -282,8 +297,8 @@ def _simulate_power(args) -> int:
     import time
 
     from mindmeld_lfd.errors import ConfigError
-    from mindmeld_lfd.study.reciprocal_power import check_alpha, run_power
-    from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig
+    from mindmeld_lfd.study.reciprocal_power import check_power_inputs, run_power
+    from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig, check_design
     from mindmeld_lfd.tasks.io import load_task_set
 
     started = time.perf_counter()
@@ -291,7 +306,9 @@ def _simulate_power(args) -> int:
         sizes = sorted({int(v) for v in args.participants.split(",")})
     except ValueError:
         raise ConfigError(f"--participants {args.participants!r}: give study sizes like 27 or 27,54") from None
-    check_alpha(args.alpha)  # before the model is loaded: a mistake costs nothing
+    # every option is checked before the model is loaded and anything is written: a mistake costs nothing
+    check_power_inputs(args.replications, sizes, args.alpha)
+    check_design(max(sizes), args.rounds, "--participants", "--rounds")
     config = ReciprocalStudyConfig(
         participants=max(sizes),
         rounds=args.rounds,

@@ -83,6 +83,22 @@ def check_alpha(alpha: float) -> None:
         raise ConfigError(f"--alpha must be between 0 and 1, got {alpha!r}")
 
 
+def check_power_inputs(replications, participants, alpha: float = 0.05) -> list[int]:
+    """Refuse a replication count, study sizes or significance level the power simulation cannot use (named as
+    the command's options); returns the sizes as integers. Cheap: callers run it before loading a model or
+    writing anything."""
+    check_alpha(alpha)
+    if isinstance(replications, bool) or not (isinstance(replications, int) and replications >= 1):
+        raise ConfigError(f"--replications must be an integer >= 1, got {replications!r}")
+    sizes = [int(n) for n in participants]
+    if not sizes or any(n < 3 * MIN_SUBJECTS for n in sizes):
+        raise ConfigError(
+            f"--participants: each study size must be >= {3 * MIN_SUBJECTS} ({MIN_SUBJECTS} per condition, what the "
+            f"round 1 vs last test needs), got {sizes}"
+        )
+    return sizes
+
+
 def replication_tests(rounds: pd.DataFrame, dimensions: str) -> list[dict]:
     """The paper's objective tests on one simulated study's rounds frame: one row per dimension and test of
     :data:`PAPER_FINDINGS` with its ``p`` and ``effect`` (the Friedman tests only when the rounds carry the DTW
@@ -161,14 +177,7 @@ def simulate_power(
     """
     from tqdm.auto import tqdm
 
-    if not (isinstance(replications, int) and replications >= 1):
-        raise ConfigError(f"--replications must be an integer >= 1, got {replications!r}")
-    sizes = [int(n) for n in participants]
-    if not sizes or any(n < 3 * MIN_SUBJECTS for n in sizes):
-        raise ConfigError(
-            f"--participants: each study size must be >= {3 * MIN_SUBJECTS} ({MIN_SUBJECTS} per condition, what the "
-            f"round 1 vs last test needs), got {sizes}"
-        )
+    sizes = check_power_inputs(replications, participants)
     frame = pd.DataFrame(columns=list(REPLICATION_COLUMNS)) if done is None else done.copy()
     finished = set(zip(frame["participants"].astype(int), frame["replication"].astype(int), strict=True))
     todo = [(n, r) for n in sizes for r in range(replications) if (n, r) not in finished]
@@ -244,14 +253,15 @@ def run_power(
     from mindmeld_lfd.reciprocal.figures import plot_power
     from mindmeld_lfd.study.study_folder import write_or_check_config
 
-    check_alpha(alpha)
-    sizes = sorted({int(n) for n in participants})
+    sizes = sorted(set(check_power_inputs(replications, participants, alpha)))  # before anything is written
+    if not isinstance(config, ReciprocalStudyConfig):
+        raise ConfigError(f"the power simulation needs a ReciprocalStudyConfig, got {type(config).__name__}")
     directory = Path(directory)
     if directory.exists() and not directory.is_dir():
         raise ConfigError(f"--out {directory} is a file; give a folder (it is created if missing)")
-    directory.mkdir(parents=True, exist_ok=True)
     stored = {k: v for k, v in config.to_dict().items() if k != "participants"}
     stored = {"protocol": "reciprocal-power", **stored, "model": str(model_dir), "tasks": str(tasks_dir)}
+    directory.mkdir(parents=True, exist_ok=True)
     write_or_check_config(directory, stored, what="power simulation")
     path = directory / "replications.csv"
     done = None

@@ -78,6 +78,30 @@ def study_config(config: ReciprocalStudyConfig, coach, model_dir, tasks_dir, tea
     }
 
 
+def _not_plain_json(value, path: str = "config") -> str | None:
+    """Where ``value`` holds something JSON cannot store exactly (NaN, infinity, a non-JSON type), as
+    ``path.key[index] = value``; None when it is plain JSON data."""
+    if isinstance(value, dict):
+        for key, item in value.items():
+            if not isinstance(key, str):
+                return f"{path} has the key {key!r} (keys must be strings)"
+            where = _not_plain_json(item, f"{path}.{key}")
+            if where is not None:
+                return where
+        return None
+    if isinstance(value, (list, tuple)):
+        for index, item in enumerate(value):
+            where = _not_plain_json(item, f"{path}[{index}]")
+            if where is not None:
+                return where
+        return None
+    if value is None or isinstance(value, (str, bool, int)):
+        return None
+    if isinstance(value, float):
+        return None if math.isfinite(value) else f"{path} = {value!r} (give a finite number)"
+    return f"{path} = {value!r} (a {type(value).__name__}, not a JSON value)"
+
+
 def _number(value):
     value = None if value is None else float(value)
     return None if value is None or not math.isfinite(value) else value
@@ -132,31 +156,37 @@ def run_reciprocal_study(
     """Run (or resume) the study into ``directory``; return the store's status summary at the end."""
     from mindmeld_lfd.store import status_summary
 
+    # Everything is checked before the first file is written: a refused input leaves no folder behind, so the
+    # corrected rerun into the same --out starts afresh instead of meeting a half-written study's config.
     tasks = list(tasks)
     if not tasks:
         raise ConfigError("the study needs at least one calibration task per round")
     if not (isinstance(jobs, int) and jobs >= 1):
         raise ConfigError(f"--jobs must be an integer >= 1, got {jobs!r}")
+    if not isinstance(config, ReciprocalStudyConfig):
+        raise ConfigError(f"the study needs a ReciprocalStudyConfig, got {type(config).__name__}")
     directory = Path(directory)
     if directory.exists() and not directory.is_dir():
         raise ConfigError(f"--out {directory} is a file; give a folder (it is created if missing)")
-    directory.mkdir(parents=True, exist_ok=True)
     stored = study_config(config, coach, model_dir, tasks_dir, teacher_factory_spec)
+    where = _not_plain_json(stored)
+    if where is not None:
+        raise ConfigError(f"the study's config is not plain JSON data: {where}")
+    conditions = assign_conditions(config.participants, config.seed)
+    builtin = teacher_factory is None
+    people = [  # draws every built-in person, so one who cannot be drawn is refused here, not mid-study
+        ParticipantRecord(
+            participant_name(i), "test", (STORE_CONDITIONS[c],), true_style(i, config) if builtin else None
+        )
+        for i, c in enumerate(conditions)
+    ]
+    record = StudyRecord(STUDY, "reciprocal", json.loads(json.dumps(stored)), int(config.seed))
+    directory.mkdir(parents=True, exist_ok=True)
     write_or_check_config(directory, stored, what="reciprocal study")
     store = StudyStore.create(directory / STORE_FILE)
     try:
-        store.add_study(StudyRecord(STUDY, "reciprocal", json.loads(json.dumps(stored)), int(config.seed)))
-        conditions = assign_conditions(config.participants, config.seed)
-        builtin = teacher_factory is None
-        store.add_participants(
-            STUDY,
-            [
-                ParticipantRecord(
-                    participant_name(i), "test", (STORE_CONDITIONS[c],), true_style(i, config) if builtin else None
-                )
-                for i, c in enumerate(conditions)
-            ],
-        )
+        store.add_study(record)
+        store.add_participants(STUDY, people)
         complete = set(store.completed_participants(STUDY))
         todo = [i for i in range(config.participants) if participant_name(i) not in complete]
         args = [(i, model, coach, tasks, config, conditions[i], teacher_factory) for i in todo]

@@ -11,6 +11,7 @@ fan out over processes (joblib) when ``jobs > 1``.
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -18,7 +19,6 @@ import pandas as pd
 
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.reciprocal.feedback import CONDITIONS, DIMENSION_CHOICES
-from mindmeld_lfd.reciprocal.rounds import run_rounds
 from mindmeld_lfd.teachers.learning import LearnerDistribution, LearningTeacher
 from mindmeld_lfd.teachers.style_model import PopulationDistribution
 from mindmeld_lfd.teachers.synthetic import Truth
@@ -39,15 +39,33 @@ class ReciprocalStudyConfig:
     """Also measure DTW over/under and delay each round (Appendix Fig. 3)."""
 
     def __post_init__(self) -> None:
-        if self.participants < len(CONDITIONS):
-            raise ConfigError(f"participants must be >= {len(CONDITIONS)} (one per condition), got {self.participants}")
-        if self.rounds < 2:
-            raise ConfigError(f"rounds must be >= 2 (feedback happens between rounds), got {self.rounds}")
+        check_design(self.participants, self.rounds)
+        if not isinstance(self.population, PopulationDistribution):
+            raise ConfigError(f"population must be a PopulationDistribution, got {type(self.population).__name__}")
+        if not isinstance(self.learners, LearnerDistribution):
+            raise ConfigError(f"learners must be a LearnerDistribution, got {type(self.learners).__name__}")
         if self.dimensions not in DIMENSION_CHOICES:
             raise ConfigError(f"dimensions must be one of {', '.join(DIMENSION_CHOICES)}, got {self.dimensions!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+MIN_ROUNDS = 2
+"""Feedback happens between rounds, so a study has at least two."""
+
+
+def check_design(participants, rounds, participants_name: str = "participants", rounds_name: str = "rounds") -> None:
+    """Refuse fewer people than conditions or fewer than :data:`MIN_ROUNDS` rounds (whole numbers); the names are
+    what the message calls them (the CLI passes its options, ``--participants`` and ``--rounds``)."""
+    for name, value, least, why in (
+        (participants_name, participants, len(CONDITIONS), "one per condition"),
+        (rounds_name, rounds, MIN_ROUNDS, "feedback happens between rounds"),
+    ):
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+            raise ConfigError(f"{name} must be a whole number >= {least}, got {value!r}")
+        if value < least:
+            raise ConfigError(f"{name} must be >= {least} ({why}), got {value}")
 
 
 def assign_conditions(participants: int, seed: int) -> list[str]:
@@ -87,6 +105,8 @@ def task_truth(tasks) -> Truth:
 def run_participant(index: int, model, coach, tasks, config: ReciprocalStudyConfig, condition: str, factory=None):
     """Participant ``index`` through every round in ``condition``
     (:class:`~mindmeld_lfd.reciprocal.rounds.RoundsResult`)."""
+    from mindmeld_lfd.reciprocal.rounds import run_rounds  # torch: imported when a study runs, not to check a config
+
     truth = task_truth(tasks)
     teacher = factory(index, truth) if factory else study_teacher(index, config, truth)
     return run_rounds(

@@ -26,7 +26,8 @@ same whatever else runs.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+import numbers
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -102,13 +103,18 @@ class LearnerDistribution:
     delay_drift: float = 0.01
 
     def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+                raise ConfigError(f"LearnerDistribution.{f.name} must be a finite number, got {value!r}")
         if not 0 <= self.compliance_low <= self.compliance_high <= 1:
             raise ConfigError(
                 f"LearnerDistribution needs 0 <= compliance_low <= compliance_high <= 1, got "
                 f"[{self.compliance_low!r}, {self.compliance_high!r}]"
             )
-        if min(self.log_gain_step_median, self.delay_step_median, self.step_log_sd) < 0:
-            raise ConfigError("LearnerDistribution: step medians and step_log_sd must be >= 0")
+        for f in fields(self):
+            if not f.name.startswith("compliance_") and getattr(self, f.name) < 0:
+                raise ConfigError(f"LearnerDistribution.{f.name} must be >= 0, got {getattr(self, f.name)!r}")
 
     def draw(self, rng: np.random.Generator) -> Learner:
         return Learner(
