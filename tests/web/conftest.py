@@ -1,1 +1,1 @@
-from web_helpers import make_client, task_dir, task_set  # noqa: F401 - fixtures
+from web_helpers import live_server, make_client, task_dir, task_set  # noqa: F401 - fixtures

@@ -7,7 +7,7 @@ import zipfile
 
 import pandas as pd
 import pytest
-from web_helpers import AUTH, create, run_over_socket
+from web_helpers import AUTH, EXPERIMENTER, create, run_over_socket
 
 from mindmeld_lfd.teachers import Population, Truth
 
@@ -175,3 +175,57 @@ def test_malformed_socket_messages_close_with_a_reason_and_write_nothing(make_cl
     store = client.app.state.study.store
     assert len(store.trials("mindmeld-calibration")) == 0
     assert sqlite3.connect(tmp_path / "study.db").execute("PRAGMA integrity_check").fetchone() == ("ok",)
+
+
+def _one_error_line(capsys) -> str:
+    err = capsys.readouterr().err
+    assert err.startswith("mindmeld-lfd: error: ") and err.count("\n") == 1, err
+    return err
+
+
+def test_a_request_the_server_refuses_is_one_line_naming_the_address(live_server, task_dir, capsys, monkeypatch):
+    """``bot`` at a wrong address of a running server (404), and the experimenter API's refusals (409, 404) and
+    failures (500): one readable line each with the address and what the server said; nobody is created."""
+    from mindmeld_lfd.cli import main
+    from mindmeld_lfd.errors import ConfigError, MindMeldError
+    from mindmeld_lfd.web.bot import Experimenter
+
+    url, state = live_server
+    status = main(["bot", "--url", f"{url}/nonexist", "--token", EXPERIMENTER, "--tasks", str(task_dir)])
+    err = _one_error_line(capsys)
+    assert status == 2 and f"GET {url}/nonexist/api/study was refused: 404 Not Found" in err and "--url" in err
+    assert state.store.participants(state.study).empty
+    experimenter = Experimenter(url, EXPERIMENTER)
+    try:
+        with pytest.raises(ConfigError, match=r"POST .*/api/participants was refused: 409 Conflict \(the mindmeld-"):
+            experimenter.create_participants(1, "test")  # the calibration protocol has no test group
+        with pytest.raises(ConfigError, match=r"404 Not Found \(no participant 'p999'"):
+            experimenter.new_link("p999")
+        monkeypatch.setattr(state.protocol, "totals", lambda: 1 / 0)  # a bug of the server's
+        with pytest.raises(MindMeldError, match=r"GET .*/api/participants failed on the server: 500 Internal"):
+            experimenter.progress()
+    finally:
+        experimenter.close()
+    assert state.store.participants(state.study).empty
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        ("--timeout", "-1"),
+        ("--timeout", "nan"),
+        ("--reconnect-for", "-1"),
+        ("--reconnect-for", "inf"),
+        ("--participants", "0"),
+        ("--protocol", "mindmeld-study", "--calibration-participants", "-1"),
+    ],
+)
+def test_bad_bot_options_stop_it_before_it_creates_anyone(live_server, task_dir, options, capsys):
+    from mindmeld_lfd.cli import main
+
+    url, state = live_server
+    status = main(["bot", "--url", url, "--token", EXPERIMENTER, "--tasks", str(task_dir), "--timeout", "60",
+                   *options])  # fmt: skip
+    err = _one_error_line(capsys)
+    assert status == 2 and f"{options[-2]} must be" in err and options[-1] in err
+    assert state.store.participants(state.study).empty

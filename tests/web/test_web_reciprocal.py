@@ -5,7 +5,7 @@ import json
 
 import numpy as np
 import pytest
-from web_helpers import AUTH, run_over_socket
+from web_helpers import AUTH, run_over_socket, serve_in_process
 
 from mindmeld_lfd.analysis.questionnaires import ITEM_FILE_FORMAT, instruments, scale_scores
 from mindmeld_lfd.meld import MindMeld, MindMeldConfig
@@ -147,3 +147,41 @@ def test_bot_runs_the_reciprocal_study_against_a_real_server(task_dir, model_and
         env=environment(), capture_output=True, text=True, timeout=120,
     )  # fmt: skip
     assert missing.returncode == 2 and "needs --meld-model DIR and --coach FILE" in missing.stderr
+
+
+def _refused(monkeypatch, capsys, task_dir, db, model, coach, named, reason) -> None:
+    status, served = serve_in_process(monkeypatch, "--protocol", STUDY, "--meld-model", model, "--coach", coach,
+                                      "--db", db, "--tasks", task_dir)  # fmt: skip
+    err = capsys.readouterr().err
+    assert status == 2 and served == []
+    assert err.startswith("mindmeld-lfd: error: ") and err.count("\n") == 1
+    assert str(named) in err and reason in err
+    assert not db.exists() and not db.parent.exists()
+
+
+def test_serve_refuses_a_bad_meld_model_before_it_makes_a_store(task_dir, tmp_path, monkeypatch, capsys):
+    """A --meld-model that is no model: status 2, one line naming it, no database file (nor its folder) left."""
+    not_a_model = tmp_path / "cal.csv"
+    not_a_model.write_text("participant,task,step,label\np1,c1,0,0.0\n", encoding="utf-8")
+    _refused(monkeypatch, capsys, task_dir, tmp_path / "new" / "study.db", not_a_model, tmp_path / "coach.json",
+             not_a_model, "not a MIND MELD model directory")  # fmt: skip
+
+
+@pytest.mark.slow
+def test_serve_refuses_a_bad_coach_before_it_makes_a_store(task_dir, model_and_coach, tmp_path, monkeypatch, capsys):
+    """A --coach that is no coach file, or one of another embedding space than --meld-model's: status 2, one line
+    naming it, no database left; the model's own coach starts the server."""
+    model_dir, coach_file = model_and_coach
+    db = tmp_path / "new" / "study.db"
+    not_a_coach = tmp_path / "cal.csv"
+    not_a_coach.write_text("participant,task,step,label\np1,c1,0,0.0\n", encoding="utf-8")
+    _refused(monkeypatch, capsys, task_dir, db, model_dir, not_a_coach, not_a_coach, "not valid JSON")
+    data = json.loads(coach_file.read_text(encoding="utf-8"))  # a coach of a 3-dimensional space; the model has 2
+    data["perfect_embedding"] = [*data["perfect_embedding"], 0.0]
+    data["normals"] = {d: [*normal, 0.0] for d, normal in data["normals"].items()}
+    (tmp_path / "coach3.json").write_text(json.dumps(data), encoding="utf-8")
+    _refused(monkeypatch, capsys, task_dir, db, model_dir, tmp_path / "coach3.json", tmp_path / "coach3.json",
+             "fitted in a 3-dimensional embedding space")  # fmt: skip
+    status, served = serve_in_process(monkeypatch, "--protocol", STUDY, "--meld-model", model_dir, "--coach",
+                                      coach_file, "--db", db, "--tasks", task_dir)  # fmt: skip
+    assert status == 0 and len(served) == 1 and db.is_file()

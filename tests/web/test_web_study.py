@@ -5,7 +5,7 @@ import json
 
 import numpy as np
 import pytest
-from web_helpers import AUTH, run_over_socket
+from web_helpers import AUTH, run_over_socket, serve_in_process
 
 from mindmeld_lfd.analysis.questionnaires import scale_scores
 from mindmeld_lfd.study.surveys import SyntheticRespondent, questionnaire
@@ -221,3 +221,35 @@ def test_a_participant_who_declines_is_stopped_and_stays_stopped(make_client, tm
     events = store.events(STUDY)
     assert events["kind"].tolist().count("consent") == 1
     assert store.trials(STUDY).empty and store.surveys(STUDY).empty
+
+
+def test_serve_refuses_a_bad_meld_model_at_start_before_it_makes_a_store(task_dir, tmp_path, monkeypatch, capsys):
+    """A --meld-model that is no model is a usage error at start-up (not after the calibration group has run):
+    status 2, one line naming the file; no new database, and an existing one is left as it was."""
+    from mindmeld_lfd.store import StudyStore
+
+    not_a_model = tmp_path / "cal.csv"
+    not_a_model.write_text("participant,task,step,label\np1,c1,0,0.0\n", encoding="utf-8")
+    db = tmp_path / "new" / "study.db"
+    status, served = serve_in_process(monkeypatch, "--protocol", STUDY, "--meld-model", not_a_model, "--db", db,
+                                      "--tasks", task_dir)  # fmt: skip
+    err = capsys.readouterr().err
+    assert status == 2 and served == []
+    assert err.startswith("mindmeld-lfd: error: ") and err.count("\n") == 1
+    assert f"{not_a_model}: not a MIND MELD model directory" in err
+    assert not db.parent.exists()
+    cases = (
+        (("--protocol", STUDY, "--policy-epochs", 0), "StudyConfig.policy_epochs must be"),  # before the store
+        (("--meld-model", not_a_model), "--meld-model is for --protocol mindmeld-study"),  # with calibration
+    )
+    for options, named in cases:
+        status, served = serve_in_process(monkeypatch, *options, "--db", db, "--tasks", task_dir)
+        err = capsys.readouterr().err
+        assert status == 2 and served == [] and err.count("\n") == 1 and named in err and not db.parent.exists()
+    existing = tmp_path / "old" / "study.db"
+    StudyStore.create(existing).close()
+    before = {p.name: p.read_bytes() for p in existing.parent.iterdir()}
+    status, served = serve_in_process(monkeypatch, "--protocol", STUDY, "--meld-model", tmp_path / "missing",
+                                      "--db", existing, "--tasks", task_dir)  # fmt: skip
+    assert status == 2 and served == [] and "missing: not a MIND MELD model directory" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in existing.parent.iterdir()} == before

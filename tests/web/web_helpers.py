@@ -53,6 +53,47 @@ def make_client(tmp_path, task_set):
         client.__exit__(None, None, None)
 
 
+@pytest.fixture
+def live_server(tmp_path, task_set):
+    """A real uvicorn server in a thread of this process on 127.0.0.1 (the calibration protocol, lock-step at
+    1000x; no process to start): yields (url, AppState). Its start and its stop are waited for at most 30 s."""
+    import threading
+
+    import uvicorn
+
+    config = ServerConfig(db=str(tmp_path / "live.db"), experimenter_token=EXPERIMENTER, time_scale=1000.0,
+                          countdown=0.0)  # fmt: skip
+    app = create_app(config, task_set)
+    port = free_port()
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    end = time.monotonic() + 30.0
+    while not server.started:
+        assert thread.is_alive() and time.monotonic() < end, "the in-process server did not start within 30 s"
+        time.sleep(0.02)
+    try:
+        yield f"http://127.0.0.1:{port}", app.state.study
+    finally:
+        server.should_exit = True
+        thread.join(timeout=30.0)
+
+
+def serve_in_process(monkeypatch, *args) -> tuple[int, list]:
+    """``mindmeld-lfd serve ARGS`` in this process with uvicorn.run replaced (nothing is served, nothing waits):
+    (exit status, the apps it would have served)."""
+    import uvicorn
+
+    from mindmeld_lfd.cli import main
+
+    served = []
+    monkeypatch.setattr(uvicorn, "run", lambda app, **options: served.append(app))
+    status = main(["serve", "--experimenter-token", EXPERIMENTER, "--port", str(free_port()), *map(str, args)])
+    for app in served:
+        app.state.study.store.close()
+    return status, served
+
+
 def create(client, count=1):
     response = client.post("/api/participants", json={"count": count}, headers=AUTH)
     assert response.status_code == 201, response.text

@@ -35,13 +35,18 @@ def _options(p) -> None:
 
 def _bot(args) -> int:
     import asyncio
+    import math
     import time
 
     from mindmeld_lfd.errors import ConfigError
     from mindmeld_lfd.web.bot import Experimenter, bot_teachers, run_bots, scene_oracles
 
+    # every option is checked before a request is sent: a mistake creates no participant on the server
     if not 1 <= args.participants <= 200:
         raise ConfigError(f"--participants must be in 1..200, got {args.participants}")
+    for option, value in (("--timeout", args.timeout), ("--reconnect-for", args.reconnect_for)):
+        if not (math.isfinite(value) and value > 0):
+            raise ConfigError(f"{option} must be a positive, finite number of seconds, got {value}")
     calibrators = args.calibration_participants
     if args.protocol != "mindmeld-study":
         if calibrators:

@@ -67,6 +67,10 @@ def _serve(args) -> int:
 
     if not 0 <= args.port <= 65535:
         raise ConfigError(f"--port must be in 0..65535, got {args.port}")
+    if args.meld_model is not None and args.protocol == "mindmeld-calibration":
+        raise ConfigError("--meld-model is for --protocol mindmeld-study or reciprocal-study")
+    if args.coach is not None and args.protocol != "reciprocal-study":
+        raise ConfigError("--coach is for --protocol reciprocal-study")
     if args.questionnaires is not None:
         load_item_file(args.questionnaires)  # a bad file stops here, before the task set is built
     task_set, task_seed = None, args.task_seed
@@ -121,11 +125,7 @@ def _serve(args) -> int:
         study_options=options,
         questionnaires=args.questionnaires,
     )
-    if args.db and "://" not in args.db:
-        from pathlib import Path
-
-        Path(args.db).parent.mkdir(parents=True, exist_ok=True)
-    app = create_app(config, task_set)
+    app = create_app(config, task_set)  # checks --meld-model / --coach before it makes the store (and its folder)
     warning = placeholder_warning(app.state.study.protocol, app.state.study.item_set)
     if warning:
         print(f"mindmeld-lfd: warning: {warning}", file=sys.stderr, flush=True)

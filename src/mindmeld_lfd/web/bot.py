@@ -18,9 +18,11 @@ from dataclasses import dataclass, field
 
 import httpx
 
-from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.errors import ConfigError, MindMeldError
 from mindmeld_lfd.sim.scene import Scene
 from mindmeld_lfd.teachers.interface import Episode, Observation, Teacher
+
+EXAMPLE_URL = "http://127.0.0.1:8000"
 
 PROTOCOLS = ("mindmeld-calibration", "mindmeld-study", "reciprocal-study")
 """What a bot can take part in."""
@@ -60,40 +62,66 @@ class Experimenter:
             base_url=self.url, headers={"Authorization": f"Bearer {token}"}, timeout=timeout, trust_env=False
         )
 
-    def _get(self, path: str) -> dict:
+    def _request(self, method: str, path: str, expect: tuple[str, ...] = (), **options) -> dict:
+        """The JSON answer of ``method path``; a refused or failed request is one readable error naming the
+        address and what the server said (:class:`~mindmeld_lfd.errors.ConfigError` for a 4xx); ``expect``: the
+        keys the answer must have."""
+        where = f"{method} {self.url}{path}"
         try:
-            response = self.client.get(path)
+            response = self.client.request(method, path, **options)
         except httpx.TransportError as error:
             raise ConfigError(f"no study app answers at {self.url}: {error}") from None
         if response.status_code == 401:
             raise ConfigError(f"{self.url} refused the experimenter token (--token)")
-        response.raise_for_status()
-        return response.json()
+        said = f"{response.status_code} {response.reason_phrase}".strip() + _detail(response)
+        if response.is_redirect:
+            moved = response.headers.get("location", "elsewhere")
+            raise ConfigError(f"{where} redirects to {moved}; give the study app's own address as --url")
+        if response.status_code in (404, 405):
+            raise ConfigError(f"{where} was refused: {said}; is --url the study app's address, e.g. {EXAMPLE_URL}?")
+        if 400 <= response.status_code < 500:
+            raise ConfigError(f"{where} was refused: {said}")
+        if not response.is_success:
+            raise MindMeldError(f"{where} failed on the server: {said} (the server's log says why)")
+        try:
+            answer = response.json()
+        except ValueError:
+            answer = None
+        if not isinstance(answer, dict) or not set(expect) <= set(answer):
+            raise ConfigError(f"{where} did not answer like a study app; is --url its address, e.g. {EXAMPLE_URL}?")
+        return answer
 
     def study(self) -> dict:
-        return self._get("/api/study")
+        return self._request("GET", "/api/study", expect=("study", "protocol", "task_seed", "tasks"))
 
     def progress(self) -> dict:
-        return self._get("/api/participants")
+        return self._request("GET", "/api/participants", expect=("participants",))
 
     def create_participants(self, count: int, group: str | None = None) -> list[dict]:
         body = {"count": count} if group is None else {"count": count, "group": group}
-        response = self.client.post("/api/participants", json=body)
-        if response.status_code == 401:
-            raise ConfigError(f"{self.url} refused the experimenter token (--token)")
-        response.raise_for_status()
-        return response.json()["participants"]
+        return self._request("POST", "/api/participants", expect=("participants",), json=body)["participants"]
 
     def new_link(self, participant: str) -> dict:
         """A new link for ``participant`` (its old token stops working)."""
-        response = self.client.post(
-            f"/api/participants/{participant}/link", content=b"", headers={"Content-Length": "0"}
-        )
-        response.raise_for_status()
-        return response.json()
+        path = f"/api/participants/{participant}/link"
+        return self._request("POST", path, expect=("token",), content=b"", headers={"Content-Length": "0"})
 
     def close(self) -> None:
         self.client.close()
+
+
+def _detail(response: httpx.Response, limit: int = 200) -> str:
+    """`` (what the server said)``: its JSON ``detail``, else the start of its text, on one line; "" if nothing."""
+    try:
+        text = response.json().get("detail", "")
+    except (ValueError, AttributeError):
+        text = response.text
+    text = " ".join(str(text).split())
+    if text.lower() == response.reason_phrase.lower():  # FastAPI's 404: {"detail": "Not Found"}
+        return ""
+    if len(text) > limit:
+        text = text[: limit - 3] + "..."
+    return f" ({text})" if text else ""
 
 
 class BotClient:

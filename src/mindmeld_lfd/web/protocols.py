@@ -102,13 +102,23 @@ class StudyProtocol:
     surveys = (*person_study.PRE_SURVEYS, *person_study.POST_SURVEYS)
 
     def __init__(
-        self, store: StudyStore, study: str, task_set, seed: int, options: StudyOptions, directory: Path, item_set=None
+        self,
+        store: StudyStore,
+        study: str,
+        task_set,
+        seed: int,
+        options: StudyOptions,
+        directory: Path,
+        item_set=None,
+        inputs: ProtocolInputs | None = None,
     ):
         from mindmeld_lfd.expert.oracle import LabelOracle
         from mindmeld_lfd.sim.scene import get_scene
 
+        inputs = inputs or load_inputs(self.name, study, task_set.config.seed, seed, options)
         self.options = options
-        self.config = options.study_config(study, seed, task_set.config.seed)
+        self.config = inputs.study_config
+        self._given = inputs.model
         store.add_study(
             StudyRecord(study, "mindmeld", person_study.study_config_for_store(self.config, task_set), seed)
         )
@@ -170,8 +180,8 @@ class StudyProtocol:
         from mindmeld_lfd.study.calibration_data import calibration_dataset
         from mindmeld_lfd.study.mindmeld_study import meld_config
 
-        if self.options.meld_model is not None:
-            return MindMeld.load(self.options.meld_model)
+        if self._given is not None:  # --meld-model, loaded (and checked) before the server started
+            return self._given
         directory = self.ctx.directory / "meld"
         if (directory / "complete").is_file():
             return MindMeld.load(directory)
@@ -198,15 +208,19 @@ class ReciprocalProtocol:
     groups = ("test",)
     surveys = (*person_study.PRE_SURVEYS, *reciprocal_person.ROUND_SURVEYS, *reciprocal_person.FINAL_SURVEYS)
 
-    def __init__(self, store: StudyStore, study: str, task_set, seed: int, options: StudyOptions, item_set=None):
-        from mindmeld_lfd.meld import MindMeld
-        from mindmeld_lfd.reciprocal.coach import Coach
-
-        if options.meld_model is None or options.coach is None:
-            raise ConfigError("--protocol reciprocal-study needs --meld-model DIR and --coach FILE")
-        model, coach = MindMeld.load(options.meld_model), Coach.load(options.coach)
+    def __init__(
+        self,
+        store: StudyStore,
+        study: str,
+        task_set,
+        seed: int,
+        options: StudyOptions,
+        item_set=None,
+        inputs: ProtocolInputs | None = None,
+    ):
+        inputs = inputs or load_inputs(self.name, study, task_set.config.seed, seed, options)
         self.study_ = reciprocal_person.ReciprocalStudy(
-            store, study, task_set, model, coach, seed, options.rounds, options.dimensions, item_set
+            store, study, task_set, inputs.model, inputs.coach, seed, options.rounds, options.dimensions, item_set
         )
         self.store, self.study, self.seed = store, study, seed
 
@@ -229,13 +243,70 @@ class ReciprocalProtocol:
         self.study_.run(participant, person)
 
 
+@dataclass(frozen=True)
+class ProtocolInputs:
+    """A protocol's settings checked and the files they name loaded (:func:`load_inputs`)."""
+
+    study_config: StudyConfig | None = None
+    """The full study's config (``--protocol mindmeld-study``)."""
+    model: object | None = None
+    """``--meld-model``, loaded."""
+    coach: object | None = None
+    """``--coach``, loaded (Reciprocal)."""
+
+
+def load_inputs(name: str, study: str, task_seed: int, seed: int, options: StudyOptions | None) -> ProtocolInputs:
+    """Check protocol ``name``'s settings and load the files they name (``--meld-model``, ``--coach``).
+
+    Called before the server opens its store and serves anyone: a bad setting or file is a user error
+    (:class:`~mindmeld_lfd.errors.MindMeldError`) that leaves no database behind, not a failure after a
+    calibration group has run."""
+    if name not in PROTOCOLS:
+        raise ConfigError(f"--protocol must be one of {', '.join(PROTOCOLS)}, got {name!r}")
+    if name == calibration.PROTOCOL:
+        return ProtocolInputs()
+    from mindmeld_lfd.meld import MindMeld
+
+    options = options or StudyOptions()
+    if name == person_study.PROTOCOL:
+        config = options.study_config(study, seed, task_seed)
+        model = None if options.meld_model is None else MindMeld.load(options.meld_model)
+        return ProtocolInputs(study_config=config, model=model)
+    from mindmeld_lfd.reciprocal.coach import Coach
+
+    if options.meld_model is None or options.coach is None:
+        raise ConfigError("--protocol reciprocal-study needs --meld-model DIR and --coach FILE")
+    if options.rounds < 2:
+        raise ConfigError(f"--rounds must be >= 2 (feedback comes between rounds), got {options.rounds}")
+    model, coach = MindMeld.load(options.meld_model), Coach.load(options.coach)
+    coach.advisor("cooperative", options.dimensions)  # an unfitted coach or unknown --dimensions fail here
+    size, space = int(model.config.embedding_dim), int(coach.perfect_embedding_.size)
+    if size != space:
+        raise ConfigError(
+            f"--coach {options.coach} was fitted in a {space}-dimensional embedding space, but --meld-model "
+            f"{options.meld_model} has {size}-dimensional embeddings; give the coach fitted on this model"
+        )
+    return ProtocolInputs(model=model, coach=coach)
+
+
 def make_protocol(
-    name: str, store, study, task_set, seed, options: StudyOptions | None, directory: Path, item_set=None
+    name: str,
+    store,
+    study,
+    task_set,
+    seed,
+    options: StudyOptions | None,
+    directory: Path,
+    item_set=None,
+    inputs: ProtocolInputs | None = None,
 ):
+    """Protocol ``name`` over ``store``; ``inputs``: what :func:`load_inputs` gave for the same settings (loaded
+    here when None)."""
     if name == calibration.PROTOCOL:
         return CalibrationProtocol(store, study, task_set, seed)
+    options = options or StudyOptions()
     if name == person_study.PROTOCOL:
-        return StudyProtocol(store, study, task_set, seed, options or StudyOptions(), directory, item_set)
+        return StudyProtocol(store, study, task_set, seed, options, directory, item_set, inputs)
     if name == reciprocal_person.PROTOCOL:
-        return ReciprocalProtocol(store, study, task_set, seed, options or StudyOptions(), item_set)
+        return ReciprocalProtocol(store, study, task_set, seed, options, item_set, inputs)
     raise ConfigError(f"--protocol must be one of {', '.join(PROTOCOLS)}, got {name!r}")

@@ -12,7 +12,7 @@ from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.store import StudyStore
 from mindmeld_lfd.study import calibration
 from mindmeld_lfd.tasks.calibration import CalibrationTaskSet
-from mindmeld_lfd.web.protocols import PROTOCOLS, StudyOptions, make_protocol
+from mindmeld_lfd.web.protocols import PROTOCOLS, StudyOptions, load_inputs, make_protocol
 from mindmeld_lfd.web.session import Close, Pacing, ParticipantSession
 from mindmeld_lfd.web.tokens import TokenRegistry
 
@@ -120,17 +120,27 @@ class AppState:
 
     @classmethod
     def open(cls, config: ServerConfig, task_set: CalibrationTaskSet | None = None) -> AppState:
+        # every setting and file is checked before the store is opened: a mistake leaves no new database behind
+        inputs = load_inputs(config.protocol, config.study, config.task_seed, config.seed, config.study_options)
+        item_set = None if config.questionnaires is None else load_item_file(config.questionnaires)
         if task_set is None:
             from mindmeld_lfd.tasks.calibration import CalibrationConfig, build_task_set
 
             task_set = build_task_set(CalibrationConfig(seed=config.task_seed), cache_dir=config.cache_dir)
         elif task_set.config.seed != config.task_seed:
             raise ConfigError(f"the task set was built with seed {task_set.config.seed}, not {config.task_seed}")
-        item_set = None if config.questionnaires is None else load_item_file(config.questionnaires)
         store = StudyStore.create(config.db)
         directory = Path(config.db).parent if "://" not in config.db else Path.cwd()
         directory = directory / f"{config.study}-files"
         protocol = make_protocol(
-            config.protocol, store, config.study, task_set, config.seed, config.study_options, directory, item_set
+            config.protocol,
+            store,
+            config.study,
+            task_set,
+            config.seed,
+            config.study_options,
+            directory,
+            item_set,
+            inputs,
         )
         return cls(config, store, task_set, TokenRegistry(store, config.study), protocol, item_set)
