@@ -135,6 +135,10 @@ def test_a_command_built_on_demand_parses_its_defaults_from_the_layer():
         ["simulate", "mindmeld-study", "--out"],
         ["demo", "--quick", "--out"],
         ["train", "data.csv", "--out"],
+        ["serve", "--cache-dir"],
+        ["bot", "--url", "http://127.0.0.1:1", "--token", "t", "--cache-dir"],
+        ["simulate", "reciprocal-study", "--model", "m", "--tasks", "t", "--out"],
+        ["simulate", "reciprocal-power", "--model", "m", "--tasks", "t", "--out"],
     ],
     ids=lambda argv: " ".join(argv[:2] + argv[-1:]),
 )

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from mindmeld_lfd.cli.parser import seed_argument
+from mindmeld_lfd.cli.parser import folder_argument, seed_argument
 
 
 def add_commands(sub) -> None:
@@ -21,7 +21,9 @@ def _options(p) -> None:
     p.add_argument("--token", required=True, help="the experimenter token (bots create their own participants)")
     p.add_argument("--seed", type=seed_argument, default=0, help="seed of the synthetic population (default: 0)")
     p.add_argument("--tasks", default=None, help="task-set folder (default: build it from the server's task seed)")
-    p.add_argument("--cache-dir", default=None, help="label-oracle cache used when building the task set")
+    p.add_argument(
+        "--cache-dir", type=folder_argument, default=None, help="label-oracle cache used when building the task set"
+    )
     p.add_argument("--reconnect-for", type=float, default=60.0, help="seconds a bot keeps reconnecting (default: 60)")
     p.add_argument("--timeout", type=float, default=3600.0, help="seconds before the bots give up (default: 3600)")
     p.add_argument(

@@ -4,7 +4,7 @@ replications of it: how often the design finds what the paper found)."""
 
 from __future__ import annotations
 
-from mindmeld_lfd.cli.parser import seed_argument
+from mindmeld_lfd.cli.parser import folder_argument, seed_argument
 
 
 def add_commands(sub) -> None:
@@ -141,7 +141,7 @@ def _power_options(power) -> None:
 def _add_study_options(parser, out: str, seed: str) -> None:
     """What both simulated-study commands take: the folder, the model and its coach, the tasks, the protocol,
     the seed, the processes and the learning teachers."""
-    parser.add_argument("--out", required=True, help=out)
+    parser.add_argument("--out", required=True, type=folder_argument, help=out)
     parser.add_argument("--model", required=True, help="model folder with coach.json (`train --semantic`)")
     parser.add_argument("--calibration", default=None, help="the model's training data, when it has no coach.json")
     parser.add_argument("--tasks", required=True, help="task-set folder (mindmeld-lfd tasks build)")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from mindmeld_lfd.cli.parser import seed_argument
+from mindmeld_lfd.cli.parser import folder_argument, seed_argument
 
 
 def add_commands(sub) -> None:
@@ -25,7 +25,9 @@ def add_commands(sub) -> None:
         "--study", default="mindmeld-calibration", help="study name in the store (default: the protocol's name)"
     )
     p.add_argument("--countdown", type=float, default=3.0, help="seconds of countdown before each trial")
-    p.add_argument("--cache-dir", default=None, help="label-oracle cache used when building the task set")
+    p.add_argument(
+        "--cache-dir", type=folder_argument, default=None, help="label-oracle cache used when building the task set"
+    )
     p.add_argument(
         "--protocol",
         default="mindmeld-calibration",
