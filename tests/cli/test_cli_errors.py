@@ -152,3 +152,23 @@ def test_a_folder_to_write_that_is_a_file_is_refused_before_any_work(argv, tmp_p
     assert raised.value.code == USAGE_ERROR and len(err.splitlines()) == 1
     assert argv[-1] in err and "notes.txt is a file, not a folder" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"] and Path("notes.txt").read_text() == "mine"
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["simulate", "mindmeld-study", "--out", "study", "--workers"],
+        ["simulate", "reciprocal-study", "--model", "m", "--tasks", "t", "--out", "r", "--jobs"],
+        ["simulate", "reciprocal-power", "--model", "m", "--tasks", "t", "--out", "p", "--jobs"],
+    ],
+    ids=lambda argv: f"{argv[1]} {argv[-1]}",
+)
+@pytest.mark.parametrize("count", ["0", "-2", "two"])
+def test_a_process_count_below_one_is_refused_before_any_work(argv, count, tmp_path, monkeypatch, capsys):
+    """The power command ran serially on --jobs 0 or -2 without a word."""
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as raised:
+        main([*argv, count])
+    err = capsys.readouterr().err.strip()
+    assert raised.value.code == USAGE_ERROR and len(err.splitlines()) == 1
+    assert argv[-1] in err and "an integer >= 1" in err and list(tmp_path.iterdir()) == []

@@ -23,6 +23,17 @@ def seed_argument(text: str) -> int:
     return value
 
 
+def count_argument(text: str) -> int:
+    """The argparse ``type`` of a count of processes (``--jobs``, ``--workers``): an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"an integer >= 1, got {value}")
+    return value
+
+
 def folder_argument(text: str) -> str:
     """The argparse ``type`` of a folder the command writes into (``--cache-dir``): refused at once when it is
     an existing file, before any work whose result would have nowhere to go."""

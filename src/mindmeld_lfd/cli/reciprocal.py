@@ -4,7 +4,7 @@ replications of it: how often the design finds what the paper found)."""
 
 from __future__ import annotations
 
-from mindmeld_lfd.cli.parser import folder_argument, seed_argument
+from mindmeld_lfd.cli.parser import count_argument, folder_argument, seed_argument
 
 
 def add_commands(sub) -> None:
@@ -148,7 +148,7 @@ def _add_study_options(parser, out: str, seed: str) -> None:
     parser.add_argument("--rounds", type=int, default=4, help="rounds of calibration tasks (default 4)")
     parser.add_argument("--dimensions", choices=("over_under", "delay", "both"), default="over_under")
     parser.add_argument("--seed", type=seed_argument, default=0, help=seed)
-    parser.add_argument("--jobs", type=int, default=1, help="processes to fan people out over (default 1)")
+    parser.add_argument("--jobs", type=count_argument, default=1, help="processes to fan people out over (default 1)")
     _add_learner_options(parser)
 
 

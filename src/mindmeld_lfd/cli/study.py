@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from mindmeld_lfd.cli.parser import Parser, folder_argument, seed_argument
+from mindmeld_lfd.cli.parser import Parser, count_argument, folder_argument, seed_argument
 
 
 def add_simulate_command(simulate) -> None:
@@ -35,7 +35,9 @@ def _simulate_study_options(p: Parser) -> None:
     )
     p.add_argument("--iterations", type=int, default=d.iterations, help="iterations per condition (default: 12)")
     p.add_argument("--scene", default=d.scene, help="test scene (default: test_1)")
-    p.add_argument("--workers", type=int, default=1, help="processes (default: 1); with ray: a local cluster's CPUs")
+    p.add_argument(
+        "--workers", type=count_argument, default=1, help="processes (default: 1); with ray: a local cluster's CPUs"
+    )
     p.add_argument(
         "--backend", choices=("local", "ray"), default="local", help="local processes or Ray (the [ray] extra)"
     )
@@ -143,8 +145,6 @@ def _simulate_study(args) -> int:
     from mindmeld_lfd.study.runner import run_study
 
     calibration, test = _participants(args.participants)
-    if args.workers < 1:
-        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
     get_scene(args.scene)  # an unknown scene fails here, naming the known ones
     try:
         config = StudyConfig(
