@@ -91,9 +91,10 @@ def test_feedback_moves_epsilon_the_way_each_condition_says(styled_model, styled
 @pytest.mark.parametrize(
     ("option", "message"),
     [
-        (["--learner-step", "nan"], "--learner-step must be a finite number >= 0 (log gain units, e.g. 0.12), got nan"),
-        (["--delay-step", "inf"], "--delay-step must be a finite number >= 0 (seconds, e.g. 0.08), got inf"),
-        (["--learner-step", "-0.1"], "--learner-step must be a finite number >= 0"),
+        (["--learner-step", "nan"], "--learner-step must be a number in [0, 1] (log gain units, e.g. 0.12), got nan"),
+        (["--delay-step", "inf"], "--delay-step must be a number in [0, 1] (seconds, e.g. 0.08), got inf"),
+        (["--learner-step", "-0.1"], "--learner-step must be a number in [0, 1]"),
+        (["--learner-step", "1e300"], "--learner-step must be a number in [0, 1]"),
         (["--compliance", "nan,1"], "--compliance 'nan,1': give LOW,HIGH with 0 <= LOW <= HIGH <= 1"),
         (["--compliance", "0.9,0.1"], "--compliance '0.9,0.1': give LOW,HIGH with 0 <= LOW <= HIGH <= 1"),
         (["--participants", "2"], "--participants must be >= 3 (one per condition), got 2"),

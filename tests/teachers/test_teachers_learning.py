@@ -105,5 +105,10 @@ def test_learner_distribution_refuses_negative_steps_noise_and_drift_naming_the_
             LearnerDistribution(**{field: -0.1})
     with pytest.raises(ConfigError, match=r"0 <= compliance_low <= compliance_high <= 1, got \[0.9, 0.5\]"):
         LearnerDistribution(compliance_low=0.9, compliance_high=0.5)
+    for field in ("log_gain_step_median", "delay_step_median", "step_log_sd"):  # exp(a huge log gain) overflowed
+        with pytest.raises(ConfigError, match=f"LearnerDistribution.{field} must be <= 1, got 1e.300"):
+            LearnerDistribution(**{field: 1e300})
+    with pytest.raises(ConfigError, match="Learner.log_gain_step must be <= 10, got 1e.300"):
+        Learner(log_gain_step=1e300)
     still = LearnerDistribution(log_gain_step_median=0.0, delay_step_median=0.0, step_log_sd=0.0, delay_drift=0.0)
     assert still.draw(np.random.default_rng(0)).log_gain_step == 0.0  # zero is a person who never moves

@@ -186,14 +186,14 @@ def _learners(args):
     from dataclasses import replace
 
     from mindmeld_lfd.errors import ConfigError
-    from mindmeld_lfd.teachers.learning import LearnerDistribution
+    from mindmeld_lfd.teachers.learning import MAX_STEP, LearnerDistribution
 
-    for option, value, what in (
-        ("--learner-step", args.learner_step, "log gain units, e.g. 0.12"),
-        ("--delay-step", args.delay_step, "seconds, e.g. 0.08"),
+    for option, value, largest, what in (
+        ("--learner-step", args.learner_step, MAX_STEP["log_gain_step"], "log gain units, e.g. 0.12"),
+        ("--delay-step", args.delay_step, MAX_STEP["delay_step"], "seconds, e.g. 0.08"),
     ):
-        if not (math.isfinite(value) and value >= 0):
-            raise ConfigError(f"{option} must be a finite number >= 0 ({what}), got {value!r}")
+        if not (math.isfinite(value) and 0 <= value <= largest):
+            raise ConfigError(f"{option} must be a number in [0, {largest:g}] ({what}), got {value!r}")
     try:
         low, high = (float(v) for v in args.compliance.split(","))
     except ValueError:

@@ -38,6 +38,10 @@ from mindmeld_lfd.teachers.synthetic import SyntheticTeacher, Truth
 
 ACTIONS = {"over_under": ("more", "less"), "delay": ("later", "earlier")}
 """Per dimension: (the action that raises it, the one that lowers it)."""
+MAX_STEP = {"log_gain_step": 1.0, "delay_step": 1.0}
+"""The largest median step a :class:`LearnerDistribution` takes (a plain message moving log g by 1, a factor
+e, or the delay by 1 s is already far beyond any person); a :class:`Learner`'s own step may be 10 times it
+(a log-normal draw). Beyond them the style would leave the floats (``exp`` of a huge log gain)."""
 STRENGTH_FACTORS = (0.0, 0.5, 1.0, 2.0)
 """Step multiplier of strength 0 ("keep it up"), 1 ("a bit"), 2 (plain), 3 ("a lot")."""
 
@@ -86,6 +90,8 @@ class Learner:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ConfigError(f"Learner.{name} must be a finite number >= 0, got {value!r}")
+            if value > 10 * MAX_STEP.get(name, math.inf):
+                raise ConfigError(f"Learner.{name} must be <= {10 * MAX_STEP[name]:g}, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -115,6 +121,9 @@ class LearnerDistribution:
         for f in fields(self):
             if not f.name.startswith("compliance_") and getattr(self, f.name) < 0:
                 raise ConfigError(f"LearnerDistribution.{f.name} must be >= 0, got {getattr(self, f.name)!r}")
+        for name, largest in (*((f"{k}_median", v) for k, v in MAX_STEP.items()), ("step_log_sd", 1.0)):
+            if getattr(self, name) > largest:
+                raise ConfigError(f"LearnerDistribution.{name} must be <= {largest:g}, got {getattr(self, name)!r}")
 
     def draw(self, rng: np.random.Generator) -> Learner:
         return Learner(
