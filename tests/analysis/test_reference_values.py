@@ -162,6 +162,26 @@ def test_pearson_matches_scipy_docs():
     assert row["df"] == 5 and row["ci_low"] < row["statistic"] < row["ci_high"]
 
 
+def test_spearman_p_is_exact_for_few_people_and_scipys_above():
+    """rho = 1 of 5 people: scipy's t approximation says p = 1.4e-24; the permutation null says 2 of the 120
+    orderings reach |rho| = 1."""
+    row = correlation([1, 2, 3, 4, 5], [2, 4, 6, 8, 11], method="spearman")
+    assert row["statistic"] == pytest.approx(1.0) and row["p"] == pytest.approx(2 / 120, abs=1e-15) and row["n"] == 5
+    x = [0.3, 1.2, 1.2, -0.7, 2.2, 0.1, 0.9]  # ties: average ranks in both
+    y = [1.0, 0.2, 2.5, -1.1, 1.9, 0.4, 0.4]
+    exact = stats.permutation_test(  # every one of the 7! pairings; p = share with |rho| at least the observed
+        (x,),
+        lambda a: abs(stats.spearmanr(a, y).statistic),
+        permutation_type="pairings",
+        n_resamples=np.inf,
+        alternative="greater",
+    )
+    assert correlation(x, y, method="spearman")["p"] == pytest.approx(exact.pvalue, abs=1e-12)
+    x9 = np.arange(9.0)
+    y9 = np.array([0.5, 2, 1, 4, 3, 6, 8, 5, 7])
+    assert correlation(x9, y9, method="spearman")["p"] == stats.spearmanr(x9, y9).pvalue
+
+
 def test_cronbach_alpha_matches_pingouin_docs_listwise():
     alpha, ci = cronbach_alpha(pg.read_dataset("cronbach_wide_missing"))
     assert abs(alpha - 0.8016949152542373) <= 1e-12

@@ -8,11 +8,14 @@
 * Synthetic extra: each measure and each embedding dimension against the teacher's true
   style (``log gain`` and ``delay`` of the stored ``true_style``), which no person has.
 
-Pearson's r with ``df = n - 2`` and its Fisher-z 95 % CI (scipy); Spearman's rho besides.
+Pearson's r with ``df = n - 2`` and its Fisher-z 95 % CI (scipy); Spearman's rho besides, its p exact (every
+permutation) up to :data:`EXACT_SPEARMAN_MAX_N` pairs, where scipy's t approximation is far off (rho = 1 of 5
+people: 1.4e-24 against the exact 2/120), scipy's t approximation above.
 """
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 
@@ -28,6 +31,20 @@ STYLE_MEASURES = ("over_under", "delay")
 """The DTW measures of :mod:`mindmeld_lfd.style.measures`: log gain of over/under-correction, delay (s)."""
 TRUE_STYLE = {"over_under": "log_gain", "delay": "delay"}
 """Which true-style parameter each measure estimates."""
+EXACT_SPEARMAN_MAX_N = 8
+"""Up to this many pairs Spearman's p counts every permutation (8! = 40,320 of them, 0.05 s)."""
+
+
+def spearman_exact_p(x, y) -> float:
+    """Two-sided p of Spearman's rho under the permutation null: the share of the ``n!`` orderings of ``y``
+    against ``x`` whose |rho| reaches the observed one (ties kept as average ranks)."""
+    rank_x = stats.rankdata(x) - (len(x) + 1) / 2
+    rank_y = stats.rankdata(y) - (len(y) + 1) / 2
+    orders = np.array(list(itertools.permutations(range(len(y)))))
+    scale = np.sqrt((rank_x**2).sum() * (rank_y**2).sum())
+    rho = rank_y[orders] @ rank_x / scale
+    observed = abs(rank_x @ rank_y / scale)
+    return float(np.mean(np.abs(rho) >= observed - 1e-12))
 
 
 def correlation(x, y, *, method: str = "pearson", test: str = "", groups: str = "") -> dict:
@@ -52,9 +69,9 @@ def correlation(x, y, *, method: str = "pearson", test: str = "", groups: str = 
         )  # fmt: skip
     if method == "spearman":
         result = stats.spearmanr(x, y)
+        p = spearman_exact_p(x, y) if n <= EXACT_SPEARMAN_MAX_N else result.pvalue
         return result_row(
-            name, groups, result.statistic, n - 2, result.pvalue, effect_size=result.statistic,
-            effect_size_name="rho", n=n,
+            name, groups, result.statistic, n - 2, p, effect_size=result.statistic, effect_size_name="rho", n=n,
         )  # fmt: skip
     raise AnalysisError(f"method must be 'pearson' or 'spearman', got {method!r}")
 
