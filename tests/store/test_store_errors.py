@@ -91,7 +91,7 @@ def test_writes_outside_the_protocol_are_refused_and_write_nothing(store):
         store.trials("elsewhere")
     store.begin_participant(STUDY, "p01")
     store.mark_complete(STUDY, "p01")
-    with pytest.raises(StoreError, match="is complete"):
+    with pytest.raises(StoreError, match="'p01' of study 'study-a' is complete: nothing more is written for them$"):
         store.record_trial(STUDY, trial("p01", 0))
     with pytest.raises(StoreError, match="is complete; skip it"):
         store.begin_participant(STUDY, "p01")

@@ -101,6 +101,6 @@ class StoreSessions:
     def _writable_participant(self, session: Session, study: str, participant: str) -> Participant:
         row = self._participant_row(session, study, participant)
         if row.status != "in_progress":
-            what = "begin_participant first" if row.status == "pending" else "it is complete; nothing more is written"
+            what = "begin_participant first" if row.status == "pending" else "nothing more is written for them"
             raise StoreError(f"participant {participant!r} of study {study!r} is {row.status}: {what}")
         return row
