@@ -234,3 +234,38 @@ def test_unknown_suffix_and_missing_file(tmp_path):
     assert "no such file" in _error(tmp_path / "none.csv")
     (tmp_path / "labels.txt").write_text("participant\n")
     assert ".txt" in _error(tmp_path / "labels.txt")
+
+
+def test_subset_takes_a_single_name_as_a_one_element_list():
+    dataset = from_frame(make_frame(participants=("p01", "p02", "p10"), tasks=("task_05", "task_06")))
+    one = dataset.subset(participants="p10")
+    assert one.participants == ["p10"] and len(one.table) == 8
+    assert dataset.subset(tasks="task_06").tasks() == ["task_06"]
+    both = dataset.subset(participants="p01", tasks="task_05")
+    assert both.participants == ["p01"] and both.tasks() == ["task_05"]
+    with pytest.raises(DatasetError, match=r"unknown participant\(s\) p99; known: p01, p02, p10"):
+        dataset.subset(participants="p99")
+    with pytest.raises(DatasetError, match=r"subset\(participants=...\) takes a name or a list of names, got int 7"):
+        dataset.subset(participants=7)
+
+
+@pytest.mark.parametrize(
+    "column, value, shown",
+    [("label_0", np.nan, "nan"), ("time", np.inf, "inf"), ("truth_0", -np.inf, "-inf"), ("step", 1.5, "1.5")],
+)
+def test_value_errors_print_plain_numbers(column, value, shown):
+    frame = make_frame().astype({"step": float})
+    frame.loc[6, column] = value
+    with pytest.raises(DatasetError) as info:
+        from_frame(frame, "bad.csv")
+    message = str(info.value)
+    assert f"bad.csv: row 7, column '{column}': {shown}" in message and "np." not in message
+
+
+def test_a_boolean_value_is_printed_plainly():
+    frame = make_frame()
+    frame["state_x"] = False
+    with pytest.raises(DatasetError) as info:
+        from_frame(frame, "bad.csv")
+    message = str(info.value)
+    assert "row 1, column 'state_x': False is a boolean" in message and "np." not in message

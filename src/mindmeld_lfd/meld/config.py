@@ -159,47 +159,52 @@ class MindMeldConfig:
     progress: bool = True
 
     def __post_init__(self):
+        for name, low in _INT_FIELDS.items():  # integers (numpy's too, not bool), cast to int for config.json
+            value = getattr(self, name)
+            if name == "half_width" and isinstance(value, str) and value == "auto":
+                continue
+            high = _INT_HIGH.get(name)
+            right = f"an integer >= {low}" if high is None else f"an integer in {low}..{high}"
+            if name == "half_width":
+                right = f"'auto' or {right}"
+            if not _is_int(value):
+                raise ConfigError(f"MindMeldConfig.{name} = {value!r} ({type(value).__name__}) must be {right}")
+            if value < low or (high is not None and value > high):
+                raise ConfigError(f"MindMeldConfig.{name} = {value!r} is out of range; give {right}")
+            object.__setattr__(self, name, int(value))
+        for name in _FLOAT_FIELDS:
+            value = getattr(self, name)
+            if not _is_number(value):
+                raise ConfigError(f"MindMeldConfig.{name} = {value!r} ({type(value).__name__}) must be a number")
         checks = [
-            ("half_width", self.half_width == "auto" or (_is_int(self.half_width) and self.half_width >= 0)),
-            ("embedding_dim", self.embedding_dim >= 1),
-            ("hidden_size", self.hidden_size >= 1),
             ("encoder", self.encoder in ENCODERS),
-            ("head_size", self.head_size >= 1),
             ("correction_weight", self.correction_weight > 0),
             ("prior_weight", self.prior_weight >= 0),
             ("amortization_weight", self.amortization_weight >= 0),
             ("semantic_weight", self.semantic_weight >= 0),
             ("learning_rate", self.learning_rate > 0),
             ("embedding_learning_rate", self.embedding_learning_rate > 0),
-            ("batch_size", self.batch_size >= 1),
             ("lr_schedule", self.lr_schedule in ("plateau", "cosine", "warmup_cosine")),
             ("warmup_epochs", self.warmup_epochs >= 0),
-            ("max_epochs", self.max_epochs >= 1),
-            ("epoch_parts", self.epoch_parts >= 1),
-            ("min_updates_per_epoch", self.min_updates_per_epoch >= 0),
-            ("min_window_passes", self.min_window_passes >= 0),
-            ("patience", self.patience >= 1),
-            ("stopping_window", self.stopping_window >= 1),
             ("embedding_noise", self.embedding_noise >= 0),
-            ("virtual_people", self.virtual_people >= 0),
             ("virtual_shift", self.virtual_shift >= 0),
             ("virtual_log_gain", self.virtual_log_gain >= 0),
             ("validation_fraction", 0 <= self.validation_fraction < 1),
-            ("embed_steps", self.embed_steps >= 1),
-            ("interaction_rank", self.interaction_rank >= 0),
             ("style_coupling", self.style_coupling in (*STYLE_COUPLINGS, "auto")),
             ("residual_penalty", self.residual_penalty >= 0),
-            ("num_threads", self.num_threads >= 1),
         ]
         for name, ok in checks:  # comparisons with NaN are False, so NaN is out of range too
             if not ok:
                 raise ConfigError(f"MindMeldConfig.{name} = {getattr(self, name)!r} is out of range")
-        if self.half_width != "auto":
-            object.__setattr__(self, "half_width", int(self.half_width))  # numpy integers too, for config.json
         for name in ("label_scale", "action_low", "action_high"):
             value = getattr(self, name)
             if value is not None:
-                value = tuple(float(v) for v in np.atleast_1d(value))
+                try:
+                    value = tuple(float(v) for v in np.atleast_1d(value))
+                except (TypeError, ValueError):
+                    raise ConfigError(
+                        f"MindMeldConfig.{name} = {value!r} must be a number or one number per label dimension"
+                    ) from None
                 if not all(math.isfinite(v) for v in value):
                     raise ConfigError(f"MindMeldConfig.{name} = {value} must be finite numbers")
                 object.__setattr__(self, name, value)
@@ -267,5 +272,48 @@ class MindMeldConfig:
         )
 
 
+_INT_FIELDS = {
+    "half_width": 0,
+    "embedding_dim": 1,
+    "hidden_size": 1,
+    "head_size": 1,
+    "interaction_rank": 0,
+    "batch_size": 1,
+    "virtual_people": 0,
+    "max_epochs": 1,
+    "epoch_parts": 1,
+    "min_updates_per_epoch": 0,
+    "min_window_passes": 0,
+    "patience": 1,
+    "stopping_window": 1,
+    "min_epochs": 0,
+    "embed_steps": 1,
+    "seed": 0,
+    "num_threads": 1,
+}
+"""The integer fields of :class:`MindMeldConfig` and the least value of each."""
+_INT_HIGH = {"seed": 2**64 - 1}
+"""Largest values, where there is one (``seed``: numpy wants it >= 0, torch below 2**64)."""
+_FLOAT_FIELDS = (
+    "residual_penalty",
+    "correction_weight",
+    "prior_weight",
+    "amortization_weight",
+    "semantic_weight",
+    "learning_rate",
+    "embedding_learning_rate",
+    "warmup_epochs",
+    "embedding_noise",
+    "virtual_shift",
+    "virtual_log_gain",
+    "validation_fraction",
+)
+"""The real-valued fields (integers accepted, bool and text not)."""
+
+
 def _is_int(value) -> bool:
     return isinstance(value, int | np.integer) and not isinstance(value, bool)
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)

@@ -62,6 +62,14 @@ def _tensor(x, dtype=torch.float32) -> torch.Tensor:
     return torch.as_tensor(np.ascontiguousarray(x), dtype=dtype)
 
 
+def _describe(value, limit: int = 60) -> str:
+    """``value`` for an error message: its type and a shortened repr."""
+    if value is None:
+        return "None"
+    text = repr(value)
+    return f"{type(value).__name__} {text if len(text) <= limit else text[: limit - 3] + '...'}"
+
+
 class MindMeld:
     """MIND MELD (Alg. 1): ``MindMeld(config).fit(dataset)``, ``.embed(person)``, ``.correct(labels, w)``."""
 
@@ -334,11 +342,17 @@ class MindMeld:
         """``d_hat_t = f_theta(E_phi'(a_{t-Δ..t+Δ}), w)`` for one task's labels ``(T, k)``, in label units."""
         self._check_fitted()
         labels = self._labels_array(labels)
-        window, mask = sequence_windows(labels, self.half_width_)
-        return self._difference(window, mask, self._w(w), states)
+        w = self._w(w)
+        if len(labels) == 0:  # no steps: no windows (as correct_windows of no rows), a (0, k) result
+            width = 2 * self.half_width_ + 1
+            window, mask = np.zeros((0, width, self.k_)), np.zeros((0, width), dtype=bool)
+        else:
+            window, mask = sequence_windows(labels, self.half_width_)
+        return self._difference(window, mask, w, states)
 
     def correct(self, labels: np.ndarray, w, states: np.ndarray | None = None) -> np.ndarray:
         """Corrected labels ``a_t + d_hat_t`` of one task ``(T, k)``, clipped to the action range."""
+        self._check_fitted()
         labels = self._labels_array(labels)
         corrected = labels + self.predict_difference(labels, w, states)
         return np.clip(corrected, self.action_low_, self.action_high_)
@@ -346,7 +360,18 @@ class MindMeld:
     def correct_windows(self, windows: Windows, w_per_row: np.ndarray) -> np.ndarray:
         """Corrected labels for precomputed windows, one embedding per row ``(N, d)`` (vectorized)."""
         self._check_fitted()
-        w_per_row = np.asarray(w_per_row, float)
+        if not isinstance(windows, Windows):
+            raise ModelError(
+                f"windows must be a Windows (meld.windows.make_windows(dataset, model.half_width_)), "
+                f"got {type(windows).__name__}"
+            )
+        try:
+            w_per_row = np.asarray(w_per_row, float)
+        except (TypeError, ValueError):
+            raise ModelError(
+                f"embeddings per row must be a float array of shape ({len(windows)}, {self.config.embedding_dim}), "
+                f"got {_describe(w_per_row)}"
+            ) from None
         if w_per_row.shape != (len(windows), self.config.embedding_dim) or not np.all(np.isfinite(w_per_row)):
             raise ModelError(
                 f"embeddings per row have shape {w_per_row.shape} (finite: {bool(np.all(np.isfinite(w_per_row)))});"
@@ -366,7 +391,18 @@ class MindMeld:
                 raise ModelError(
                     f"the model uses state features {self.state_columns_}; pass states (T, {len(self.state_columns_)})"
                 )
-            s = _tensor(np.asarray(states, float) / self.state_scale_)
+            given = states
+            try:
+                states = np.asarray(states, dtype=float)
+            except (TypeError, ValueError):
+                states = None
+            if states is None or states.shape != (len(window), len(self.state_columns_)):
+                raise ModelError(
+                    f"states must be a float array of shape ({len(window)}, {len(self.state_columns_)}), one row "
+                    f"per label, columns {', '.join(self.state_columns_)}; got "
+                    f"{_describe(given) if states is None else f'shape {states.shape}'}"
+                )
+            s = _tensor(states / self.state_scale_)
         else:
             s = None
         out = []
@@ -379,7 +415,12 @@ class MindMeld:
         return d_hat * self.label_scale_
 
     def _labels_array(self, labels) -> np.ndarray:
-        labels = np.asarray(labels, dtype=float)
+        if isinstance(labels, str | bytes | dict):
+            raise ModelError(f"labels must be a float array of shape (T, {self.k_}), got {_describe(labels)}")
+        try:
+            labels = np.asarray(labels, dtype=float)
+        except (TypeError, ValueError):
+            raise ModelError(f"labels must be a float array of shape (T, {self.k_}), got {_describe(labels)}") from None
         if labels.ndim == 1 and self.k_ == 1:
             labels = labels[:, None]
         if labels.ndim != 2 or labels.shape[1] != self.k_:
@@ -391,7 +432,18 @@ class MindMeld:
     def _w(self, w) -> torch.Tensor:
         if isinstance(w, Embedding):
             w = w.w
-        w = np.asarray(w, dtype=float).reshape(-1)
+        right = f"an Embedding (embed, embed_amortized, training_embedding) or {self.config.embedding_dim} floats"
+        if isinstance(w, dict):
+            hint = ""
+            if w and all(isinstance(key, str) for key in w):
+                hint = f" (embeddings_ maps participant -> w; pass one of them, e.g. embeddings_[{next(iter(w))!r}])"
+            raise ModelError(f"the embedding w must be {right}, got a dict of {len(w)} entries{hint}")
+        if w is None or isinstance(w, str | bytes):
+            raise ModelError(f"the embedding w must be {right}, got {_describe(w)}")
+        try:
+            w = np.asarray(w, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ModelError(f"the embedding w must be {right}, got {_describe(w)}") from None
         if w.shape != (self.config.embedding_dim,):
             raise ModelError(f"embedding has {w.size} values; the model's embeddings have {self.config.embedding_dim}")
         if not np.all(np.isfinite(w)):

@@ -151,10 +151,11 @@ class CalibrationDataset:
             )
 
     def subset(self, participants=None, tasks=None) -> CalibrationDataset:
-        """Rows of the given participants and/or tasks (unknown names raise DatasetError)."""
+        """Rows of the given participants and/or tasks (unknown names raise DatasetError); each is a list of
+        names or a single name."""
         mask = np.ones(len(self.table), dtype=bool)
         if participants is not None:
-            participants = [str(p) for p in participants]
+            participants = _names(participants, "participants", self.source)
             unknown = sorted(set(participants) - set(self.participants))
             if unknown:
                 raise DatasetError(
@@ -164,7 +165,7 @@ class CalibrationDataset:
                 )
             mask &= self.table["participant"].isin(participants).to_numpy()
         if tasks is not None:
-            tasks = [str(t) for t in tasks]
+            tasks = _names(tasks, "tasks", self.source)
             unknown = sorted(set(tasks) - set(self.tasks()))
             if unknown:
                 raise DatasetError(
@@ -172,6 +173,23 @@ class CalibrationDataset:
                 )
             mask &= self.table["task"].isin(tasks).to_numpy()
         return CalibrationDataset(self.table[mask].reset_index(drop=True), self.k, self.source)
+
+
+def _names(names, what: str, source: str) -> list[str]:
+    """``names`` (one name, or an iterable of names) as a list of strings."""
+    if isinstance(names, str):
+        return [names]
+    try:
+        return [str(n) for n in names]
+    except TypeError:
+        raise DatasetError(
+            f"{source}: subset({what}=...) takes a name or a list of names, got {type(names).__name__} {names!r}"
+        ) from None
+
+
+def _plain(value):
+    """A numpy scalar as the Python value it holds (``nan``, not ``np.float64(nan)``), for messages."""
+    return value.item() if isinstance(value, np.generic) else value
 
 
 def _numbered(columns, pattern) -> list[tuple[int, str]]:
@@ -234,13 +252,13 @@ def from_frame(frame: pd.DataFrame, source: str = "<memory>") -> CalibrationData
         if bad.any():
             row = int(np.argmax(bad))
             raise DatasetError(
-                f"{source}: row {row + 1}, column {column!r}: {values.iloc[row]!r}; expected a finite number"
+                f"{source}: row {row + 1}, column {column!r}: {_plain(values.iloc[row])!r}; expected a finite number"
             )
         out[column] = values.astype(float)
     step = out["step"].to_numpy()
     if not np.all(step == np.round(step)):
         row = int(np.argmax(step != np.round(step)))
-        raise DatasetError(f"{source}: row {row + 1}, column 'step': {step[row]!r} is not an integer")
+        raise DatasetError(f"{source}: row {row + 1}, column 'step': {_plain(step[row])!r} is not an integer")
     out["step"] = out["step"].astype(np.int64)
     extra = [c for c in frame.columns if c not in out.columns and not _CORRECTED.match(c)]
     if extra:
@@ -286,7 +304,7 @@ def _numbers(column: pd.Series, name: str, source: str) -> pd.Series:
         row = int(np.argmax(bad))
         what = "a boolean" if is_bool[row] else "not a number"
         raise DatasetError(
-            f"{source}: row {row + 1}, column {name!r}: {column.iloc[row]!r} is {what}; expected a number"
+            f"{source}: row {row + 1}, column {name!r}: {_plain(column.iloc[row])!r} is {what}; expected a number"
         )
     return values.astype(float)
 
