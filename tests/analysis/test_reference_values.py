@@ -202,3 +202,12 @@ def test_repeated_measures_needs_four_participants_and_says_so():
     t = stats.ttest_rel(long[long.c == "b"].y, long[long.c == "a"].y)
     assert anova["statistic"] == pytest.approx(t.statistic**2, rel=1e-9)
     assert anova["p"] == pytest.approx(t.pvalue, rel=1e-9)
+
+
+def test_a_correlation_of_too_few_pairs_names_its_test_and_groups_once():
+    from mindmeld_lfd.errors import AnalysisError
+
+    with pytest.raises(
+        AnalysisError, match=r"^H4 DTW measure ~ advantage \(delay ~ advantage\) needs at least 3 pairs"
+    ):
+        correlation([1, 2], [1, 2], test="H4 DTW measure ~ advantage", groups="delay ~ advantage")

@@ -94,7 +94,10 @@ def test_every_section_and_figure_is_there(report):
     assert html.count("src='data:image/png;base64,") == len(FIGURES)
     assert not re.search(r"src=['\"](?!data:)", html)
     assert markdown.count("Made by: mindmeld-lfd report ") == len(FIGURES)
-    assert summary["mindmeld_study"]["could_not_run"] == []
+    # the one test of this store that cannot run (neither DAgger nor BC reached the goal 4 times) is listed
+    assert summary["mindmeld_study"]["could_not_run"] == [
+        "log-rank, goal reached 4x (pairwise): dagger vs bc: no events (events 0 vs 0)"
+    ]
     assert set(summary["mindmeld_study"]["conditions"]) == {"mindmeld", "dagger", "bc"}
     from mindmeld_lfd.provenance import software_versions, versions_line
 
@@ -203,7 +206,17 @@ def test_report_statistics_equal_the_libraries_on_the_export(report, study):
     ours = _test(
         summary, "experience", "prior experience ~ advantage (covariate) (Spearman)", "video_games ~ advantage"
     )
-    assert ours["statistic"] == pytest.approx(direct.statistic, rel=1e-9) and ours["p"] == pytest.approx(direct.pvalue)
+    assert len(games) <= 8  # so the p is exact: the share of all pairings whose |rho| reaches the observed one
+    ranks = stats.rankdata(advantage)
+    exact = stats.permutation_test(
+        (stats.rankdata(games),),
+        lambda a, axis: np.abs(stats.pearsonr(a, np.broadcast_to(ranks, a.shape), axis=axis).statistic),
+        permutation_type="pairings",
+        n_resamples=np.inf,
+        alternative="greater",
+        vectorized=True,
+    )
+    assert ours["statistic"] == pytest.approx(direct.statistic, rel=1e-9) and ours["p"] == pytest.approx(exact.pvalue)
     embeddings = pd.read_parquet(export / "embeddings.parquet")
     w0 = embeddings.set_index("participant")["vector"].map(lambda v: v[0])
     participants = pd.read_parquet(export / "participants.parquet").set_index("participant")
@@ -265,6 +278,49 @@ def test_too_few_participants_and_no_surveys(tmp_path, capsys):
     assert not [t for t in summary["mindmeld_study"]["tests"] if t["test"] == "Cronbach alpha"]
     assert "needs at least 4 participants with every level" in markdown
     assert any("repeated-measures ANOVA of final distance" in m for m in summary["mindmeld_study"]["could_not_run"])
+
+
+def test_a_one_iteration_study_says_what_it_cannot_show_and_lists_every_test_that_could_not_run(tmp_path, capsys):
+    # one test participant, one iteration, seed 1: no agent reached the goal (the /tmp/walk study of the issue)
+    store = write_study(tmp_path / "study.db", seed=1, n_test=1, n_calibration=4, iterations=1, tasks=1)
+    store.close()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert main(["report", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
+    err = capsys.readouterr().err
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())["mindmeld_study"]
+    markdown = (tmp_path / "out" / "report.md").read_text()
+    listed = summary["could_not_run"]
+    # one source: the last section, the JSON and the count on stderr
+    section = markdown.split("## What could not run\n", 1)[1]
+    assert [line[2:] for line in section.splitlines() if line.startswith("- ")] == listed
+    assert f"{len(listed)} part(s) of the analysis could not run" in err
+    table_rows = [r for r in _markdown_test_rows(markdown) if "could not run:" in r[-1]]
+    assert len(table_rows) == 19  # 16 log-rank, H1 on the test group, both H4 tests
+    for test, groups, *_ in table_rows:
+        assert sum(m.startswith(f"{test}: {groups}: ") for m in listed) == 1, (test, groups)
+    assert len(listed) == 19 + 4  # and the Poisson model, both RM ANOVAs, the questionnaires
+    poisson = next(m for m in listed if m.startswith("Poisson regression of goal counts: "))
+    assert poisson == (
+        "Poisson regression of goal counts: no condition reached the goal (0 goals under each of mindmeld, dagger, "
+        "bc): every rate is 0, so every rate ratio is 0/0, undefined"
+    )
+    # nothing read past the data: the paper's iteration 7 and 9 are not observed in a 1-iteration study
+    assert "| P(goal once) of MIND MELD after iteration 7 | 100 % | - (not observed: the study ran 1 iteration) |" in (
+        markdown
+    )
+    assert not re.search(r"\| P\(goal .*\| 0\.0 %", markdown)  # was 0.0 %, carried past iteration 1
+    assert {e["probability"] for e in summary["goal_probability"]} == {None}
+    assert {e["observed_to"] for e in summary["goal_probability"]} == {1}
+    row = next(r for r in summary["paper_comparison"] if r["result"] == "P(goal 3x) of BC after iteration 9")
+    assert row["this_run"] == "- (not observed: the study ran 1 iteration)"
+    # one participant: Table I's distance row says why, the summary row has no SD
+    distance = next(line for line in markdown.splitlines() if line.startswith("| distance |"))
+    assert distance.count("too few participants (1; the test needs 4)") == 3 and "no data" not in distance
+    assert re.search(r"\| mean final distance, mindmeld \| M = 20.4, SD = 5.58 \| M = [\d.]+, SD = - \|", markdown)
+    # whole numbers are JSON integers
+    h1 = _test({"mindmeld_study": summary}, "h1", "H1 label improvement", "calibration")
+    assert h1["df"] == 3 and isinstance(h1["df"], int) and h1["n"] == 4 and isinstance(h1["n"], int)
 
 
 def test_cli_mistakes_are_one_line_and_status_2(tmp_path, capsys):

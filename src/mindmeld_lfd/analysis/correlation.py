@@ -57,7 +57,7 @@ def correlation(x, y, *, method: str = "pearson", test: str = "", groups: str = 
     name = (f"{test} (Spearman)" if method == "spearman" else test) if test else f"{method} correlation"
     if n < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
         raise AnalysisError(
-            f"{name} of {groups or 'x and y'} needs at least 3 pairs that vary; got {n} pair(s)"
+            f"{name} ({groups or 'x and y'}) needs at least 3 pairs that vary; got {n} pair(s)"
             + (" with a constant variable" if n >= 3 else "")
         )
     if method == "pearson":

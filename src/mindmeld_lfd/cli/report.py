@@ -46,5 +46,8 @@ def _report(args) -> int:
         skipped = next(iter(summary.values()))["could_not_run"]  # mindmeld_study or reciprocal_study
         print(f"wrote {out / 'report.md'} and {out / 'report.html'}", file=sys.stdout)
         if skipped:
-            print(f"{len(skipped)} test(s) could not run; see the report's last section", file=sys.stderr)
+            print(
+                f"{len(skipped)} part(s) of the analysis could not run; see the report's last section, *What could not run*",
+                file=sys.stderr,
+            )
     return 0
