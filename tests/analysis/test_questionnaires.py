@@ -94,3 +94,21 @@ def test_fluency_round_scores_are_the_item_means():
     assert scores.loc["round1", "score"] == pytest.approx(4.0, abs=1e-12)
     assert scores.loc["round4", "score"] == pytest.approx(6.0, abs=1e-12)
     assert set(scores["scale"]) == {"fluency"}
+
+
+def test_too_few_participants_for_a_subjective_row_reach_table_one_with_their_counts():
+    from mindmeld_lfd.analysis.paper import table_one
+    from mindmeld_lfd.analysis.questionnaires import subjective_comparisons
+    from mindmeld_lfd.analysis.repeated import TooFewParticipants
+
+    items = [i["id"] for i in instruments()["nasa_tlx"]["items"]]
+    conditions = ("mindmeld", "dagger", "bc")
+    surveys = _surveys([(p, f"nasa_tlx:{c}", item, 50) for p in ("p1", "p2") for c in conditions for item in items])
+    result = subjective_comparisons(surveys, conditions)
+    assert isinstance(result["workload"], TooFewParticipants)
+    assert (result["workload"].have, result["workload"].need) == (2, 4)
+    _, rows = table_one(None, result)
+    assert next(r for r in rows if r[0] == "workload")[1:4] == ["too few participants (2; the test needs 4)"] * 3
+    # no trust answers at all: the reason says so, and the cell does not claim a count
+    assert "no complete jian_trust answers" in str(result["trust"])
+    assert next(r for r in rows if r[0] == "trust")[1] == "could not run (see What could not run)"

@@ -31,4 +31,5 @@ def test_a_pair_without_any_event_is_a_note_not_a_p_value():
     groups = np.array(["mindmeld", "mindmeld", "dagger", "dagger", "bc", "bc"], dtype=object)
     frame = logrank_tests(durations, events, groups).set_index("groups")
     assert np.isnan(frame.loc["dagger vs bc", "p"]) and "could not run: no events" in frame.loc["dagger vs bc", "note"]
+    assert np.isnan(frame.loc["dagger vs bc", "df"])  # a test that did not run has no degrees of freedom either
     assert np.isfinite(frame.loc["mindmeld vs dagger", "p"]) and np.isfinite(frame.loc["mindmeld vs dagger vs bc", "p"])

@@ -108,6 +108,26 @@ def rate_ratio_tests(result, levels: list[str], *, n: int, group: str = "group")
     return result_frame(rows + holm(pairs))
 
 
+def _zero_rate_reason(never: list[str], conditions: list[str]) -> str:
+    """Why the rate ratios cannot be estimated when the conditions ``never`` reached the goal at all."""
+    if len(never) == len(conditions):
+        return (
+            f"no condition reached the goal (0 goals under each of {', '.join(never)}): every rate is 0, so every "
+            "rate ratio is 0/0, undefined"
+        )
+    reached = ", ".join(c for c in conditions if c not in never)
+    if len(never) == 1:
+        return (
+            f"condition {never[0]} never reached the goal (0 goals): its rate is 0, so each rate ratio of it with "
+            f"{reached} is 0 or infinite, which the model cannot estimate"
+        )
+    return (
+        f"conditions {', '.join(never)} never reached the goal (0 goals each): their rates are 0, so each rate ratio "
+        f"of one of them with {reached} is 0 or infinite, which the model cannot estimate, and each between two of "
+        "them is 0/0, undefined"
+    )
+
+
 def goal_count_regression(trials: pd.DataFrame) -> pd.DataFrame:
     """How often each condition's agent reached the goal: Poisson GEE and pairwise rate ratios (MIND MELD first)."""
     conditions = require_conditions(trials, "the Poisson regression of goal counts")
@@ -115,10 +135,7 @@ def goal_count_regression(trials: pd.DataFrame) -> pd.DataFrame:
     totals = counts.groupby("condition")["goals"].sum()
     never = [c for c in conditions if totals.get(c, 0) == 0]
     if never:
-        raise AnalysisError(
-            f"the Poisson regression of goal counts cannot run: condition {', '.join(never)} never reached the goal "
-            "(its rate is 0, so every rate ratio against it is infinite)"
-        )
+        raise AnalysisError(_zero_rate_reason(never, conditions))
     result, levels = fit_poisson_gee(
         counts, "goals", "condition", "participant", levels=conditions, exposure="evaluations"
     )

@@ -14,6 +14,13 @@ COLOURS = {"mindmeld": "tab:orange", "dagger": "tab:blue", "bc": "tab:green"}
 NAMES = {"mindmeld": "MIND MELD", "dagger": "DAgger", "bc": "BC"}
 
 
+def integer_ticks(axis) -> None:
+    """Whole-number ticks on ``axis`` (an iteration or a round): a study of 1 iteration gets 0, 1, not 0.0, 0.2..."""
+    from matplotlib.ticker import MaxNLocator
+
+    axis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))
+
+
 def goal_probability_figure(curves: pd.DataFrame, path) -> Path:
     """Fig. 4a-d: probability of having reached the goal k = 1..4 times by each iteration, per condition."""
     plt = pyplot()
@@ -31,6 +38,7 @@ def goal_probability_figure(curves: pd.DataFrame, path) -> Path:
             ax.fill_between(rows["iteration"], rows["ci_low"], rows["ci_high"], step="post", color=colour, alpha=0.15)
         ax.set_title(f"({'abcd'[k - 1] if k <= 4 else k}) goal reached {k}x")
         ax.set_ylim(-0.02, 1.02)
+        integer_ticks(ax.xaxis)
         ax.grid(alpha=0.3)
     for ax in axes[-1]:
         ax.set_xlabel("iteration (demonstrations)")
@@ -51,6 +59,7 @@ def distance_figure(per_iteration: pd.DataFrame, path) -> Path:
         sd = rows["sd"].fillna(0.0)
         ax.fill_between(rows["iteration"], rows["mean"] - sd, rows["mean"] + sd, color=colour, alpha=0.15)
     ax.set_xlabel("iteration")
+    integer_ticks(ax.xaxis)
     ax.set_ylabel("final distance to the goal (m)")
     ax.grid(alpha=0.3)
     ax.legend()

@@ -7,7 +7,8 @@ import math
 import pandas as pd
 
 from mindmeld_lfd.analysis.render import number
-from mindmeld_lfd.analysis.survival import probability_at
+from mindmeld_lfd.analysis.repeated import TooFewParticipants
+from mindmeld_lfd.analysis.survival import observed_to, probability_at
 
 Z95 = 1.959963984540054
 PAIRS = (("mindmeld", "dagger", "MELD-DAgger"), ("mindmeld", "bc", "MELD-BC"), ("dagger", "bc", "DAgger-BC"))
@@ -33,13 +34,29 @@ def _pair_cell(frame: pd.DataFrame | None, a: str, b: str) -> str:
     return f"{number(mean, 3)} ({number(se, 2)}) p = {number(r['p_adjusted'], 3)}"
 
 
-def table_one(distance: pd.DataFrame | None, subjective: dict) -> tuple[tuple, list]:
-    """Table I's layout: one row per metric, one column per pair of agents, this run and the paper."""
+def not_run_cell(reason: Exception) -> str:
+    """A Table I cell for a comparison that could not run: how many participants it had and needs when that
+    was the reason, else a pointer to the report's "What could not run" list (which has the whole reason)."""
+    if isinstance(reason, TooFewParticipants):
+        return f"too few participants ({reason.have}; the test needs {reason.need})"
+    return "could not run (see What could not run)"
+
+
+def table_one(distance, subjective: dict) -> tuple[tuple, list]:
+    """Table I's layout: one row per metric, one column per pair of agents, this run and the paper.
+
+    ``distance`` and each value of ``subjective`` (keyed by metric) is the comparison's result frame, the
+    :class:`~mindmeld_lfd.errors.AnalysisError` that stopped it (the cell says why), or None: no data."""
     headers = ("metric", *[f"{name} (this run)" for _, _, name in PAIRS], *[f"{name} (paper)" for _, _, name in PAIRS])
     rows = []
     for metric in ("workload", "likeability", "intelligence", "trust", "distance"):
         frame = distance if metric == "distance" else subjective.get(metric)
-        ours = [_pair_cell(frame, a, b) if frame is not None else "no data" for a, b, _ in PAIRS]
+        if frame is None:
+            ours = ["no data"] * len(PAIRS)
+        elif isinstance(frame, Exception):
+            ours = [not_run_cell(frame)] * len(PAIRS)
+        else:
+            ours = [_pair_cell(frame, a, b) for a, b, _ in PAIRS]
         rows.append([metric, *ours, *TABLE_ONE_PAPER[metric]])
     return headers, rows
 
@@ -55,9 +72,10 @@ def _strongest(frame: pd.DataFrame | None, measure: str, right: bool = True) -> 
     """The embedding dimension (or row) with the largest |r| involving ``measure``, as ``r(df) = x, p = y``."""
     if frame is None:
         return "could not run"
-    rows = frame[frame["groups"].str.contains(measure, regex=False) & frame["statistic"].notna()]
+    involved = frame[frame["groups"].str.contains(measure, regex=False)]
+    rows = involved[involved["statistic"].notna()]
     if rows.empty:
-        return "-"
+        return "could not run" if len(involved) else "-"
     r = rows.loc[rows["statistic"].abs().idxmax()]
     symbol = r["effect_size_name"] or "r"
     return f"{r['groups']}: {symbol}({number(r['df'])}) = {number(r['statistic'], 3)}, p = {number(r['p'], 3)}"
@@ -77,16 +95,8 @@ def paper_rows(frames: dict) -> list[list[str]]:
                 f"p = {number(p, 3)}" if not math.isnan(p) else "could not run",
             ]
         )
-    curves = frames.get("curves")
-    if curves is not None:
-        rows.append(
-            ["P(goal once) of MIND MELD after iteration 7", "100 %", _percent(probability_at(curves, 1, "mindmeld", 7))]
-        )
-        rows.append(
-            ["P(goal 3x) of MIND MELD after iteration 9", "> 80 %", _percent(probability_at(curves, 3, "mindmeld", 9))]
-        )
-        rows.append(["P(goal 3x) of DAgger / BC after iteration 9", "< 50 %",
-                     f"{_percent(probability_at(curves, 3, 'dagger', 9))} / {_percent(probability_at(curves, 3, 'bc', 9))}"])  # fmt: skip
+    for entry in goal_probabilities(frames.get("curves")):
+        rows.append([entry["result"], entry["paper"], entry["this_run"]])
     poisson = frames.get("poisson")
     for b, paper in (("dagger", "2.1x (p < .001)"), ("bc", "2.6x (p < .001)")):
         rr = _row(poisson, "Poisson GEE rate ratio", f"mindmeld vs {b}", "effect_size")
@@ -107,7 +117,7 @@ def paper_rows(frames: dict) -> list[list[str]]:
         ours = "could not run"
         if summary is not None and condition in set(summary["condition"]):
             r = summary[summary["condition"] == condition].iloc[0]
-            ours = f"M = {number(r['mean'], 3)}, SD = {number(r['sd'], 3)}"
+            ours = f"M = {number(r['mean'], 3)}, SD = {number(r['sd'], 3) or '-'}"  # one participant: no SD
         rows.append([f"mean final distance, {condition}", paper, ours])
     h1 = frames.get("h1")
     for group, paper in (("calibration", "55 %"), ("test", "37.6 %")):
@@ -131,6 +141,55 @@ def paper_rows(frames: dict) -> list[list[str]]:
             [f"Cronbach alpha, {scale}", paper, number(value, 3) if not math.isnan(value) else "no survey data"]
         )
     return rows
+
+
+GOAL_PROBABILITY_ROWS = (
+    ("P(goal once) of MIND MELD after iteration 7", "100 %", 1, "mindmeld", 7),
+    ("P(goal 3x) of MIND MELD after iteration 9", "> 80 %", 3, "mindmeld", 9),
+    ("P(goal 3x) of DAgger after iteration 9", "< 50 %", 3, "dagger", 9),
+    ("P(goal 3x) of BC after iteration 9", "< 50 %", 3, "bc", 9),
+)
+"""The paper's Fig. 4 readings: (row, paper, k, condition, iteration)."""
+
+
+def goal_probabilities(curves: pd.DataFrame | None) -> list[dict]:
+    """The Fig. 4 readings of :data:`GOAL_PROBABILITY_ROWS` on this run's curves, for the table and the JSON:
+    ``result, paper, this_run`` (the cell's text), ``k, condition, iteration``, ``probability`` (None when it
+    could not be read) and ``observed_to`` (the condition's last evaluated iteration, None without a curve).
+    Past ``observed_to`` the probability is not observed, and the cell says how far the study ran."""
+    if curves is None:
+        return []
+    last = max((observed_to(curves, c) for c in curves["condition"].unique()), default=math.nan)
+    out = []
+    for result, paper, k, condition, iteration in GOAL_PROBABILITY_ROWS:
+        value = probability_at(curves, k, condition, iteration)
+        until = observed_to(curves, condition)
+        if math.isnan(until):
+            text = f"could not run ({condition} has no evaluations)"
+        elif iteration > until:
+            ran = (
+                f"the study ran {_iterations(last)}" if until == last else f"{condition} ran to iteration {int(until)}"
+            )
+            text = f"- (not observed: {ran})"
+        else:
+            text = _percent(value)
+        out.append(
+            {
+                "result": result,
+                "paper": paper,
+                "this_run": text,
+                "k": k,
+                "condition": condition,
+                "iteration": iteration,
+                "probability": None if math.isnan(value) else value,
+                "observed_to": None if math.isnan(until) else int(until),
+            }
+        )
+    return out
+
+
+def _iterations(n: float) -> str:
+    return f"{int(n)} iteration" + ("" if int(n) == 1 else "s")
 
 
 def _row_groups(frame: pd.DataFrame | None, test: str) -> str:

@@ -276,13 +276,14 @@ SUBJECTIVE_SCALES = (
 
 def subjective_comparisons(
     surveys: pd.DataFrame, conditions, item_set: Mapping | None = None
-) -> dict[str, pd.DataFrame | str]:
+) -> dict[str, pd.DataFrame | AnalysisError]:
     """Table I's subjective rows: per scale, the within-subjects comparison of its score by condition
-    (:func:`~mindmeld_lfd.analysis.repeated.repeated_measures`), or why it could not run."""
+    (:func:`~mindmeld_lfd.analysis.repeated.repeated_measures`), or the :class:`AnalysisError` saying why it could
+    not run (a :class:`~mindmeld_lfd.analysis.repeated.TooFewParticipants` carries how many it had and needs)."""
     from mindmeld_lfd.analysis.repeated import repeated_measures
 
     scores = scale_scores(surveys, item_set)
-    out: dict[str, pd.DataFrame | str] = {}
+    out: dict[str, pd.DataFrame | AnalysisError] = {}
     for base, scale in SUBJECTIVE_SCALES:
         rows = scores[
             (scores["instrument"] == base) & (scores["scale"] == scale) & scores["condition"].isin(conditions)
@@ -298,5 +299,7 @@ def subjective_comparisons(
                 frame["note"] = [f"{note}; {extra}" if note else extra for note in frame["note"]]
             out[scale] = frame
         except AnalysisError as exc:
-            out[scale] = str(exc) + (f" ({incomplete} incomplete response set(s))" if incomplete else "")
+            if incomplete:
+                exc.args = (f"{exc} ({incomplete} incomplete response set(s))",)
+            out[scale] = exc
     return out

@@ -170,9 +170,11 @@ def one_way_anova_tukey(data: pd.DataFrame, dv: str, name: str) -> pd.DataFrame:
     data = data.dropna(subset=[dv])
     conditions = present(data)
     if len(conditions) < 2 or any((data["condition"] == c).sum() < 2 for c in conditions):
+        counts = data["condition"].value_counts()
+        got = ", ".join(f"{int(counts[c])} {c}" for c in conditions)
         raise AnalysisError(
             f"the one-way ANOVA of {name} needs at least 2 conditions with 2 participants each; got "
-            f"{data['condition'].value_counts().to_dict()}"
+            f"{got or 'no participant'}"
         )
     anova = pg.anova(data, dv=dv, between="condition", detailed=False).iloc[0]
     rows = [
@@ -277,7 +279,8 @@ def tracking_spearman(rounds: pd.DataFrame, dimension: str = "over_under") -> pd
 
 
 def change_per_round(rounds: pd.DataFrame, column: str) -> pd.DataFrame:
-    """Fig. 2 / Fig. 3's data: per condition and round, mean and SE of ``|column|_i - |column|_1``."""
+    """Fig. 2 / Fig. 3's data: per condition and round, mean and SE of ``|column|_i - |column|_1``: the opposite
+    sign of :func:`delta_epsilon` (here negative = moved toward ``w*``, there positive)."""
     data = rounds.dropna(subset=[column]).assign(magnitude=lambda f: f[column].abs())
     first = data[data["round"] == 1].set_index("participant")["magnitude"]
     data = data[data["participant"].isin(first.index)]

@@ -39,6 +39,17 @@ PAPER_SUBJECTIVE = {
     "delta fluency": ("0.34 (0.4)", "-0.13 (0.3)", "-0.04 (0.4)", "p = .014"),
 }
 """Reciprocal Table II's subjective rows (27 people): Cooperative, Adversarial, None, the ANOVA's p."""
+DELTA_SIGN = (
+    "delta eps = |eps_1| - |eps_last| (round 1 minus the last round): positive = the person's embedding ended closer "
+    "to w* (the perfect demonstrator's), negative = farther from it."
+)
+"""How the report states Table II's sign; Fig. 2 plots the other difference (:func:`change_label`)."""
+
+
+def change_label(column: str, toward: str = "w*") -> str:
+    """Fig. 2 / Fig. 3's y axis: ``|column|`` at round i minus round 1, whose negative values mean closer to
+    ``toward`` (the opposite sign of Table II's delta eps)."""
+    return f"|{column}|(i) - |{column}|(1)\n(< 0: closer to {toward})"
 
 
 def change_figure(changes: pd.DataFrame, path, ylabel: str, title: str) -> Path:
@@ -142,23 +153,26 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
             frames = [f for f in frames if f is not None]
             run.record(s, f"epsilon_first_last_{dim}", pd.concat(frames, ignore_index=True) if frames else None)
         s = run.section("Delta epsilon across conditions (one-way ANOVA, Tukey HSD)")
+        s.text(DELTA_SIGN)
         for dim in dims:
             run.record(s, f"delta_epsilon_{dim}",
                        run.attempt(s, f"ANOVA of delta eps_{dim}", lambda d=dim: stats.delta_epsilon_anova(rounds, d)))  # fmt: skip
-        s = run.section("Fig. 2: epsilon_i - epsilon_1 per round")
+        s = run.section("Fig. 2: |epsilon_i| - |epsilon_1| per round")
         for dim in dims:
             changes = stats.change_per_round(rounds, f"epsilon_{dim}")
             run.figure(s, f"fig2_epsilon_change_{dim}",
-                       f"Fig. 2: mean (SE) of |eps_{dim}| at round i minus round 1, per condition.",
-                       lambda path, c=changes, d=dim: change_figure(c, path, f"|eps_{d}|(i) - |eps_{d}|(1)", "Fig. 2"))  # fmt: skip
+                       f"Fig. 2: mean (SE) of |eps_{dim}| at round i minus round 1, per condition: negative = closer "
+                       "to w*, the opposite sign of Table II's delta eps (round 1 minus the last round).",
+                       lambda path, c=changes, d=dim: change_figure(c, path, change_label(f"eps_{d}"), "Fig. 2"))  # fmt: skip
         s = run.section("Fig. 3 and Friedman: DTW over/under-correction per round")
         for dim in dims:
             column = stats.MEASURE[dim]
             if rounds[column].notna().any():
                 changes = stats.change_per_round(rounds, column)
                 run.figure(s, f"fig3_dtw_change_{dim}",
-                           f"Fig. 3: mean (SE) of |{column}| at round i minus round 1 (DTW against the optimal labels).",
-                           lambda path, c=changes, k=column: change_figure(c, path, f"|{k}|(i) - |{k}|(1)", "Fig. 3"))  # fmt: skip
+                           f"Fig. 3: mean (SE) of |{column}| at round i minus round 1 (DTW against the optimal labels): "
+                           "negative = closer to the optimal labels.",
+                           lambda path, c=changes, k=column: change_figure(c, path, change_label(k, "optimal"), "Fig. 3"))  # fmt: skip
             run.record(s, f"dtw_friedman_{dim}",
                        run.attempt(s, f"Friedman of |{column}|", lambda d=dim: stats.dtw_friedman(rounds, d)))  # fmt: skip
         s = run.section("Synthetic people: does epsilon follow the true change?")
@@ -175,6 +189,7 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
             ["delta eps / pooled SD (paper)", *PAPER_STANDARDIZED, "-"],
         ]
         s.table(headers, rows + paper)
+        s.text(DELTA_SIGN)
         s.text(
             "epsilon is a distance in this model's embedding space, so its raw values do not compare with the paper's; "
             "the rows in pooled SDs (the root of the ANOVA's error mean square, the spread Tukey's HSD compares against) do."

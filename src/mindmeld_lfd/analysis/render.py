@@ -97,7 +97,8 @@ def to_markdown(title: str, sections: list[Section]) -> str:
             elif block.kind == "skip":
                 lines += [f"> **Could not run:** {block.text}", ""]
             elif block.kind == "figure":
-                lines += [f"![{block.path.stem}](figures/{block.path.name})", "", f"*{block.text}*", ""]
+                caption = block.text.replace("*", "\\*")  # a "w*" in the caption must not end its italics
+                lines += [f"![{block.path.stem}](figures/{block.path.name})", "", f"*{caption}*", ""]
             elif block.kind == "table":
                 lines.append("| " + " | ".join(_md_cell(h) for h in block.headers) + " |")
                 lines.append("|" + "---|" * len(block.headers))
@@ -148,6 +149,13 @@ def json_number(value):
     return value if math.isfinite(value) else None
 
 
+def json_count(value):
+    """A count or degrees of freedom for JSON: an int when whole (``n``, a t test's ``df``), a float when not
+    (Welch's or a corrected df), None for NaN or infinity."""
+    value = json_number(value)
+    return int(value) if value is not None and value.is_integer() else value
+
+
 def test_records(section: str, frame: pd.DataFrame) -> list[dict]:
     """The JSON summary's entries of one result frame."""
     return [
@@ -157,14 +165,15 @@ def test_records(section: str, frame: pd.DataFrame) -> list[dict]:
             "test": r.test,
             "groups": r.groups,
             "statistic": json_number(r.statistic),
-            "df": json_number(r.df),
-            "df2": json_number(r.df2),
+            "df": json_count(r.df),
+            "df2": json_count(r.df2),
             "p": json_number(r.p),
             "p_adjusted": json_number(r.p_adjusted),
             "effect": json_number(r.effect_size),
             "effect_name": r.effect_size_name,
             "ci": [json_number(r.ci_low), json_number(r.ci_high)],
-            "n": json_number(r.n),
+            "n": json_count(r.n),
+            "note": r.note,
         }
         for r in frame.itertuples(index=False)
     ]

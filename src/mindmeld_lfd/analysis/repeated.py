@@ -26,6 +26,15 @@ MIN_SUBJECTS = 4
 """Fewest participants with every level: pingouin's Shapiro-Wilk check needs more than three values."""
 
 
+class TooFewParticipants(AnalysisError):
+    """A test has ``have`` participants with every level and needs ``need``."""
+
+    def __init__(self, message: str, *, have: int, need: int) -> None:
+        super().__init__(message)
+        self.have = have
+        self.need = need
+
+
 def complete_cases(data: pd.DataFrame, dv: str, within: str, subject: str, levels) -> tuple[pd.DataFrame, list]:
     """``subject x level`` table of ``dv`` (mean over repeats) for subjects with every level; and those dropped."""
     wide = data[data[within].isin(levels)].pivot_table(index=subject, columns=within, values=dv, aggfunc="mean")
@@ -112,9 +121,11 @@ def repeated_measures(
     if len(levels) < 2:
         raise AnalysisError(f"the repeated-measures comparison{label} needs at least two levels, got {levels}")
     if len(wide) < MIN_SUBJECTS:
-        raise AnalysisError(
+        raise TooFewParticipants(
             f"the repeated-measures comparison{label} needs at least {MIN_SUBJECTS} participants with every level "
-            f"({', '.join(map(str, levels))}); {len(wide)} have all"
+            f"({', '.join(map(str, levels))}); {len(wide)} have all",
+            have=len(wide),
+            need=MIN_SUBJECTS,
         )
     excluded = f"; left out (not every level): {', '.join(map(str, dropped))}" if dropped else ""
     rows, normal, spherical = _assumption_rows(wide)

@@ -25,9 +25,9 @@ from mindmeld_lfd.analysis.correlation import (
     mindmeld_advantage,
     true_style_correlations,
 )
-from mindmeld_lfd.analysis.paper import paper_rows, table_one
+from mindmeld_lfd.analysis.paper import goal_probabilities, paper_rows, table_one
 from mindmeld_lfd.analysis.render import Section, number, test_records, to_html, to_markdown
-from mindmeld_lfd.analysis.results import LFD_CONDITIONS, conditions_present
+from mindmeld_lfd.analysis.results import LFD_CONDITIONS, conditions_present, not_run_reason
 from mindmeld_lfd.analysis.software import software_record, software_text
 from mindmeld_lfd.analysis.study import StudyTables
 from mindmeld_lfd.errors import AnalysisError
@@ -37,7 +37,12 @@ _LIBRARY_REFUSALS = (AnalysisError, ValueError, ZeroDivisionError, FloatingPoint
 
 
 class _Run:
-    """Collects sections, the JSON test records and the figures of one report."""
+    """Collects sections, the JSON test records and the figures of one report.
+
+    ``skipped`` is the one list of what could not run, with the reason: a computation that raised
+    (:meth:`attempt`), a row of a result frame whose note says ``could not run:`` (:meth:`record`) and what
+    a section adds by hand. The report's last section, ``could_not_run`` of the JSON and the command's count
+    on stderr are all this list."""
 
     def __init__(self, out: Path, command: str) -> None:
         self.out = out
@@ -46,6 +51,7 @@ class _Run:
         self.tests: list[dict] = []
         self.frames: dict[str, pd.DataFrame] = {}
         self.skipped: list[str] = []
+        self.failures: dict[str, Exception] = {}
 
     def section(self, title: str) -> Section:
         self.sections.append(Section(title))
@@ -61,14 +67,19 @@ class _Run:
             message = f"{what}: {' '.join(str(exc).split()) or type(exc).__name__}"
             section.skip(message)
             self.skipped.append(message)
+            self.failures[what] = exc
             return None
 
     def record(self, section: Section, key: str, frame: pd.DataFrame | None) -> None:
+        """A result frame as the section's table and the JSON's tests; each row that could not run is listed."""
         if frame is None:
             return
         section.tests(frame)
         self.frames[key] = frame
         self.tests += test_records(key, frame)
+        for r in frame.itertuples(index=False):
+            if (reason := not_run_reason(r.note)) is not None:
+                self.skipped.append(f"{r.test}: {r.groups}: {reason}")
 
     def figure(self, section: Section, name: str, caption: str, draw) -> None:
         path = self.out / "figures" / f"{name}.png"
@@ -218,7 +229,10 @@ def _survey_sections(run: _Run, tables: StudyTables, present: list[str], item_se
     s = run.section("Questionnaires (trust, workload, likeability, intelligence, prior experience)")
     if tables.surveys.empty:
         s.text("No survey data in this study (a simulated study has none): no questionnaire result is reported.")
-        run.skipped.append("no survey data")
+        run.skipped.append(
+            "questionnaires (Cronbach's alpha, prior experience correlations, Table I's workload, likeability, "
+            "intelligence and trust rows): no survey data in this study"
+        )
         return {}
     _, problems = questionnaires.scored_items(tables.surveys, item_set)
     for problem in problems[:20]:
@@ -235,13 +249,14 @@ def _survey_sections(run: _Run, tables: StudyTables, present: list[str], item_se
         questionnaires.scale_scores(tables.surveys, item_set), tables.embeddings, tables.trials)))  # fmt: skip
     subjective = questionnaires.subjective_comparisons(tables.surveys, present, item_set)
     for scale, result in subjective.items():
-        if isinstance(result, str):
-            s.skip(f"{scale} by condition: {result}")
-            run.skipped.append(f"{scale} by condition: {result}")
+        if isinstance(result, Exception):
+            message = f"{scale} by condition: {' '.join(str(result).split())}"
+            s.skip(message)
+            run.skipped.append(message)
         else:
             s.text(f"{scale} by condition:")
             run.record(s, f"subjective_{scale}", result)
-    return {k: v for k, v in subjective.items() if not isinstance(v, str)}
+    return subjective
 
 
 def _conditions(trials: pd.DataFrame) -> dict:
@@ -291,12 +306,14 @@ def write_report(tables: StudyTables, out_dir, *, command: str = "mindmeld-lfd r
     s.text(
         "Mean difference of the participants' scores (SE of the paired differences), Holm-adjusted p of the paired t test."
     )
-    headers, rows = table_one(run.frames.get("distance"), subjective)
+    distance_result = run.frames.get("distance", run.failures.get("repeated-measures ANOVA of final distance"))
+    headers, rows = table_one(distance_result if len(trials) else None, subjective)
     s.table(headers, rows)
     s = run.section("Paper vs this run")
     s.text("The paper's figures (MIND MELD Sec. VI, 42 test and 76 calibration participants, AirSim) beside this run's. "
            "Distances are in this simulator's metres, so only their direction and ordering compare.")  # fmt: skip
-    s.table(("result", "paper", "this run"), paper_rows(run.frames))
+    comparison = paper_rows(run.frames)
+    s.table(("result", "paper", "this run"), comparison)
     if run.skipped:
         s = run.section("What could not run")
         for message in run.skipped:
@@ -312,6 +329,13 @@ def write_report(tables: StudyTables, out_dir, *, command: str = "mindmeld-lfd r
             "tests": run.tests,
             "conditions": _conditions(trials),
             "rollout_labels": _records(run.frames.get("rollout_labels")),
+            "goal_probability": [
+                {key: entry[key] for key in ("k", "condition", "iteration", "probability", "observed_to")}
+                for entry in goal_probabilities(run.frames.get("curves"))
+            ],
+            "paper_comparison": [
+                {"result": result, "paper": paper, "this_run": ours} for result, paper, ours in comparison
+            ],
             "could_not_run": run.skipped,
         }
     }

@@ -80,6 +80,20 @@ def result_row(
     }
 
 
+NOT_RUN = "could not run: "
+"""How a result row's ``note`` marks a test that could not run: ``[what was counted; ]could not run: REASON``."""
+
+
+def not_run_reason(note) -> str | None:
+    """Why a result row's test could not run (the note's ``could not run:`` part, the rest of the note after it
+    in parentheses); None for a row whose test ran."""
+    before, found, reason = str(note or "").partition(NOT_RUN)
+    if not found:
+        return None
+    before = before.strip().rstrip(";").strip()
+    return f"{reason.strip()} ({before})" if before else reason.strip()
+
+
 def result_frame(rows: list[dict]) -> pd.DataFrame:
     """The rows as a frame with :data:`RESULT_COLUMNS` in order (an empty frame keeps the columns)."""
     return pd.DataFrame(rows, columns=list(RESULT_COLUMNS))

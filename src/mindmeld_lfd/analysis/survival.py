@@ -65,8 +65,10 @@ def kaplan_meier(durations, events) -> pd.DataFrame:
 
 def goal_curves(trials: pd.DataFrame, goal_counts=GOAL_COUNTS) -> pd.DataFrame:
     """Fig. 4's curves: ``k, condition, iteration, probability`` (``1 - S``: the probability of having
-    reached the goal ``k`` times by that iteration) with its CI, per condition present."""
+    reached the goal ``k`` times by that iteration) with its CI, per condition present, and ``observed_to``:
+    the condition's last evaluated iteration, past which the curve says nothing (:func:`probability_at`)."""
     conditions = require_conditions(trials, "Kaplan-Meier of reaching the goal", at_least=1)
+    last_iteration = trials.groupby("condition")["iteration"].max()
     frames = []
     for k in goal_counts:
         events = goal_events(trials, k)
@@ -83,6 +85,7 @@ def goal_curves(trials: pd.DataFrame, goal_counts=GOAL_COUNTS) -> pd.DataFrame:
                         "ci_low": 1.0 - curve["ci_high"],
                         "ci_high": 1.0 - curve["ci_low"],
                         "n": len(rows),
+                        "observed_to": float(last_iteration[condition]),
                     }
                 )
             )
@@ -90,16 +93,15 @@ def goal_curves(trials: pd.DataFrame, goal_counts=GOAL_COUNTS) -> pd.DataFrame:
 
 
 def _logrank_row(test: str, groups: str, durations, events, labels, note: str) -> dict:
-    """One log-rank row; without any event (or with a singular variance) the test is undefined: a note, no p."""
+    """One log-rank row; without any event (or with a singular variance) the test is undefined: a note, no
+    statistic, df or p."""
     k = len(set(labels)) - 1
     if events.sum() == 0:
-        return result_row(test, groups, None, k, None, n=len(durations), note=f"{note}; could not run: no events")
+        return result_row(test, groups, n=len(durations), note=f"{note}; could not run: no events")
     try:
         statistic, p = survdiff(durations, events, labels)
     except np.linalg.LinAlgError:
-        return result_row(
-            test, groups, None, k, None, n=len(durations), note=f"{note}; could not run: singular variance"
-        )
+        return result_row(test, groups, n=len(durations), note=f"{note}; could not run: singular variance")
     return result_row(test, groups, statistic, k, p, n=len(durations), note=note)
 
 
@@ -143,9 +145,21 @@ def goal_logrank(trials: pd.DataFrame, goal_counts=GOAL_COUNTS) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
+def observed_to(curves: pd.DataFrame, condition: str) -> float:
+    """The last iteration at which ``condition`` was evaluated (``curves``' ``observed_to``; without that column
+    the curve's last time); NaN if the condition has no curve."""
+    rows = curves[curves["condition"] == condition]
+    if rows.empty:
+        return float("nan")
+    return float(rows["observed_to"].max() if "observed_to" in rows else rows["iteration"].max())
+
+
 def probability_at(curves: pd.DataFrame, k: int, condition: str, iteration: float) -> float:
-    """The probability of having reached the goal ``k`` times by ``iteration`` (a step function; NaN if
-    the condition has no curve)."""
+    """The probability of having reached the goal ``k`` times by ``iteration`` (a step function). NaN if the
+    condition has no curve, and NaN past its last evaluated iteration (:func:`observed_to`): no agent was
+    evaluated there, so the curve is not carried forward."""
     rows = curves[(curves["k"] == k) & (curves["condition"] == condition)]
+    if rows.empty or iteration > observed_to(curves, condition):
+        return float("nan")
     rows = rows[rows["iteration"] <= iteration]
     return float(rows["probability"].iloc[-1]) if len(rows) else float("nan")
