@@ -261,7 +261,7 @@ def test_a_negative_seed_is_a_usage_error_before_anything_runs(argv, tmp_path, m
         main(argv)
     err = capsys.readouterr().err.strip()
     assert raised.value.code == USAGE_ERROR and len(err.splitlines()) == 1
-    assert "seed" in err and "integer >= 0, got -1" in err
+    assert "seed" in err and "integer in 0..2**64-1, got -1" in err
     assert _files(tmp_path) == set()
 
 

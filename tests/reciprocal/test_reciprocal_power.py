@@ -326,8 +326,8 @@ def test_learner_options_reach_the_learning_teachers_of_both_commands():
         (["--replications", "0"], "--replications must be an integer >= 1, got 0"),
         (["--rounds", "1"], "--rounds must be >= 2 (feedback happens between rounds), got 1"),
         (["--alpha", "nan"], "--alpha must be between 0 and 1, got nan"),
-        (["--learner-step", "nan"], "--learner-step must be a finite number >= 0"),
-        (["--delay-step", "inf"], "--delay-step must be a finite number >= 0"),
+        (["--learner-step", "nan"], "--learner-step must be a number in [0, 1]"),
+        (["--delay-step", "inf"], "--delay-step must be a number in [0, 1]"),
     ],
 )
 def test_power_sizes_and_replications_are_refused_before_the_model_is_loaded_or_a_file_written(

@@ -139,14 +139,7 @@ def test_the_runner_refuses_what_it_cannot_store_before_writing_a_file(tmp_path)
     config = ReciprocalStudyConfig(participants=3, rounds=2, population=CLEAN)
     smuggled = LearnerDistribution()
     object.__setattr__(smuggled, "log_gain_step_median", float("nan"))  # past the checks, as an older build let it
-    cases = [
-        (
-            replace(config, learners=LearnerDistribution()),
-            _coach_stub(spearman=float("nan")),
-            "coach.boundary_spearman",
-        ),
-        (replace(config, learners=smuggled), _coach_stub(), "config.learners.log_gain_step_median = nan"),
-    ]
+    cases = [(replace(config, learners=smuggled), _coach_stub(), "config.learners.log_gain_step_median = nan")]
     for run, coach, where in cases:
         with pytest.raises(ConfigError, match="the study's config is not plain JSON data") as error:
             run_reciprocal_study(tmp_path / "r", None, coach, TASKS, run)
@@ -155,6 +148,17 @@ def test_the_runner_refuses_what_it_cannot_store_before_writing_a_file(tmp_path)
     with pytest.raises(ConfigError, match="needs a ReciprocalStudyConfig, got dict"):
         run_reciprocal_study(tmp_path / "r", None, _coach_stub(), TASKS, config.to_dict())
     assert not (tmp_path / "r").exists()
+
+
+def test_an_undefined_boundary_spearman_is_stored_as_none_and_does_not_stop_the_study():
+    """Spearman is NaN where a style is constant; it is a diagnostic of the coach, so it is stored as null."""
+    from mindmeld_lfd.study.reciprocal_runner import _not_plain_json, study_config
+
+    config = ReciprocalStudyConfig(participants=3, rounds=2, population=CLEAN)
+    stored = study_config(config, _coach_stub(spearman=float("nan")), "model", "tasks", None)
+    assert stored["coach"]["boundary_spearman"] == {"over_under": None}
+    assert stored["coach"]["boundary_signed_spearman"] == {"over_under": None} and _not_plain_json(stored) is None
+    assert study_config(config, _coach_stub(), "m", "t", None)["coach"]["boundary_spearman"] == {"over_under": 0.9}
 
 
 def test_study_config_refuses_non_integers_and_names_what_the_caller_calls_it():
@@ -167,3 +171,11 @@ def test_study_config_refuses_non_integers_and_names_what_the_caller_calls_it():
     with pytest.raises(ConfigError, match="^--rounds must be >= 2"):
         check_design(3, 1, "--participants", "--rounds")
     check_design(np.int64(3), 2)  # numpy integers are whole numbers
+
+
+def test_numpy_integers_in_the_study_config_are_stored_as_plain_integers():
+    from mindmeld_lfd.study.reciprocal_runner import _not_plain_json
+
+    config = ReciprocalStudyConfig(participants=np.int64(6), rounds=np.int64(3), seed=np.int64(2), population=CLEAN)
+    assert [type(v) for v in (config.participants, config.rounds, config.seed)] == [int, int, int]
+    assert _not_plain_json(config.to_dict()) is None

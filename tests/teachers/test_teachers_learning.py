@@ -112,3 +112,15 @@ def test_learner_distribution_refuses_negative_steps_noise_and_drift_naming_the_
         Learner(log_gain_step=1e300)
     still = LearnerDistribution(log_gain_step_median=0.0, delay_step_median=0.0, step_log_sd=0.0, delay_drift=0.0)
     assert still.draw(np.random.default_rng(0)).log_gain_step == 0.0  # zero is a person who never moves
+
+
+def test_the_widest_learner_distribution_draws_learners_capped_at_the_largest_step():
+    """At median 1 and log-sd 1 about 1 % of draws passed a Learner's bound (10) and refused the study."""
+    wide = LearnerDistribution(log_gain_step_median=1.0, delay_step_median=1.0, step_log_sd=1.0)
+    learners = [wide.draw(np.random.default_rng(seed)) for seed in range(1000)]
+    steps = np.array([[lr.log_gain_step, lr.delay_step] for lr in learners])
+    assert steps.max() == 10.0 and (steps == 10.0).mean() > 0.005 and np.median(steps) == pytest.approx(1.0, rel=0.1)
+    rng = np.random.default_rng(3)  # at the defaults the cap never acts: the draw is the log-normal's own
+    rng.uniform()
+    z = rng.standard_normal()
+    assert LearnerDistribution().draw(np.random.default_rng(3)).log_gain_step == 0.12 * np.exp(0.3 * z)

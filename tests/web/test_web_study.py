@@ -239,7 +239,7 @@ def test_serve_refuses_a_bad_meld_model_at_start_before_it_makes_a_store(task_di
     assert f"{not_a_model}: not a MIND MELD model directory" in err
     assert not db.parent.exists()
     cases = (
-        (("--protocol", STUDY, "--policy-epochs", 0), "StudyConfig.policy_epochs must be"),  # before the store
+        (("--protocol", STUDY, "--policy-epochs", 0), "--policy-epochs must be an integer >= 1"),  # before the store
         (("--meld-model", not_a_model), "--meld-model is for --protocol mindmeld-study"),  # with calibration
     )
     for options, named in cases:

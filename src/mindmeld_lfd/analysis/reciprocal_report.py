@@ -138,7 +138,7 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
             f"({', '.join(f'{int(counts.get(c, 0))} {NAMES[c]}' for c in stats.CONDITIONS)}), "
             f"{rounds['round'].max()} rounds, the robot spoke about {' and '.join(dims)}. Boundary Spearman "
             f"(|eps| vs |DTW|, {coach.get('calibration_participants', '?')} calibration participants): "
-            + ", ".join(f"{d} {number(v, 3)}" for d, v in spearman.items())
+            + ", ".join(f"{d} {number(v, 3) or 'undefined (a constant style)'}" for d, v in spearman.items())
             + "."
         )
         if text := software_text(software["software"], software["software_changes"]):

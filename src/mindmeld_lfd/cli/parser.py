@@ -12,14 +12,14 @@ INTERNAL_ERROR = 1
 
 
 def seed_argument(text: str) -> int:
-    """The argparse ``type`` of every ``--seed``: an integer >= 0 (numpy's and torch's generators take no
-    negative seed)."""
+    """The argparse ``type`` of every ``--seed``: an integer in 0..2**64-1 (numpy's generators take no negative
+    seed, torch's none of 2**64 or more)."""
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"a seed is an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"a seed is an integer >= 0, got {value}")
+        raise argparse.ArgumentTypeError(f"a seed is an integer in 0..2**64-1, got {text!r}") from None
+    if not 0 <= value < 2**64:
+        raise argparse.ArgumentTypeError(f"a seed is an integer in 0..2**64-1, got {value}")
     return value
 
 

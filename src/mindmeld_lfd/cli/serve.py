@@ -107,12 +107,10 @@ def _serve(args) -> int:
     elif args.protocol == "reciprocal-study":
         from mindmeld_lfd.web.protocols import StudyOptions
 
-        if args.meld_model is None or args.coach is None:
-            raise ConfigError("--protocol reciprocal-study needs --meld-model DIR and --coach FILE")
-        if args.rounds < 2:
-            raise ConfigError(f"--rounds must be >= 2 (feedback comes between rounds), got {args.rounds}")
-        options = StudyOptions(meld_model=args.meld_model, coach=args.coach, rounds=args.rounds,
-                               dimensions=args.dimensions)  # fmt: skip
+        # checked, with the files they name, when the app is made (web/protocols.load_inputs)
+        options = StudyOptions(
+            meld_model=args.meld_model, coach=args.coach, rounds=args.rounds, dimensions=args.dimensions
+        )
         study = "reciprocal-study" if args.study == "mindmeld-calibration" else args.study
     config = ServerConfig(
         db=args.db,
@@ -127,7 +125,12 @@ def _serve(args) -> int:
         study_options=options,
         questionnaires=args.questionnaires,
     )
-    app = create_app(config, task_set)  # checks --meld-model / --coach before it makes the store (and its folder)
+    try:
+        app = create_app(config, task_set)  # checks --meld-model / --coach before it makes the store (and its folder)
+    except ConfigError as error:  # StudyConfig names its field; the user typed the option
+        from mindmeld_lfd.cli.study import option_names
+
+        raise ConfigError(option_names(str(error))) from None
     warning = placeholder_warning(app.state.study.protocol, app.state.study.item_set)
     if warning:
         print(f"mindmeld-lfd: warning: {warning}", file=sys.stderr, flush=True)

@@ -128,7 +128,7 @@ def _participants(text: str) -> tuple[int, int]:
     return values[0], values[1]
 
 
-def _option_names(message: str) -> str:
+def option_names(message: str) -> str:
     """``StudyConfig.time_limit`` -> ``--time-limit`` (and both group sizes -> ``--participants``) in a message."""
     import re
 
@@ -164,7 +164,7 @@ def _simulate_study(args) -> int:
             warm_trainable=args.warm_trainable,
         )
     except ConfigError as error:  # StudyConfig names its field; the user typed the option
-        raise ConfigError(_option_names(str(error))) from None
+        raise ConfigError(option_names(str(error))) from None
     started = time.perf_counter()
     status = run_study(
         args.out,

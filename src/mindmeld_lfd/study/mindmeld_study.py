@@ -120,7 +120,7 @@ class StudyConfig:
         PolicyConfig(warm_trainable=self.warm_trainable)  # a bad value fails here, naming the field
         if self.time_limit is not None and not self.time_limit > 0:
             raise ConfigError(
-                f"StudyConfig.time_limit must be > 0 seconds (None: the scene's), got {self.time_limit!r}"
+                f"StudyConfig.time_limit must be > 0 seconds (leave it out for the scene's), got {self.time_limit!r}"
             )
 
     def to_dict(self) -> dict:

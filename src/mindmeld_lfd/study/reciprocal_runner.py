@@ -70,8 +70,9 @@ def study_config(config: ReciprocalStudyConfig, coach, model_dir, tasks_dir, tea
             "perfect_embedding": [float(v) for v in coach.perfect_embedding_],
             "predicted_correction": float(coach.predicted_correction_),
             "normals": {d: [float(v) for v in b.normal_] for d, b in coach.axes_.boundaries.items()},
-            "boundary_spearman": {d: float(v) for d, v in coach.axes_.spearman.items()},
-            "boundary_signed_spearman": {d: float(v) for d, v in coach.axes_.signed_spearman.items()},
+            # diagnostics: None where Spearman is undefined (a constant style), which must not stop a study
+            "boundary_spearman": {d: _number(v) for d, v in coach.axes_.spearman.items()},
+            "boundary_signed_spearman": {d: _number(v) for d, v in coach.axes_.signed_spearman.items()},
             "labels_from": coach.labels_from_,
             "calibration_participants": len(next(iter(coach.calibration_epsilon_.values()))),
         },

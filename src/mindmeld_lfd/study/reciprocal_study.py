@@ -40,6 +40,9 @@ class ReciprocalStudyConfig:
 
     def __post_init__(self) -> None:
         check_design(self.participants, self.rounds)
+        for name in ("participants", "rounds", "seed"):  # numpy integers too, stored as JSON
+            if isinstance(getattr(self, name), numbers.Integral):
+                object.__setattr__(self, name, int(getattr(self, name)))
         if not isinstance(self.population, PopulationDistribution):
             raise ConfigError(f"population must be a PopulationDistribution, got {type(self.population).__name__}")
         if not isinstance(self.learners, LearnerDistribution):

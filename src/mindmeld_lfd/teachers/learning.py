@@ -125,11 +125,17 @@ class LearnerDistribution:
             if getattr(self, name) > largest:
                 raise ConfigError(f"LearnerDistribution.{name} must be <= {largest:g}, got {getattr(self, name)!r}")
 
+    def _step(self, name: str, rng: np.random.Generator) -> float:
+        """A log-normal step about ``NAME_median``, capped at a :class:`Learner`'s largest (the far tail only:
+        10x the largest median, z > 2.3 at the largest log-sd; never at the defaults)."""
+        median = getattr(self, f"{name}_median")
+        return float(min(10 * MAX_STEP[name], median * math.exp(self.step_log_sd * rng.standard_normal())))
+
     def draw(self, rng: np.random.Generator) -> Learner:
         return Learner(
             compliance=float(rng.uniform(self.compliance_low, self.compliance_high)),
-            log_gain_step=float(self.log_gain_step_median * math.exp(self.step_log_sd * rng.standard_normal())),
-            delay_step=float(self.delay_step_median * math.exp(self.step_log_sd * rng.standard_normal())),
+            log_gain_step=self._step("log_gain_step", rng),
+            delay_step=self._step("delay_step", rng),
             step_noise=self.step_noise,
             log_gain_drift=self.log_gain_drift,
             delay_drift=self.delay_drift,
