@@ -181,3 +181,15 @@ def test_prediction_at_fixed_encodings_equals_the_network(coupling, rank):
         (partial**2).sum().backward()
         assert torch.allclose(a.grad, b.grad, rtol=1e-4, atol=1e-6)
         assert float(a.grad.abs().sum()) > 0
+
+
+@pytest.mark.parametrize("half_width", [0, 3])
+def test_no_steps_give_no_windows_of_the_right_shape(half_width):
+    """An empty dataset (subset(tasks=[])) or label sequence failed inside numpy's sliding_window_view."""
+    width = 2 * half_width + 1
+    labels, mask = sequence_windows(np.zeros((0, 2)), half_width)
+    assert labels.shape == (0, width, 2) and mask.shape == (0, width)
+    rows, real = window_rows(np.array([], dtype=int), half_width)
+    assert rows.shape == (0, width) and real.shape == (0, width)
+    labels, mask = sequence_windows(np.ones((1, 2)), half_width)  # one step: its own window, the rest padding
+    assert labels.shape == (1, width, 2) and mask[0].sum() == 1 and mask[0, half_width]

@@ -343,11 +343,7 @@ class MindMeld:
         self._check_fitted()
         labels = self._labels_array(labels)
         w = self._w(w)
-        if len(labels) == 0:  # no steps: no windows (as correct_windows of no rows), a (0, k) result
-            width = 2 * self.half_width_ + 1
-            window, mask = np.zeros((0, width, self.k_)), np.zeros((0, width), dtype=bool)
-        else:
-            window, mask = sequence_windows(labels, self.half_width_)
+        window, mask = sequence_windows(labels, self.half_width_)  # no steps: no windows, a (0, k) result
         return self._difference(window, mask, w, states)
 
     def correct(self, labels: np.ndarray, w, states: np.ndarray | None = None) -> np.ndarray:

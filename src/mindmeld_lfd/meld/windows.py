@@ -59,9 +59,10 @@ def _layout(lengths: np.ndarray, half_width: int) -> tuple[np.ndarray, np.ndarra
     padded = lengths + 2 * half_width
     starts = np.concatenate([[0], np.cumsum(padded)[:-1]]).astype(np.int64)
     slots = np.arange(int(lengths.sum())) + np.repeat(starts + half_width - np.cumsum(lengths) + lengths, lengths)
-    real = np.zeros(int(padded.sum()), dtype=bool)
+    size = max(int(padded.sum()), 2 * half_width + 1)  # no sequence at all: one window's slots, none real
+    real = np.zeros(size, dtype=bool)
     real[slots] = True
-    return slots, real, np.array([int(padded.sum())])
+    return slots, real, np.array([size])
 
 
 def window_rows(lengths: np.ndarray, half_width: int) -> tuple[np.ndarray, np.ndarray]:
