@@ -11,27 +11,26 @@ INTERNAL_ERROR = 1
 """Exit status of a bug of ours (the traceback goes to a file, see :func:`mindmeld_lfd.cli.main`)."""
 
 
-def seed_argument(text: str) -> int:
-    """The argparse ``type`` of every ``--seed``: an integer in 0..2**64-1 (numpy's generators take no negative
-    seed, torch's none of 2**64 or more)."""
+def _integer_argument(text: str, low: int, high: int | None, what: str) -> int:
+    """``text`` as an integer in ``low..high`` (None: no upper end), else argparse's one-line refusal."""
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"a seed is an integer in 0..2**64-1, got {text!r}") from None
-    if not 0 <= value < 2**64:
-        raise argparse.ArgumentTypeError(f"a seed is an integer in 0..2**64-1, got {value}")
+        value = None
+    if value is None or value < low or (high is not None and value > high):
+        raise argparse.ArgumentTypeError(f"{what}, got {text!r}" if value is None else f"{what}, got {value}")
     return value
+
+
+def seed_argument(text: str) -> int:
+    """The argparse ``type`` of every ``--seed``: an integer in 0..2**64-1 (numpy's generators take no negative
+    seed, torch's none of 2**64 or more)."""
+    return _integer_argument(text, 0, 2**64 - 1, "a seed is an integer in 0..2**64-1")
 
 
 def count_argument(text: str) -> int:
     """The argparse ``type`` of a count of processes (``--jobs``, ``--workers``): an integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"an integer >= 1, got {value}")
-    return value
+    return _integer_argument(text, 1, None, "an integer >= 1")
 
 
 def folder_argument(text: str) -> str:

@@ -62,6 +62,16 @@ def _tensor(x, dtype=torch.float32) -> torch.Tensor:
     return torch.as_tensor(np.ascontiguousarray(x), dtype=dtype)
 
 
+def _float_array(value) -> np.ndarray | None:
+    """``value`` as a float array; None where it holds no numbers (None, text, a dict, ragged or non-numeric)."""
+    if value is None or isinstance(value, str | bytes | dict):
+        return None
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return None
+
+
 def _describe(value, limit: int = 60) -> str:
     """``value`` for an error message: its type and a shortened repr."""
     if value is None:
@@ -361,13 +371,12 @@ class MindMeld:
                 f"windows must be a Windows (meld.windows.make_windows(dataset, model.half_width_)), "
                 f"got {type(windows).__name__}"
             )
-        try:
-            w_per_row = np.asarray(w_per_row, float)
-        except (TypeError, ValueError):
+        given, w_per_row = w_per_row, _float_array(w_per_row)
+        if w_per_row is None:
             raise ModelError(
                 f"embeddings per row must be a float array of shape ({len(windows)}, {self.config.embedding_dim}), "
-                f"got {_describe(w_per_row)}"
-            ) from None
+                f"got {_describe(given)}"
+            )
         if w_per_row.shape != (len(windows), self.config.embedding_dim) or not np.all(np.isfinite(w_per_row)):
             raise ModelError(
                 f"embeddings per row have shape {w_per_row.shape} (finite: {bool(np.all(np.isfinite(w_per_row)))});"
@@ -387,11 +396,7 @@ class MindMeld:
                 raise ModelError(
                     f"the model uses state features {self.state_columns_}; pass states (T, {len(self.state_columns_)})"
                 )
-            given = states
-            try:
-                states = np.asarray(states, dtype=float)
-            except (TypeError, ValueError):
-                states = None
+            given, states = states, _float_array(states)
             if states is None or states.shape != (len(window), len(self.state_columns_)):
                 raise ModelError(
                     f"states must be a float array of shape ({len(window)}, {len(self.state_columns_)}), one row "
@@ -411,12 +416,9 @@ class MindMeld:
         return d_hat * self.label_scale_
 
     def _labels_array(self, labels) -> np.ndarray:
-        if isinstance(labels, str | bytes | dict):
-            raise ModelError(f"labels must be a float array of shape (T, {self.k_}), got {_describe(labels)}")
-        try:
-            labels = np.asarray(labels, dtype=float)
-        except (TypeError, ValueError):
-            raise ModelError(f"labels must be a float array of shape (T, {self.k_}), got {_describe(labels)}") from None
+        given, labels = labels, _float_array(labels)
+        if labels is None:
+            raise ModelError(f"labels must be a float array of shape (T, {self.k_}), got {_describe(given)}")
         if labels.ndim == 1 and self.k_ == 1:
             labels = labels[:, None]
         if labels.ndim != 2 or labels.shape[1] != self.k_:
@@ -434,12 +436,10 @@ class MindMeld:
             if w and all(isinstance(key, str) for key in w):
                 hint = f" (embeddings_ maps participant -> w; pass one of them, e.g. embeddings_[{next(iter(w))!r}])"
             raise ModelError(f"the embedding w must be {right}, got a dict of {len(w)} entries{hint}")
-        if w is None or isinstance(w, str | bytes):
-            raise ModelError(f"the embedding w must be {right}, got {_describe(w)}")
-        try:
-            w = np.asarray(w, dtype=float).reshape(-1)
-        except (TypeError, ValueError):
-            raise ModelError(f"the embedding w must be {right}, got {_describe(w)}") from None
+        given, w = w, _float_array(w)
+        if w is None:
+            raise ModelError(f"the embedding w must be {right}, got {_describe(given)}")
+        w = w.reshape(-1)
         if w.shape != (self.config.embedding_dim,):
             raise ModelError(f"embedding has {w.size} values; the model's embeddings have {self.config.embedding_dim}")
         if not np.all(np.isfinite(w)):

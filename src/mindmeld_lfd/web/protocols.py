@@ -110,12 +110,12 @@ class StudyProtocol:
         options: StudyOptions,
         directory: Path,
         item_set=None,
-        inputs: ProtocolInputs | None = None,
+        *,
+        inputs: ProtocolInputs,
     ):
         from mindmeld_lfd.expert.oracle import LabelOracle
         from mindmeld_lfd.sim.scene import get_scene
 
-        inputs = inputs or load_inputs(self.name, study, task_set.config.seed, seed, options)
         self.options = options
         self.config = inputs.study_config
         self._given = inputs.model
@@ -216,9 +216,9 @@ class ReciprocalProtocol:
         seed: int,
         options: StudyOptions,
         item_set=None,
-        inputs: ProtocolInputs | None = None,
+        *,
+        inputs: ProtocolInputs,
     ):
-        inputs = inputs or load_inputs(self.name, study, task_set.config.seed, seed, options)
         self.study_ = reciprocal_person.ReciprocalStudy(
             store, study, task_set, inputs.model, inputs.coach, seed, options.rounds, options.dimensions, item_set
         )
@@ -305,8 +305,9 @@ def make_protocol(
     if name == calibration.PROTOCOL:
         return CalibrationProtocol(store, study, task_set, seed)
     options = options or StudyOptions()
+    inputs = inputs or load_inputs(name, study, task_set.config.seed, seed, options)
     if name == person_study.PROTOCOL:
-        return StudyProtocol(store, study, task_set, seed, options, directory, item_set, inputs)
+        return StudyProtocol(store, study, task_set, seed, options, directory, item_set, inputs=inputs)
     if name == reciprocal_person.PROTOCOL:
-        return ReciprocalProtocol(store, study, task_set, seed, options, item_set, inputs)
+        return ReciprocalProtocol(store, study, task_set, seed, options, item_set, inputs=inputs)
     raise ConfigError(f"--protocol must be one of {', '.join(PROTOCOLS)}, got {name!r}")
