@@ -90,6 +90,30 @@ def test_help_and_a_usage_mistake_start_without_the_numerical_libraries(tmp_path
 
 
 @pytest.mark.parametrize(
+    "argv",
+    [
+        ["embed", "no_model", "data.parquet"],
+        ["correct", "no_model", "data.parquet", "--out", "x.parquet"],
+        ["evaluate", "no_model", "data.parquet"],
+        ["coach", "no_model", "data.parquet"],
+        ["simulate", "reciprocal-study", "--model", "no_model", "--tasks", "t", "--out", "o"],
+    ],
+)
+def test_a_wrong_model_folder_is_answered_before_torch_is_imported(argv, tmp_path):
+    """The model folder's two files are looked for first (meld/model_files.py): 2.5 s instead of 7.7 s."""
+    probe = (
+        "import sys\n"
+        "from mindmeld_lfd.cli import main\n"
+        "code = main(sys.argv[1:])\n"
+        "print('loaded:', 'torch' in sys.modules, 'exit', code)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", probe, *argv], capture_output=True, text=True, cwd=tmp_path)
+    assert "loaded: False exit 2" in proc.stdout, (proc.stdout[-300:], proc.stderr[-300:])
+    assert "no_model: not a MIND MELD model directory (needs config.json and weights.pt" in proc.stderr
+    assert proc.stderr.count("\n") == 1 and not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
     ("argv", "option"),
     [
         (["simulate", "mindmeld-study", "--help"], "--warm-trainable {all,last_conv,head}"),

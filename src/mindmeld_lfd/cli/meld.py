@@ -210,12 +210,17 @@ def _meld_train(args) -> int:
 def _meld_embed(args) -> int:
     import json
 
-    from mindmeld_lfd.meld import MindMeld
-    from mindmeld_lfd.meld.evaluate import embed_participants
+    from mindmeld_lfd.meld.model_files import check_model_directory
     from mindmeld_lfd.tasks.dataset import read_dataset
 
-    model = MindMeld.load(args.model)
+    # the paths are checked before torch is imported: a mistake answers at once
+    check_model_directory(args.model)
     dataset = read_dataset(args.data)
+
+    from mindmeld_lfd.meld import MindMeld
+    from mindmeld_lfd.meld.evaluate import embed_participants
+
+    model = MindMeld.load(args.model)
     result = embed_participants(model, dataset, args.participants, "amortized" if args.amortized else "gradient")
     if args.json:
         print(
@@ -242,13 +247,16 @@ def _meld_embed(args) -> int:
 
 
 def _meld_correct(args) -> int:
+    from mindmeld_lfd.meld.model_files import check_model_directory
+    from mindmeld_lfd.tasks.dataset import read_dataset, write_dataset
+
+    check_model_directory(args.model)  # before torch is imported
+    dataset = read_dataset(args.data)
 
     from mindmeld_lfd.meld import MindMeld
     from mindmeld_lfd.meld.evaluate import correct_dataset
-    from mindmeld_lfd.tasks.dataset import read_dataset, write_dataset
 
     model = MindMeld.load(args.model)
-    dataset = read_dataset(args.data)
     embeddings = _read_embeddings(args.embeddings, model.config.embedding_dim) if args.embeddings else None
     corrected = correct_dataset(model, dataset, embeddings, args.participants, args.membership)
     write_dataset(corrected, args.out)
@@ -289,14 +297,18 @@ def _meld_evaluate(args) -> int:
     import json
 
     from mindmeld_lfd.errors import ConfigError
-    from mindmeld_lfd.meld import MindMeld
-    from mindmeld_lfd.meld.evaluate import evaluate
+    from mindmeld_lfd.meld.model_files import check_model_directory
     from mindmeld_lfd.tasks.dataset import read_dataset
 
     if args.exclude_edges < 0:
         raise ConfigError(f"--exclude-edges must be >= 0, got {args.exclude_edges}")
-    model = MindMeld.load(args.model)
+    check_model_directory(args.model)  # before torch is imported
     dataset = read_dataset(args.data)
+
+    from mindmeld_lfd.meld import MindMeld
+    from mindmeld_lfd.meld.evaluate import evaluate
+
+    model = MindMeld.load(args.model)
     result = evaluate(
         model,
         dataset,

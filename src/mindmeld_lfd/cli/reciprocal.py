@@ -39,6 +39,10 @@ def _coach(args) -> int:
     from pathlib import Path
 
     from mindmeld_lfd.errors import DatasetError
+    from mindmeld_lfd.meld.model_files import check_model_directory
+
+    check_model_directory(args.model)  # before torch is imported: a wrong path answers at once
+
     from mindmeld_lfd.meld import MindMeld
     from mindmeld_lfd.reciprocal.coach import COACH_FILE, Coach
     from mindmeld_lfd.tasks.dataset import read_dataset
@@ -209,10 +213,24 @@ def _learners(args):
     )
 
 
+def _check_model_and_tasks(args) -> list:
+    """The training tasks of ``--tasks``, once ``--model`` is known to be a model folder: both answered before
+    torch and the analysis layer are imported."""
+    from mindmeld_lfd.meld.model_files import check_model_directory
+    from mindmeld_lfd.tasks.io import load_task_set
+
+    check_model_directory(args.model)
+    return list(load_task_set(args.tasks).training_tasks)
+
+
 def _model_and_coach(args):
     from pathlib import Path
 
     from mindmeld_lfd.errors import DatasetError
+    from mindmeld_lfd.meld.model_files import check_model_directory
+
+    check_model_directory(args.model)  # before torch is imported: a wrong path answers at once
+
     from mindmeld_lfd.meld import MindMeld
     from mindmeld_lfd.reciprocal.coach import COACH_FILE, Coach
     from mindmeld_lfd.tasks.dataset import read_dataset
@@ -260,15 +278,14 @@ def _simulate_study(args) -> int:
         seed=args.seed,
         learners=_learners(args),
     )
+    factory = _load_factory(args.teacher_factory) if args.teacher_factory else None
+    tasks = _check_model_and_tasks(args)
 
     from mindmeld_lfd.analysis.reciprocal import delta_epsilon, rounds_frame
     from mindmeld_lfd.store import StudyStore
     from mindmeld_lfd.study.reciprocal_runner import STORE_FILE, STUDY, run_reciprocal_study
-    from mindmeld_lfd.tasks.io import load_task_set
 
-    factory = _load_factory(args.teacher_factory) if args.teacher_factory else None
     model, coach = _model_and_coach(args)
-    tasks = list(load_task_set(args.tasks).training_tasks)
     status = run_reciprocal_study(
         args.out,
         model,
@@ -299,7 +316,6 @@ def _simulate_power(args) -> int:
     from mindmeld_lfd.errors import ConfigError
     from mindmeld_lfd.study.reciprocal_power import check_power_inputs, run_power
     from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig, check_design
-    from mindmeld_lfd.tasks.io import load_task_set
 
     started = time.perf_counter()
     try:
@@ -317,8 +333,8 @@ def _simulate_power(args) -> int:
         learners=_learners(args),
         measure_style=args.dtw,
     )
+    tasks = _check_model_and_tasks(args)
     model, coach = _model_and_coach(args)
-    tasks = list(load_task_set(args.tasks).training_tasks)
     command = (
         f"mindmeld-lfd simulate reciprocal-power --model {args.model} --tasks {args.tasks} --out {args.out} "
         f"--replications {args.replications} --participants {','.join(map(str, sizes))} --rounds {args.rounds} "

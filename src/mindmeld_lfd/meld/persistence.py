@@ -16,13 +16,12 @@ import torch
 
 from mindmeld_lfd.errors import MindMeldError, ModelError
 from mindmeld_lfd.meld.config import MindMeldConfig
+from mindmeld_lfd.meld.model_files import CONFIG_FILE, WEIGHTS_FILE, check_model_directory
 from mindmeld_lfd.meld.network import MeldNetwork
 from mindmeld_lfd.meld.selection import CouplingSelection
 from mindmeld_lfd.meld.training import TrainingHistory
 from mindmeld_lfd.meld.window_width import WindowChoice
 
-CONFIG_FILE = "config.json"
-WEIGHTS_FILE = "weights.pt"
 FORMAT_VERSION = 1
 
 
@@ -57,13 +56,8 @@ def save_model(model, directory) -> Path:
 
 def load_model(cls, directory):
     """A ``cls`` (MindMeld) with the fitted state read from ``directory``."""
-    directory = Path(directory)
+    directory = check_model_directory(directory)
     config_path, weights_path = directory / CONFIG_FILE, directory / WEIGHTS_FILE
-    if not config_path.is_file() or not weights_path.is_file():
-        raise ModelError(
-            f"{directory}: not a MIND MELD model directory (needs {CONFIG_FILE} and "
-            f"{WEIGHTS_FILE}; write one with `mindmeld-lfd train`)"
-        )
     try:
         meta = json.loads(config_path.read_text())
         if meta.get("format_version", FORMAT_VERSION) != FORMAT_VERSION:
