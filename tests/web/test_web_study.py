@@ -241,7 +241,16 @@ def test_serve_refuses_a_bad_meld_model_at_start_before_it_makes_a_store(task_di
     cases = (
         (("--protocol", STUDY, "--policy-epochs", 0), "--policy-epochs must be an integer >= 1"),  # before the store
         (("--meld-model", not_a_model), "--meld-model is for --protocol mindmeld-study"),  # with calibration
-    )
+        # an option of another protocol would be ignored: the study would run without the setting typed
+        (("--iterations", 6), "--iterations: for --protocol mindmeld-study, and this app runs --protocol "
+                              "mindmeld-calibration"),
+        (("--protocol", "reciprocal-study", "--meld-epochs", 5, "--practice-seconds", 9),
+         "--meld-epochs, --practice-seconds: for --protocol mindmeld-study, and this app runs --protocol "
+         "reciprocal-study"),
+        (("--protocol", STUDY, "--rounds", 3), "--rounds: for --protocol reciprocal-study"),
+        (("--dimensions", "both"), "--dimensions: for --protocol reciprocal-study"),
+        (("--coach", "c.json"), "--coach: for --protocol reciprocal-study"),
+    )  # fmt: skip
     for options, named in cases:
         status, served = serve_in_process(monkeypatch, *options, "--db", db, "--tasks", task_dir)
         err = capsys.readouterr().err

@@ -35,12 +35,14 @@ def add_commands(sub) -> None:
         help="what participants take part in (default: mindmeld-calibration)",
     )
     g = p.add_argument_group("the MIND MELD study (--protocol mindmeld-study)")
-    g.add_argument("--iterations", type=int, default=12, help="iterations per condition (default: 12)")
+    g.add_argument("--iterations", type=int, default=None, help="iterations per condition (default: 12)")
     g.add_argument("--policy-epochs", type=int, default=None, help="policy training epochs per round")
     g.add_argument("--policy-min-updates", type=int, default=None, help="policy training minimum Adam steps per round")
-    g.add_argument("--meld-epochs", type=int, default=50, help="MIND MELD training epochs (default: 50)")
+    g.add_argument("--meld-epochs", type=int, default=None, help="MIND MELD training epochs (default: 50)")
     g.add_argument("--time-limit", type=float, default=None, help="seconds per drive of the test scene")
-    g.add_argument("--practice-seconds", type=float, default=60.0, help="seconds of the free practice drive")
+    g.add_argument(
+        "--practice-seconds", type=float, default=None, help="seconds of the free practice drive (default: 60)"
+    )
     g.add_argument("--meld-model", default=None, help="a saved MIND MELD model (default: fit the calibration group)")
     p.add_argument(
         "--questionnaires",
@@ -50,11 +52,41 @@ def add_commands(sub) -> None:
     )
     r = p.add_argument_group("the Reciprocal study (--protocol reciprocal-study; with --meld-model)")
     r.add_argument("--coach", default=None, help="the coach file (Coach.save), required")
-    r.add_argument("--rounds", type=int, default=4, help="rounds of calibration tasks (default: 4)")
+    r.add_argument("--rounds", type=int, default=None, help="rounds of calibration tasks (default: 4)")
     r.add_argument(
-        "--dimensions", default="over_under", choices=("over_under", "delay", "both"), help="what the robot talks about"
+        "--dimensions",
+        default=None,
+        choices=("over_under", "delay", "both"),
+        help="what the robot talks about (default: over_under)",
     )
     p.set_defaults(handler=_serve)
+
+
+_PROTOCOL_OPTIONS = {
+    "mindmeld-study": (
+        "iterations", "policy_epochs", "policy_min_updates", "meld_epochs", "time_limit", "practice_seconds"
+    ),
+    "reciprocal-study": ("coach", "rounds", "dimensions"),
+}  # fmt: skip
+"""The options only one protocol reads (their defaults are StudyOptions'); ``--meld-model`` is read by both."""
+
+
+def _given(args, names) -> dict:
+    return {name: getattr(args, name) for name in names if getattr(args, name) is not None}
+
+
+def check_protocol_options(args) -> None:
+    """Refuse an option of another protocol than ``--protocol``'s: it would be ignored, and a study run with
+    settings it does not have."""
+    from mindmeld_lfd.errors import ConfigError
+
+    if args.meld_model is not None and args.protocol == "mindmeld-calibration":
+        raise ConfigError("--meld-model is for --protocol mindmeld-study or reciprocal-study")
+    for protocol, names in _PROTOCOL_OPTIONS.items():
+        given = [name for name in names if getattr(args, name) is not None]
+        if given and args.protocol != protocol:
+            options = ", ".join("--" + name.replace("_", "-") for name in given)
+            raise ConfigError(f"{options}: for --protocol {protocol}, and this app runs --protocol {args.protocol}")
 
 
 def _serve(args) -> int:
@@ -69,10 +101,7 @@ def _serve(args) -> int:
 
     if not 0 <= args.port <= 65535:
         raise ConfigError(f"--port must be in 0..65535, got {args.port}")
-    if args.meld_model is not None and args.protocol == "mindmeld-calibration":
-        raise ConfigError("--meld-model is for --protocol mindmeld-study or reciprocal-study")
-    if args.coach is not None and args.protocol != "reciprocal-study":
-        raise ConfigError("--coach is for --protocol reciprocal-study")
+    check_protocol_options(args)
     if args.questionnaires is not None:
         load_item_file(args.questionnaires)  # a bad file stops here, before the task set is built
     task_set, task_seed = None, args.task_seed
@@ -87,30 +116,18 @@ def _serve(args) -> int:
     if args.protocol == "mindmeld-study":
         from mindmeld_lfd.web.protocols import StudyOptions
 
-        defaults = StudyOptions()
-        if args.iterations < 1 or args.meld_epochs < 1 or not args.practice_seconds > 0:
+        given = _given(args, _PROTOCOL_OPTIONS["mindmeld-study"])
+        options = StudyOptions(**given, meld_model=args.meld_model)
+        if options.iterations < 1 or options.meld_epochs < 1 or not options.practice_seconds > 0:
             raise ConfigError("--iterations and --meld-epochs must be >= 1 and --practice-seconds > 0")
-        if args.time_limit is not None and not args.time_limit > 0:
-            raise ConfigError(f"--time-limit must be > 0 seconds, got {args.time_limit}")
-        options = StudyOptions(
-            iterations=args.iterations,
-            policy_epochs=args.policy_epochs if args.policy_epochs is not None else defaults.policy_epochs,
-            policy_min_updates=defaults.policy_min_updates
-            if args.policy_min_updates is None
-            else args.policy_min_updates,
-            meld_epochs=args.meld_epochs,
-            time_limit=args.time_limit,
-            practice_seconds=args.practice_seconds,
-            meld_model=args.meld_model,
-        )
+        if options.time_limit is not None and not options.time_limit > 0:
+            raise ConfigError(f"--time-limit must be > 0 seconds, got {options.time_limit}")
         study = "mindmeld-study" if args.study == "mindmeld-calibration" else args.study
     elif args.protocol == "reciprocal-study":
         from mindmeld_lfd.web.protocols import StudyOptions
 
         # checked, with the files they name, when the app is made (web/protocols.load_inputs)
-        options = StudyOptions(
-            meld_model=args.meld_model, coach=args.coach, rounds=args.rounds, dimensions=args.dimensions
-        )
+        options = StudyOptions(**_given(args, _PROTOCOL_OPTIONS["reciprocal-study"]), meld_model=args.meld_model)
         study = "reciprocal-study" if args.study == "mindmeld-calibration" else args.study
     config = ServerConfig(
         db=args.db,
