@@ -3,10 +3,11 @@
 import signal
 import sqlite3
 import subprocess
+import sys
 import time
 
 import pytest
-from store_fixtures import STUDY, WRITER, same_ticks, subprocess_env, trial
+from store_fixtures import STUDY, WRITER, participant, same_ticks, study_record, subprocess_env, trial
 
 from mindmeld_lfd.store import StudyStore
 
@@ -96,3 +97,24 @@ def test_a_writer_killed_mid_study_leaves_every_committed_trial_intact(tmp_path)
             store.record_trial(STUDY, trial("k1", i, n=3000))
         store.mark_complete(STUDY, "k1")
     _check_store(path, {"k1": 3})
+
+
+def test_a_second_store_on_the_file_keeps_the_writers_wal(tmp_path):
+    """The server's export opens a second store on the live file. Checking that the file is SQLite must not open
+    it with a plain handle: closing one drops this process's POSIX locks, SQLite's included, and the next
+    process to close the database took itself for the last one and deleted the WAL under the writer
+    ("database disk image is malformed" for the server's next trial)."""
+    path = tmp_path / "study.db"
+    with StudyStore.create(path) as writer:
+        writer.add_study(study_record())
+        writer.add_participants(STUDY, [participant("w1")])
+        writer.begin_participant(STUDY, "w1")
+        writer.record_trial(STUDY, trial("w1", 0))
+        assert (tmp_path / "study.db-wal").exists()
+        with StudyStore.open(path) as export, export.snapshot():  # what GET /api/export does in the server
+            assert len(export.trials(STUDY)) == 1
+        reader = "import sqlite3, sys; c = sqlite3.connect(sys.argv[1]); c.execute('SELECT 1 FROM trials'); c.close()"
+        subprocess.run([sys.executable, "-c", reader, str(path)], check=True, timeout=60)  # e.g. `study status`
+        assert (tmp_path / "study.db-wal").exists() and (tmp_path / "study.db-shm").exists()
+        writer.record_trial(STUDY, trial("w1", 1))  # the writer goes on
+    _check_store(path, {"w1": 2})

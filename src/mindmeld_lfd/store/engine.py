@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import json
+import sqlite3
 from pathlib import Path
 
 from alembic import command
@@ -83,13 +84,23 @@ def _check_sqlite_file(url: URL, *, create: bool) -> None:
             )
         path.parent.mkdir(parents=True, exist_ok=True)
         return
-    with open(path, "rb") as file:
-        header = file.read(len(_SQLITE_HEADER))
-    if header and header != _SQLITE_HEADER:
+    # Asked of SQLite, not by reading the file: closing any handle of the file drops every POSIX lock this process
+    # holds on it, SQLite's included, and the next process to close the database would then delete the WAL of a
+    # server still writing (a second store opened in the server, e.g. its export). SQLite keeps such handles open.
+    probe = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
+    try:
+        probe.execute("PRAGMA schema_version").fetchone()
+    except sqlite3.DatabaseError as error:
+        if error.sqlite_errorcode != sqlite3.SQLITE_NOTADB:
+            raise StoreError(f"cannot read the study database {path}: {error}") from None
+        with open(path, "rb") as file:  # not a database, so no lock of SQLite's is held on it
+            header = file.read(len(_SQLITE_HEADER))
         raise StoreError(
             f"{path} is not a SQLite database (it starts with {header[:8]!r}); give the study.db a study wrote"
             + (", or a new path to create one" if create else "")
-        )
+        ) from None
+    finally:
+        probe.close()
 
 
 def _sqlite_connect(busy_timeout_s: float, dbapi_connection, connection_record) -> None:
