@@ -273,3 +273,15 @@ def test_unflushed_labels_are_written_when_the_oracle_goes_away(tmp_path):
     assert not list(oracle.cache_path.glob("labels-*.npz"))
     del oracle
     assert LabelOracle(scene, cache_dir=tmp_path).cached_labels == 2
+
+
+def test_an_infinite_wheel_is_refused_and_nan_is_unknown(oracles):
+    oracle = oracles["calibration_1"]
+    pose = [4.0, 20.0, 0.3]
+    unknown = oracle.label(pose, 4.0)
+    assert oracle.label(pose, 4.0, wheel=np.nan) == unknown
+    assert oracle.label(pose, 4.0, wheel=0.0) != unknown  # a known wheel is part of the state
+    with pytest.raises(ConfigError, match=r"finite degrees, or None/NaN for unknown; row 0 is inf"):
+        oracle.label(pose, 4.0, wheel=np.inf)
+    with pytest.raises(ConfigError, match=r"row 1 is -inf"):
+        oracle.labels(np.array([pose, pose]), 4.0, [0.0, -np.inf])

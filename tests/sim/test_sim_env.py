@@ -137,3 +137,127 @@ def test_rgb_array_render_is_the_top_down_view():
     frame = env.render()
     assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
     assert frame.shape[0] >= 400
+
+
+@pytest.mark.parametrize(("start", "outcome"), [([17.0, 19.0, 0.0], "collision"), ([33.0, 21.0, 0.0], "goal_reached")])
+def test_an_episode_that_starts_ended_terminates_at_its_first_step(start, outcome):
+    env = DriveToBallEnv(scene="calibration_1", start_pose=start)  # inside the pillar / at the ball
+    _, info = env.reset(seed=0)
+    assert info[outcome]
+    steps = int(round(get_scene("calibration_1").time_limit / CarConfig().dt)) + 10  # past the time limit
+    for _ in range(steps):
+        _, reward, terminated, truncated, info = env.step(np.array([0.0], np.float32))
+        assert (reward, terminated, truncated, info[outcome]) == (0.0, True, False, True)
+    np.testing.assert_array_equal(info["pose"], start)  # it never moved
+
+
+def test_steps_after_termination_keep_reporting_terminated():
+    env = DriveToBallEnv(scene="calibration_1")  # the pillar is straight ahead
+    env.reset(seed=0)
+    terminated, steps = False, 0
+    while not terminated:
+        _, _, terminated, truncated, info = env.step(np.array([0.0], np.float32))
+        steps += 1
+        assert not truncated
+    assert info["collision"] and steps < 100
+    end = info["pose"].copy()
+    for _ in range(5):
+        _, reward, terminated, truncated, info = env.step(np.array([0.5], np.float32))
+        assert (reward, terminated, truncated) == (0.0, True, False)
+        np.testing.assert_array_equal(info["pose"], end)
+
+
+@pytest.mark.parametrize(
+    ("action", "says"),
+    [
+        (np.array([np.nan]), r"array\(\[nan\]\), which is not finite"),
+        (None, "got None"),
+        (np.array([np.inf], np.float32), "not finite"),
+        (-np.inf, "-inf, which is not finite"),
+        (np.array([0.1, 0.9]), r"shape \(1,\).*got array\(\[0.1, 0.9\]\)"),
+        (np.zeros((2, 2)), r"got array\(\[\[0., 0.\]"),
+        (np.array([]), r"got array\(\[\], dtype=float64\)"),
+        ("0.5", "got '0.5'"),
+        (np.array([True]), "got array"),
+        (540, r"action 540.0 is far outside \[-1, 1\].*wheel of 540 degrees is the action 1 "),
+        (np.array([-90.0], np.float32), "action -90.0 is far outside.*degrees / 540.*the action -0.1667"),
+        (1.6, "action 1.6 is far outside"),
+    ],
+)
+def test_bad_actions_are_refused_and_change_nothing(action, says):
+    env = DriveToBallEnv(scene="calibration_1")
+    env.reset(seed=0)
+    env.step(np.array([0.3], np.float32))
+    before = env.state
+    with pytest.raises(ConfigError, match=says):
+        env.step(action)
+    assert env.state is before and env._batch.steps == 1
+
+
+def test_an_action_is_one_number_and_slightly_outside_is_clipped():
+    def pose_after(action):
+        env = DriveToBallEnv(scene="calibration_1")
+        env.reset(seed=0)
+        for _ in range(6):  # the wheel turns 90 degrees a step
+            _, _, _, _, info = env.step(action)
+        return info["pose"], info["wheel"]
+
+    reference, wheel = pose_after(np.array([0.5], np.float32))
+    assert wheel == pytest.approx(270.0)
+    for same in (0.5, np.float32(0.5), np.array(0.5), [0.5]):
+        np.testing.assert_array_equal(pose_after(same)[0], reference)
+    full, wheel = pose_after(np.array([1.0], np.float32))
+    assert wheel == pytest.approx(540.0)
+    np.testing.assert_array_equal(pose_after(1.4)[0], full)  # clipped to 1
+    np.testing.assert_array_equal(pose_after(1)[0], full)
+    np.testing.assert_array_equal(pose_after(np.array([-1.5]))[0], pose_after(-1.0)[0])
+    assert not np.array_equal(pose_after(-1.0)[0], full)
+
+
+def test_start_heading_is_wrapped_into_the_observation_space():
+    env = DriveToBallEnv(scene="calibration_1", start_pose=[4.0, 20.0, 4.0])
+    obs, info = env.reset(seed=0)
+    assert obs["kinematics"][2] == pytest.approx(4.0 - 2 * np.pi)
+    assert info["pose"][2] == pytest.approx(4.0 - 2 * np.pi)
+    assert env.observation_space.contains(obs)
+    _, info = env.reset(options={"start_pose": [4.0, 20.0, np.pi]})
+    assert info["pose"][2] == -np.pi
+    _, info = env.reset(options={"start_pose": [4.0, 20.0, -3.0]})
+    assert info["pose"][2] == -3.0  # in range: kept as given
+
+
+@pytest.mark.parametrize(
+    ("start", "says"),
+    [
+        ([np.nan, 20.0, 0.0], r"finite \[x, y, heading\].*got \[nan, 20.0, 0.0\]"),
+        ([4.0, 20.0, np.inf], "finite"),
+        ([1e6, 20.0, 0.0], r"inside the arena \[0, 40\] x \[0, 40\] m of scene 'calibration_1'.*1000000.0"),
+        ([4.0, -0.5, 0.0], r"arena.*\[4.0, -0.5, 0.0\]"),
+        ([4.0, 20.0], r"\[x, y, heading\]"),
+        ("start", r"\[x, y, heading\]"),
+    ],
+)
+def test_a_bad_start_pose_is_refused(start, says):
+    with pytest.raises(ConfigError, match=says):
+        DriveToBallEnv(scene="calibration_1", start_pose=start).reset(seed=0)
+    with pytest.raises(ConfigError, match=says):
+        DriveToBallBatch(get_scene("calibration_1"), 2, camera=None).reset([[4.0, 20.0, 0.0], start])
+
+
+def test_a_car_beyond_the_observation_space_is_refused_at_reset():
+    env = DriveToBallEnv(scene="calibration_1")
+    with pytest.raises(ConfigError, match=r"speed <= 8 m/s.*got max_speed=20.*new DriveToBallEnv\(car=...\)"):
+        env.reset(options={"car": CarConfig(cruise_speed=12.0, max_speed=20.0)})
+    with pytest.raises(ConfigError, match=r"max_acceleration=5.0"):
+        env.reset(options={"car": CarConfig(max_acceleration=5.0)})
+    with pytest.raises(ConfigError, match=r"yaw rate up to"):
+        env.reset(options={"car": CarConfig(max_front_wheel_deg=45.0)})
+    obs, _ = env.reset(options={"car": CarConfig(cruise_speed=3.0, max_speed=6.0)})  # within: accepted
+    for _ in range(5):
+        obs, *_ = env.step(np.array([1.0], np.float32))
+        assert env.observation_space.contains(obs)
+    assert obs["kinematics"][3] == pytest.approx(3.0)
+    fast = DriveToBallEnv(scene="calibration_1", car=CarConfig(cruise_speed=12.0, max_speed=20.0))
+    obs, _ = fast.reset(seed=0)
+    obs, *_ = fast.step(np.array([0.0], np.float32))
+    assert obs["kinematics"][3] == pytest.approx(12.0) and fast.observation_space.contains(obs)

@@ -179,6 +179,12 @@ class LabelOracle:
                 f"a state is a finite pose [x, y, heading] and a finite speed; row {i} is "
                 f"{poses[i].tolist()} at speed {float(speeds[i])!r}"
             )
+        infinite = np.isinf(wheels)
+        if infinite.any():
+            i = int(np.flatnonzero(infinite)[0])
+            raise ConfigError(
+                f"a wheel position is finite degrees, or None/NaN for unknown; row {i} is {float(wheels[i])!r}"
+            )
         return poses, speeds, wheels
 
     def options(self, poses, speeds, wheels=None) -> np.ndarray:
@@ -208,7 +214,8 @@ class LabelOracle:
 
         ``poses`` ``(n, 3)`` [x, y, heading], ``speeds`` ``(n,)`` or a scalar (m/s), ``wheels`` the actual
         wheel positions in degrees (``None`` or NaN: unknown, the wheel is taken to be where it is
-        commanded), ``previous`` each state's previous label for hysteresis (``None``/NaN: none).
+        commanded; ±inf is a :class:`ConfigError`), ``previous`` each state's previous label for
+        hysteresis (``None``/NaN: none).
         """
         found = self.options(poses, speeds, wheels)
         return select_labels(found, previous, self.config.switch_margin)

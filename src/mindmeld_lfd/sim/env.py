@@ -18,6 +18,9 @@ Reward (for RL users; learning from demonstration ignores it)::
 An episode terminates on goal or collision and is truncated when its time
 reaches the time limit (the scene's unless overridden). Cars of a batch that
 have terminated stay where they are and earn nothing until reset.
+
+A start pose must be finite and inside the scene's arena (its heading is wrapped
+to [-pi, pi)); anything else is a :class:`ConfigError`.
 """
 
 from __future__ import annotations
@@ -29,7 +32,15 @@ import numpy as np
 
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.sim.camera import CameraConfig, CameraRenderer
-from mindmeld_lfd.sim.car import CarConfig, CarState, action_to_wheel, initial_state, step
+from mindmeld_lfd.sim.car import (
+    WHEEL_LIMIT_DEG,
+    CarConfig,
+    CarState,
+    action_to_wheel,
+    initial_state,
+    step,
+    wrap_angle,
+)
 from mindmeld_lfd.sim.scene import Pose, Scene, generate_scene, get_scene
 
 ENV_ID = "mindmeld_lfd/DriveToBall-v0"
@@ -54,19 +65,60 @@ class BatchStep:
     """``(n, 6)`` float32 ``[x, y, heading, speed, acceleration, yaw_rate]``."""
     reward: np.ndarray
     terminated: np.ndarray
+    """Cars that terminated at this step (at reset: cars that start in a collision or at the ball)."""
     truncated: np.ndarray
+    """Cars not terminated whose time has reached the time limit."""
     collision: np.ndarray
     goal_reached: np.ndarray
     distance_to_goal: np.ndarray
 
 
 def _start_pose(value) -> np.ndarray:
-    if isinstance(value, Pose):
-        return value.as_array()
-    pose = np.asarray(value, dtype=float)
-    if pose.shape[-1:] != (3,):
+    """``[x, y, heading]`` (or ``(n, 3)``) as floats, checked finite, the heading wrapped to [-pi, pi)."""
+    try:
+        pose = value.as_array() if isinstance(value, Pose) else np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        pose = None
+    if pose is None or pose.shape[-1:] != (3,):
         raise ConfigError(f"start_pose must be [x, y, heading] (or a Pose), got {value!r}")
+    bad = ~np.isfinite(pose).all(axis=-1).reshape(-1)
+    if bad.any():
+        which = pose.reshape(-1, 3)[int(np.flatnonzero(bad)[0])].tolist()
+        raise ConfigError(f"a start pose must be finite [x, y, heading] (metres, metres, radians), got {which}")
+    heading = pose[..., 2]
+    outside = ~((heading >= -np.pi) & (heading < np.pi))
+    if outside.any():  # headings already in range are kept bit for bit
+        pose = pose.copy()
+        pose[..., 2] = np.where(outside, wrap_angle(heading), heading)
     return pose
+
+
+_ACTION_TOLERANCE = 1.5
+"""Actions up to this magnitude are clipped to [-1, 1]; beyond it they are refused (most likely wheel degrees)."""
+
+
+def _action(action) -> np.ndarray:
+    """The env's action as a ``(1,)`` float array clipped to [-1, 1], or a :class:`ConfigError` that says why not."""
+    valid = (
+        "an action is one finite number, the steering wheel angle in degrees / 540 in [-1, 1] "
+        "(a float32 array of shape (1,) as action_space says, or a scalar)"
+    )
+    try:
+        a = np.asarray(action)
+    except (TypeError, ValueError):
+        a = np.asarray(None)
+    if a.dtype.kind not in "iuf" or a.shape not in ((), (1,)):
+        raise ConfigError(f"{valid}; got {action!r}")
+    a = a.astype(float).reshape(1)
+    if not np.isfinite(a).all():
+        raise ConfigError(f"{valid}; got {action!r}, which is not finite")
+    if np.abs(a[0]) > _ACTION_TOLERANCE:
+        wheel = float(a[0])
+        raise ConfigError(
+            f"action {wheel!r} is far outside [-1, 1]: {valid}, so a wheel of {wheel:g} degrees is the action "
+            f"{wheel / WHEEL_LIMIT_DEG:.4g} (mindmeld_lfd.sim.car.wheel_to_action converts)"
+        )
+    return np.clip(a, -1.0, 1.0)
 
 
 class DriveToBallBatch:
@@ -98,6 +150,14 @@ class DriveToBallBatch:
     def reset(self, poses=None, speed=None, wheel=0.0) -> BatchStep:
         poses = self.scene.start.as_array() if poses is None else _start_pose(poses)
         poses = np.broadcast_to(np.atleast_2d(poses), (self.n, 3))
+        w, h = self.scene.width, self.scene.height
+        outside = ~((poses[:, 0] >= 0) & (poses[:, 0] <= w) & (poses[:, 1] >= 0) & (poses[:, 1] <= h))
+        if outside.any():
+            i = int(np.flatnonzero(outside)[0])
+            raise ConfigError(
+                f"a start pose must be inside the arena [0, {w:g}] x [0, {h:g}] m of scene "
+                f"{self.scene.name!r}, got [x, y, heading] = {poses[i].tolist()}"
+            )
         self.state: CarState = initial_state(poses, speed=speed, wheel=wheel, config=self.car)
         self.steps = 0
         contacts = self.scene.contacts(self.state.pose(), self.car)
@@ -179,8 +239,10 @@ _OPTION_KEYS = ("scene", "scene_seed", "difficulty", "start_pose", "time_limit",
 class DriveToBallEnv(gymnasium.Env):
     """Drive to the orange ball: ``Dict(image, kinematics)`` observations, wheel / 540 actions.
 
-    Parameters (all also accepted by ``reset(options=...)``, except that a new
-    camera must keep the image size of the observation space):
+    Parameters (all also accepted by ``reset(options=...)``, except that the
+    observation space is fixed by the constructor: a new camera must keep its image
+    size, and a new car must not exceed its car's top speed, acceleration and yaw
+    rate; a car of higher limits needs a new env):
 
     - ``scene``: a named scene (``mindmeld-lfd scene list``), a :class:`Scene`, or
       ``"generated"`` for :func:`generate_scene` with ``scene_seed`` (default: drawn
@@ -189,6 +251,18 @@ class DriveToBallEnv(gymnasium.Env):
     - ``start_pose``: ``[x, y, heading]`` overriding the scene's start.
     - ``time_limit``: seconds, overriding the scene's.
     - ``reward``: :class:`RewardConfig`.
+
+    ``step(action)`` takes one finite number, the wheel angle in degrees / 540: a
+    ``(1,)`` array as ``action_space`` says, or a scalar. A value just outside
+    [-1, 1] (up to 1.5 in magnitude) is clipped to it; anything else (NaN, inf, a
+    larger value, most likely wheel degrees, another shape, a string or ``None``)
+    is a :class:`ConfigError`.
+
+    An episode that starts in a collision or at the ball ends at its first step
+    (``terminated=True``, reward 0). Stepping on after the end (undefined in
+    gymnasium) does no harm: a terminated car stays where it is, earns 0 and every
+    further step reports ``terminated=True`` again; after a truncation the car
+    drives on and each step is truncated again unless it terminates.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -241,14 +315,24 @@ class DriveToBallEnv(gymnasium.Env):
             if unknown:
                 raise ConfigError(f"unknown reset option(s) {unknown}; known: {', '.join(_OPTION_KEYS)}")
             settings.update(options)
-        camera = settings["camera"]
+        camera, car = settings["camera"], settings["car"]
+        space = self.observation_space["kinematics"]
+        low, high = _kinematics_bounds(car)
+        if (low < space.low).any() or (high > space.high).any():
+            raise ConfigError(
+                f"a car given at reset must fit the observation space of the env's car "
+                f"(speed <= {space.high[3]:g} m/s, |acceleration| <= {space.high[4]:g} m/s^2, "
+                f"|yaw rate| <= {space.high[5]:g} rad/s), got max_speed={car.max_speed!r}, "
+                f"max_acceleration={car.max_acceleration!r}, yaw rate up to {high[5]:g} rad/s; "
+                f"make a new DriveToBallEnv(car=...) for a car of other limits"
+            )
         if camera.shape != self.observation_space["image"].shape:
             raise ConfigError(
                 f"a camera given at reset must keep the image shape "
                 f"{self.observation_space['image'].shape}, got {camera.shape}"
             )
         scene = self._resolve_scene(settings)
-        batch = DriveToBallBatch(scene, 1, settings["car"], camera, self.reward_config, settings["time_limit"])
+        batch = DriveToBallBatch(scene, 1, car, camera, self.reward_config, settings["time_limit"])
         first = batch.reset(None if settings["start_pose"] is None else _start_pose(settings["start_pose"]))
         self._batch = batch
         self._trajectory = [batch.state.pose()[0]]
@@ -257,13 +341,12 @@ class DriveToBallEnv(gymnasium.Env):
     def step(self, action):
         if self._batch is None:
             raise ConfigError("call reset() before step()")
-        a = np.clip(np.asarray(action, dtype=float).reshape(-1)[:1], -1.0, 1.0)
-        out = self._batch.step(action_to_wheel(a))
+        out = self._batch.step(action_to_wheel(_action(action)))
         self._trajectory.append(self._batch.state.pose()[0])
         return (
             self._observation(out),
             float(out.reward[0]),
-            bool(out.terminated[0]),
+            bool(self._batch.done[0]),  # ended now, at reset, or before: terminated until reset
             bool(out.truncated[0]),
             self._info(out),
         )
