@@ -3,6 +3,8 @@
 import subprocess
 import sys
 
+import pytest
+
 from mindmeld_lfd.cli import main
 
 
@@ -33,3 +35,22 @@ def test_user_mistakes_are_one_line_and_exit_2(tmp_path):
         assert proc.returncode == 2, argv
         assert word in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
         assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize(
+    "value, says",
+    [
+        ("nan", "--pixels-per-meter must be a finite number > 0, got nan"),
+        ("inf", "--pixels-per-meter must be a finite number > 0, got inf"),
+        ("0", "--pixels-per-meter must be a finite number > 0, got 0"),
+        ("-3", "--pixels-per-meter must be a finite number > 0, got -3"),
+        ("1e9", "at most 5,000 px a side is drawn; give --pixels-per-meter <= 119.04 for this 42 m view"),
+        ("120", "--pixels-per-meter 120 would make the top-down view 5,040 x 5,040 px"),
+    ],
+)
+def test_scene_render_refuses_a_bad_pixels_per_meter_naming_the_option(tmp_path, capsys, value, says):
+    out = tmp_path / "scene.png"
+    assert main(["scene", "render", "calibration_1", "--out", str(out), f"--pixels-per-meter={value}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and says in err[0] and "pixels_per_meter" not in err[0]
+    assert not out.exists()

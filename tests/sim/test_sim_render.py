@@ -75,3 +75,18 @@ def test_pure_pursuit_steers_toward_the_path():
     right = pure_pursuit_wheel([[0.0, 12.0, 0.0]], path)
     assert left[0] > 50 and right[0] < -50
     assert pure_pursuit_wheel([[0.0, 10.0, 0.0]], path)[0] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_render_top_down_refuses_non_finite_and_oversized_pixels_per_meter():
+    scene = get_scene("calibration_1")
+    for bad in (float("nan"), float("inf"), 0.0, -1.0):
+        with pytest.raises(ConfigError, match="pixels_per_meter must be a finite number > 0"):
+            render_top_down(scene, None, pixels_per_meter=bad)
+    with pytest.raises(ConfigError, match=r"5,000 px a side .* pixels_per_meter <= 119\.04 for this 42 m view"):
+        render_top_down(scene, None, pixels_per_meter=1e9)
+    from mindmeld_lfd.sim.render import MAX_IMAGE_SIDE, top_down_size
+
+    assert max(top_down_size(scene, 119.04)) == MAX_IMAGE_SIDE  # the largest value named still fits
+    with pytest.raises(ConfigError, match="5,006 x 5,006 px"):
+        render_top_down(scene, None, pixels_per_meter=119.2)
+    assert render_top_down(scene, None, pixels_per_meter=PPM).shape[:2] == top_down_size(scene, PPM) == (420, 420)

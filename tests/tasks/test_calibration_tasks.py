@@ -405,3 +405,128 @@ def test_cli_build_writes_a_loadable_folder(tmp_path, cache_dir, task_set, capsy
     assert "wrote 16 calibration tasks" in capsys.readouterr().out
     back = load_task_set(out)
     assert [t.rollout.command.tobytes() for t in back.tasks] == [t.rollout.command.tobytes() for t in task_set.tasks]
+
+
+# ------------------------------------------------------------ a refused or failed write loses nothing
+def _snapshot(folder):
+    """Every file under ``folder`` (hidden ones included) with its bytes; folders as None."""
+    return {str(p.relative_to(folder)): (p.read_bytes() if p.is_file() else None) for p in sorted(folder.rglob("*"))}
+
+
+@pytest.mark.parametrize(
+    "obstacle, named",
+    [
+        ("rollouts-file", "rollouts: is a file"),
+        ("index-folder", "tasks.json: is a folder"),
+        ("table-folder", "task_05.parquet: is a folder"),
+        ("index-tmp-folder", "tasks.json.tmp: is a folder"),
+    ],
+)
+def test_write_task_set_refused_leaves_the_old_set_as_it_was(task_set, task_dir, tmp_path, obstacle, named):
+    folder = _copy(task_dir, tmp_path)
+    if obstacle == "rollouts-file":
+        import shutil
+
+        shutil.rmtree(folder / "rollouts")
+        (folder / "rollouts").write_text("in the way")
+    elif obstacle == "index-folder":
+        (folder / "tasks.json").unlink()
+        (folder / "tasks.json").mkdir()
+    elif obstacle == "table-folder":
+        (folder / "rollouts" / "task_05.parquet").unlink()
+        (folder / "rollouts" / "task_05.parquet").mkdir()
+    else:
+        (folder / "tasks.json.tmp").mkdir()
+    before = _snapshot(folder)
+    with pytest.raises((DatasetError, OSError)) as refused:
+        write_task_set(task_set, folder)
+    assert _snapshot(folder) == before  # every old file still there, byte for byte
+    assert isinstance(refused.value, DatasetError) and named in str(refused.value)
+    if obstacle != "index-folder":
+        assert before["tasks.json"] == (task_dir / "tasks.json").read_bytes()
+
+
+def test_cli_build_refused_keeps_the_old_index(tmp_path, task_dir, cache_dir, capsys):
+    folder = tmp_path / "T1"
+    folder.mkdir()
+    index = (task_dir / "tasks.json").read_bytes()
+    (folder / "tasks.json").write_bytes(index)
+    (folder / "rollouts").touch()
+    assert main(["tasks", "build", "--out", str(folder), "--seed", "0", "--cache-dir", str(cache_dir)]) == 2
+    assert sorted(p.name for p in folder.iterdir()) == ["rollouts", "tasks.json"]
+    assert (folder / "tasks.json").read_bytes() == index
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("mindmeld-lfd: error: ") and f"{folder / 'rollouts'}: is a file" in err[-1]
+    assert "Traceback" not in "\n".join(err)
+
+
+def test_rebuild_over_an_old_set_replaces_every_file(task_set, task_dir, tmp_path):
+    folder = _copy(task_dir, tmp_path)
+    index = json.loads((folder / "tasks.json").read_text())
+    index["test_tasks"] = []
+    (folder / "tasks.json").write_text(json.dumps(index))
+    stale = folder / "rollouts" / "task_09.parquet"
+    pd.read_parquet(stale).iloc[:3].to_parquet(stale, index=False)
+    write_task_set(task_set, folder)
+    assert _snapshot(folder) == _snapshot(task_dir)  # no .tmp left, every table and the index as a fresh write
+    assert len(load_task_set(folder).test_tasks) == len(task_set.test_tasks) == 1
+
+
+# ------------------------------------------------------------ simulate calibration writes all four files or none
+SIMULATE_OUTPUTS = ("calibration.parquet", "styles.parquet", "config.json", "teachers.png")
+
+
+def _simulate(task_dir, out, seed=0):
+    return main(
+        ["simulate", "calibration", "--participants", "2", "--seed", str(seed), "--tasks", str(task_dir)]
+        + ["--out", str(out)]
+    )
+
+
+@pytest.mark.parametrize("in_the_way", SIMULATE_OUTPUTS)
+def test_cli_simulate_calibration_refuses_a_folder_in_the_way_and_writes_nothing(
+    task_dir, tmp_path, capsys, in_the_way
+):
+    out = tmp_path / "OUT"
+    out.mkdir()
+    for name in SIMULATE_OUTPUTS:  # a previous run's files, and a folder where one of them goes
+        if name == in_the_way:
+            (out / name).mkdir()
+        else:
+            (out / name).write_bytes(b"previous run: " + name.encode())
+    before = _snapshot(out)
+    assert _simulate(task_dir, out) == 2
+    assert _snapshot(out) == before  # 3 old files byte for byte, no new or temporary file
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{out / in_the_way} is a folder" in err[0] and "nothing was written" in err[0]
+
+
+def test_cli_simulate_calibration_failed_write_keeps_the_previous_run(task_dir, tmp_path, capsys, monkeypatch):
+    import errno
+
+    import mindmeld_lfd.teachers.figures as figures
+
+    out = tmp_path / "OUT"
+    assert _simulate(task_dir, out, seed=0) == 0
+    first = _snapshot(out)
+    assert sorted(first) == sorted(SIMULATE_OUTPUTS)
+    plot = figures.plot_teachers
+
+    def refused(frame, styles, path, **kwargs):  # the last of the four files fails, half written
+        plot(frame, styles, path, **kwargs)
+        raise PermissionError(errno.EACCES, "Permission denied", str(path))
+
+    monkeypatch.setattr(figures, "plot_teachers", refused)
+    capsys.readouterr()
+    assert _simulate(task_dir, out, seed=1) == 2
+    assert "Permission denied" in capsys.readouterr().err
+    assert _snapshot(out) == first  # seed 0's labels and styles, together; no temporary file left
+    fresh = tmp_path / "new" / "run"
+    assert _simulate(task_dir, fresh, seed=1) == 2
+    assert not (tmp_path / "new").exists()  # the folders it created are gone again
+    monkeypatch.setattr(figures, "plot_teachers", plot)
+    assert _simulate(task_dir, out, seed=1) == 0
+    second = _snapshot(out)
+    assert sorted(second) == sorted(SIMULATE_OUTPUTS)
+    assert all(second[name] != first[name] for name in ("calibration.parquet", "styles.parquet", "config.json"))
+    assert json.loads(second["config.json"])["seed"] == 1

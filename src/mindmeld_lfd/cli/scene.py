@@ -20,7 +20,12 @@ def add_commands(sub) -> None:
         default=None,
         help="difficulty in [0, 1] of the generated scene (NAME=generated; default 0.5)",
     )
-    render.add_argument("--pixels-per-meter", type=float, default=12.0, help="top-down resolution (default: 12)")
+    render.add_argument(
+        "--pixels-per-meter",
+        type=float,
+        default=12.0,
+        help="top-down resolution, > 0 (default: 12); the top-down view is at most 5,000 px a side",
+    )
     render.set_defaults(handler=_scene_render)
 
 
@@ -69,7 +74,9 @@ def _scene_render(args) -> int:
         scene = get_scene(args.name)
     if not str(args.out).lower().endswith(".png"):
         raise ConfigError(f"--out {args.out}: the picture is a PNG; give a file name ending in .png")
-    from mindmeld_lfd.sim.render import save_png
+    from mindmeld_lfd.sim.render import check_pixels_per_meter, save_png
+
+    check_pixels_per_meter(scene, args.pixels_per_meter, name="--pixels-per-meter")  # before the drive
     from mindmeld_lfd.sim.scripted import scene_picture
 
     path = save_png(scene_picture(scene, pixels_per_meter=args.pixels_per_meter), args.out)

@@ -37,6 +37,42 @@ TRAJECTORY_RGB = (120, 60, 170)
 FOV_RGB = (255, 230, 120)
 
 
+MAX_IMAGE_SIDE = 5_000
+"""The largest top-down image :func:`render_top_down` draws: 5,000 pixels a side (its float canvas is then 0.6 GB;
+``scene render`` at 100 px/m, 4,200 px, took 33 s and 2.3 GB). A ``pixels_per_meter`` that would need more is
+refused with the largest one that fits, so a mistyped option cannot ask for gigapixels."""
+
+
+def top_down_size(scene: Scene, pixels_per_meter: float, margin: float = 1.0) -> tuple[int, int]:
+    """``(height, width)`` in pixels of the top-down image of ``scene`` (the arena plus ``margin`` each side)."""
+    ppm = float(pixels_per_meter)
+    extent = (scene.height + margin) - (-margin), (scene.width + margin) - (-margin)  # as _Canvas computes them
+    return int(round(extent[0] * ppm)), int(round(extent[1] * ppm))
+
+
+def check_pixels_per_meter(
+    scene: Scene, pixels_per_meter, margin: float = 1.0, name: str = "pixels_per_meter", max_side: int = MAX_IMAGE_SIDE
+) -> float:
+    """``pixels_per_meter`` as a float if it is finite, > 0 and gives a top-down image of ``scene`` of at most
+    ``max_side`` pixels a side; else :class:`ConfigError` naming ``name`` (an option's name, say) and the largest
+    value that fits."""
+    try:
+        ppm = float(pixels_per_meter)
+    except (TypeError, ValueError):
+        ppm = float("nan")
+    if not (np.isfinite(ppm) and ppm > 0):
+        raise ConfigError(f"{name} must be a finite number > 0, got {pixels_per_meter!r}")
+    height, width = top_down_size(scene, ppm, margin)
+    if max(height, width) > max_side:
+        meters = max(scene.height, scene.width) + 2 * margin
+        raise ConfigError(
+            f"{name} {ppm:g} would make the top-down view {width:,} x {height:,} px, but at most {max_side:,} px "
+            f"a side is drawn; give {name} <= {np.floor(100 * max_side / meters) / 100:g} "
+            f"for this {meters:g} m view of {scene.name!r}"
+        )
+    return ppm
+
+
 class _Canvas:
     """A float RGB image over a world rectangle; y grows upward in the world, downward in rows."""
 
@@ -177,10 +213,10 @@ def render_top_down(
     ``wheel_deg`` overrides the steering wheel angle (degrees) the front wheels show.
     ``path``: planned points ``(k, 2)`` drawn dashed green; ``trajectory``: driven
     poses or points ``(k, >=2)`` drawn purple. ``camera``: a ``CameraConfig`` whose
-    field of view is shaded in front of the car.
+    field of view is shaded in front of the car. ``pixels_per_meter`` must be finite and > 0, and the
+    image at most :data:`MAX_IMAGE_SIDE` pixels a side (:func:`check_pixels_per_meter`).
     """
-    if pixels_per_meter <= 0:
-        raise ConfigError(f"pixels_per_meter must be > 0, got {pixels_per_meter!r}")
+    pixels_per_meter = check_pixels_per_meter(scene, pixels_per_meter, margin)
     # The margin around the arena, in the wall colour, is the wall.
     canvas = _Canvas(-margin, -margin, scene.width + margin, scene.height + margin, pixels_per_meter, WALL_RGB)
     win = canvas.window(0, 0, scene.width, scene.height)

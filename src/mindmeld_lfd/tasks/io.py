@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import typing
 from pathlib import Path
 
@@ -175,17 +176,20 @@ def task_set_index(task_set: CalibrationTaskSet) -> dict:
 
 # ---------------------------------------------------------------- write / load
 def write_task_set(task_set: CalibrationTaskSet, out_dir) -> Path:
-    """Write the task set into ``out_dir`` (created if needed); returns the path of ``tasks.json``."""
+    """Write the task set into ``out_dir`` (created if needed); returns the path of ``tasks.json``.
+
+    Every path is checked before anything is touched (:func:`_check_writable`), so a folder, file or
+    temporary name in the way is refused with the folder, and a task set already in it, left as it was.
+    """
     out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise DatasetError(f"{out_dir}: exists and is not a folder; give a folder for the task set")
     index_path = out_dir / INDEX_FILE
+    rollouts = out_dir / ROLLOUT_FOLDER
+    paths = [rollouts / f"{task.name}.parquet" for task in task_set.tasks]
+    _check_writable(out_dir, rollouts, [index_path, *paths])
+    rollouts.mkdir(parents=True, exist_ok=True)
     # Remove the index first: until the new one is in place the folder reads as unfinished.
     index_path.unlink(missing_ok=True)
-    rollouts = out_dir / ROLLOUT_FOLDER
-    rollouts.mkdir(parents=True, exist_ok=True)
-    for task in task_set.tasks:
-        path = rollouts / f"{task.name}.parquet"
+    for task, path in zip(task_set.tasks, paths):
         tmp = path.with_name(path.name + ".tmp")
         rollout_frame(task.rollout).to_parquet(tmp, index=False)
         tmp.replace(path)
@@ -193,6 +197,25 @@ def write_task_set(task_set: CalibrationTaskSet, out_dir) -> Path:
     tmp.write_text(json.dumps(task_set_index(task_set), indent=2) + "\n", encoding="utf-8")
     tmp.replace(index_path)
     return index_path
+
+
+def _check_writable(out_dir: Path, rollouts: Path, files: list[Path]) -> None:
+    """Refuse a task-set folder that could not be written whole: a file where a folder goes, a folder that may
+    not be written into, a folder where a file goes (``tasks.json``, a rollout table), or the temporary name of
+    one of them taken by a folder."""
+    hint = "move it away or write the task set elsewhere; nothing in the folder was changed"
+    if out_dir.exists() and not out_dir.is_dir():
+        raise DatasetError(f"{out_dir}: exists and is not a folder; give a folder for the task set")
+    if rollouts.exists() and not rollouts.is_dir():
+        raise DatasetError(f"{rollouts}: is a file, but a task set keeps its rollout tables in this folder; {hint}")
+    for folder in (out_dir, rollouts):
+        if folder.is_dir() and not os.access(folder, os.W_OK | os.X_OK):
+            raise DatasetError(f"{folder}: not writable, so the task set cannot be written there; {hint}")
+    for path in files:
+        for candidate in (path, path.with_name(path.name + ".tmp")):
+            if candidate.exists() and not candidate.is_file():
+                what = "a folder" if candidate.is_dir() else "not a regular file"
+                raise DatasetError(f"{candidate}: is {what}, but the task set writes a file there; {hint}")
 
 
 def load_task_set(directory) -> CalibrationTaskSet:
