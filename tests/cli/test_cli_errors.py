@@ -37,6 +37,27 @@ def test_an_output_path_the_system_refuses_is_a_user_mistake(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and err.startswith("mindmeld-lfd: error: ") and str(blocker) in err
 
 
+@pytest.mark.parametrize(
+    ("error", "status", "says"),
+    [
+        (OSError(28, "No space left on device", "out/x.parquet"), USAGE_ERROR, "free some space or write elsewhere"),
+        (OSError(30, "Read-only file system", "out/x.parquet"), USAGE_ERROR, "free some space or write elsewhere"),
+        (OSError(5, "Input/output error"), INTERNAL_ERROR, "internal error: OSError"),
+    ],
+)
+def test_a_full_disk_is_one_line_not_a_bug_of_ours(error, status, says, tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("MINDMELD_LFD_CACHE", str(tmp_path / "cache"))
+
+    def full(args):
+        raise error
+
+    monkeypatch.setattr(scene_commands, "_scene_list", full)
+    assert main(["scene", "list"]) == status
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and says in err
+    assert (status == USAGE_ERROR) == err.startswith(f"mindmeld-lfd: error: out/x.parquet: {error.strerror}")
+
+
 def test_the_module_runs_as_a_program_from_any_folder(tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "mindmeld_lfd.cli", "scene", "render", "no_such_scene", "--out", "x.png"],

@@ -9,6 +9,7 @@ contract of the command line:
 * a user mistake (any :class:`~mindmeld_lfd.errors.MindMeldError`, or a file the
   operating system refuses) prints one line, ``mindmeld-lfd: error: ...``, and exits
   with status 2;
+* a full disk or quota, or a read-only file system, is one such line too (status 2);
 * anything else is a bug of ours: one line naming the exception and the file the
   full traceback was written to (``$MINDMELD_LFD_CACHE/crash/`` or
   ``~/.cache/mindmeld-lfd/crash/``, else the system temp folder), exit status 1.
@@ -17,6 +18,7 @@ contract of the command line:
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import sys
 import traceback
@@ -114,11 +116,26 @@ def main(argv: list[str] | None = None) -> int:
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"mindmeld-lfd: error: {where}{exc.strerror or _one_line(exc)}; check the path given", file=sys.stderr)
         return USAGE_ERROR
-    except Exception as exc:  # a bug of ours: one line here, the whole traceback in a file
-        path = _write_traceback(argv)
-        where = f"full traceback in {path}" if path else "no traceback file could be written"
-        print(
-            f"mindmeld-lfd: internal error: {type(exc).__name__}: {_one_line(exc)} ({where}; please report it)",
-            file=sys.stderr,
-        )
-        return INTERNAL_ERROR
+    except OSError as exc:
+        if exc.errno not in _FULL_OR_READ_ONLY:
+            return _internal_error(exc, argv)
+        # the machine, not the program: a full disk or quota, a read-only file system
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"mindmeld-lfd: error: {where}{exc.strerror}; free some space or write elsewhere", file=sys.stderr)
+        return USAGE_ERROR
+    except Exception as exc:
+        return _internal_error(exc, argv)
+
+
+_FULL_OR_READ_ONLY = (errno.ENOSPC, errno.EDQUOT, errno.EROFS)
+
+
+def _internal_error(exc: BaseException, argv: list[str]) -> int:
+    """A bug of ours: one line here, the whole traceback in a file (called while ``exc`` is being handled)."""
+    path = _write_traceback(argv)
+    where = f"full traceback in {path}" if path else "no traceback file could be written"
+    print(
+        f"mindmeld-lfd: internal error: {type(exc).__name__}: {_one_line(exc)} ({where}; please report it)",
+        file=sys.stderr,
+    )
+    return INTERNAL_ERROR
