@@ -261,3 +261,12 @@ def test_a_car_beyond_the_observation_space_is_refused_at_reset():
     obs, _ = fast.reset(seed=0)
     obs, *_ = fast.step(np.array([0.0], np.float32))
     assert obs["kinematics"][3] == pytest.approx(12.0) and fast.observation_space.contains(obs)
+
+
+@pytest.mark.parametrize("first", [get_scene("test_1"), "test_1", "generated"])
+def test_a_scene_given_first_is_told_it_went_to_render_mode(first):
+    with pytest.raises(ConfigError) as refused:
+        DriveToBallEnv(first)
+    message = str(refused.value)
+    assert "the first argument is render_mode: give the scene as scene=..." in message
+    assert "Scene(" not in message and len(message) < 200  # not the whole scene's repr

@@ -41,7 +41,7 @@ from mindmeld_lfd.sim.car import (
     step,
     wrap_angle,
 )
-from mindmeld_lfd.sim.scene import Pose, Scene, generate_scene, get_scene
+from mindmeld_lfd.sim.scene import NAMED_SCENES, Pose, Scene, generate_scene, get_scene
 
 ENV_ID = "mindmeld_lfd/DriveToBall-v0"
 
@@ -281,8 +281,11 @@ class DriveToBallEnv(gymnasium.Env):
     ) -> None:
         gym = gymnasium
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            a_scene = isinstance(render_mode, Scene) or render_mode == "generated" or render_mode in NAMED_SCENES
+            shown = f"the Scene {render_mode.name!r}" if isinstance(render_mode, Scene) else repr(render_mode)
             raise ConfigError(
-                f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}"
+                f"render_mode must be one of {self.metadata['render_modes']} or None, got {shown}"
+                + ("; the first argument is render_mode: give the scene as scene=..." if a_scene else "")
             )
         self.render_mode = render_mode
         self._settings = {
