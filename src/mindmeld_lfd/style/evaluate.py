@@ -30,7 +30,8 @@ class StyleEvaluation:
     """One row per person in both the measures and the true styles: ``participant``, ``over_under``, ``delay``,
     ``log_gain``, ``tau``."""
     not_measurable: tuple[str, ...] = ()
-    """People in ``table`` left out of the correlations because a measure is not finite (no informative task)."""
+    """People in ``table`` left out of the correlations because a measure is not finite (the measures'
+    ``attrs["notes"]`` say why)."""
     not_in_styles: tuple[str, ...] = ()
     """Measured people with no row in the true styles."""
 
@@ -51,8 +52,14 @@ def evaluate_styles(measured: pd.DataFrame, styles: pd.DataFrame, source: str = 
         )
     ok = (np.isfinite(table["over_under"]) & np.isfinite(table["delay"])).to_numpy()
     if ok.sum() < 3:
+        # the measures, not the true styles, are short: name the dataset they came from and who has none, and why
+        notes = measured.attrs.get("notes", {})
+        names = table.loc[~ok, "participant"].tolist()
+        why = "; ".join(f"{name}: {notes.get(name, 'over_under or delay is NaN')}" for name in names[:10])
         raise DatasetError(
-            f"{source}: only {int(ok.sum())} participant(s) have finite style measures; need at least 3 to correlate"
+            f"{measured.attrs.get('source', 'the measured dataset')}: only {int(ok.sum())} of {len(table)} "
+            f"participant(s) have finite style measures; need at least 3 to correlate; "
+            f"not finite: {why}{' ...' if len(names) > 10 else ''}"
         )
     return StyleEvaluation(
         _spearman(table.loc[ok, "over_under"], table.loc[ok, "log_gain"]),

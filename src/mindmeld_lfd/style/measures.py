@@ -75,6 +75,19 @@ optimal label), so the measures work in any unit (wheel degrees, radians, ...).
 
 For ``k > 1`` action dimensions each dimension is measured on its own and the
 per-rollout measures are the weight-averaged dimensions.
+
+When a measure cannot be taken
+------------------------------
+A teacher whose labels never move (the wheel left straight, all zeros) is measured
+like any other: their gain is 0, floored at ``gain_range[0]`` like any gain <= 0,
+so they read as extreme under-correction (``log 0.05``), the limit a person who
+never corrects is. Their delay is NaN: labels that never change show no timing.
+A measure is NaN, and says why, where a rollout carries no information: fewer
+than 5 steps, optimal labels below ``min_signal`` (nothing to be over- or under-
+corrected; both measures), or no aligned step where both series change (delay
+only). :attr:`TaskStyle.note` and :attr:`ParticipantStyle.note` give the reason,
+and :func:`measure_dataset` collects the participants' notes in
+``attrs["notes"]`` (participant -> note).
 """
 
 from __future__ import annotations
@@ -148,6 +161,8 @@ class TaskStyle:
     gain_weight: float
     delay_weight: float
     pairs: int
+    note: str = ""
+    """Why ``over_under`` and/or ``delay`` is NaN (empty when both are measured)."""
 
     @property
     def informative(self) -> bool:
@@ -162,9 +177,18 @@ class ParticipantStyle:
     over_under: float
     delay: float
     tasks: int
+    note: str = ""
+    """Why ``over_under`` and/or ``delay`` is NaN, e.g. ``"no delay: the labels never change, so they show no
+    timing (16 of 16 tasks)"``; empty when both are measured."""
 
 
-_UNINFORMATIVE = TaskStyle(float("nan"), float("nan"), 0.0, 0.0, 0)
+_MIN_STEPS = 5
+_CONSTANT = "the labels never change, so they show no timing"
+_NO_TIMING = "no aligned step where both the labels and the optimal labels change, so nothing shows the timing"
+
+
+def _uninformative(note: str) -> TaskStyle:
+    return TaskStyle(float("nan"), float("nan"), 0.0, 0.0, 0, note)
 
 
 def _rms(values: np.ndarray) -> float:
@@ -220,8 +244,13 @@ def measure_task(labels, optimal_labels, dt: float, config: StyleMeasureConfig =
         raise ConfigError("labels and optimal labels must be finite (no NaN)")
     n = person.shape[0]
     scale = _rms(optimal)
-    if n < 5 or scale < max(config.min_signal or 0.0, 1e-9) or _rms(person) < 1e-9:
-        return _UNINFORMATIVE
+    threshold = max(config.min_signal or 0.0, 1e-9)
+    if n < _MIN_STEPS:
+        return _uninformative(f"fewer than {_MIN_STEPS} steps")
+    if scale < threshold:
+        return _uninformative(f"the optimal labels barely move (rms below {threshold:.3g}): no gain or timing")
+    # A person whose labels never move (all zero: the wheel never turned) is measured like anyone else: gain 0,
+    # floored below at gain_range[0] (step 5), the limit of under-correction; only the delay has nothing to see.
     window = None if config.window_s is None else max(1, int(round(config.window_s / dt)))
     limit = config.label_limit
     x = person / scale
@@ -243,7 +272,7 @@ def measure_task(labels, optimal_labels, dt: float, config: StyleMeasureConfig =
     y = expected(log_gain)
     i, j = _inside(warping_path(x, y, window), n)
     if i.shape[0] < 3:
-        return _UNINFORMATIVE
+        return _uninformative("the warp leaves fewer than 3 aligned steps")
 
     slope = np.abs(np.gradient(x))[i] * np.abs(np.gradient(y))[j]
     timing_weight = float(slope.sum())
@@ -267,7 +296,8 @@ def measure_task(labels, optimal_labels, dt: float, config: StyleMeasureConfig =
     else:  # nearly everything saturated: the warp's gain (from the transitions) is all we have
         over_under = float(log_gain)
         energy = float(np.sum(o**2)) * 0.25
-    return TaskStyle(over_under, delay, energy, timing_weight, int(i.shape[0]))
+    note = "" if np.isfinite(delay) else _CONSTANT if np.ptp(person) == 0 else _NO_TIMING
+    return TaskStyle(over_under, delay, energy, timing_weight, int(i.shape[0]), note)
 
 
 def measure_task_multi(
@@ -286,7 +316,7 @@ def _combine(parts: list[TaskStyle]) -> TaskStyle:
     gain = [p for p in parts if p.gain_weight > 0 and np.isfinite(p.over_under)]
     timing = [p for p in parts if p.delay_weight > 0 and np.isfinite(p.delay)]
     if not gain:
-        return _UNINFORMATIVE
+        return _uninformative("; ".join(dict.fromkeys(p.note for p in parts if p.note)))
     gw = np.array([p.gain_weight for p in gain])
     over_under = float(np.sum(gw * [p.over_under for p in gain]) / gw.sum())
     if timing:
@@ -294,7 +324,8 @@ def _combine(parts: list[TaskStyle]) -> TaskStyle:
         delay, timing_weight = float(np.sum(tw * [p.delay for p in timing]) / tw.sum()), float(tw.sum())
     else:
         delay, timing_weight = float("nan"), 0.0
-    return TaskStyle(over_under, delay, float(gw.sum()), timing_weight, int(sum(p.pairs for p in parts)))
+    note = "" if timing else "; ".join(dict.fromkeys(p.note for p in parts if p.note))
+    return TaskStyle(over_under, delay, float(gw.sum()), timing_weight, int(sum(p.pairs for p in parts)), note)
 
 
 def weighted_median(values, weights) -> float:
@@ -324,7 +355,25 @@ def aggregate_tasks(participant: str, task_styles: list[TaskStyle]) -> Participa
     """A person's style: weighted medians over their rollouts (module docstring)."""
     over_under = weighted_median([t.over_under for t in task_styles], [t.gain_weight for t in task_styles])
     delay = weighted_median([t.delay for t in task_styles], [t.delay_weight for t in task_styles])
-    return ParticipantStyle(participant, over_under, delay, sum(t.informative for t in task_styles))
+    return ParticipantStyle(
+        participant, over_under, delay, sum(t.informative for t in task_styles), _note(over_under, delay, task_styles)
+    )
+
+
+def _note(over_under: float, delay: float, task_styles: list[TaskStyle]) -> str:
+    """Why a person's measure is NaN: what is missing, then each rollout's reason and how many rollouts gave it."""
+    missing = [name for name, value in (("over_under", over_under), ("delay", delay)) if not np.isfinite(value)]
+    if not missing:
+        return ""
+    n = len(task_styles)
+    if n == 0:
+        return f"no {' and '.join(missing)}: no tasks"
+    reasons: dict[str, int] = {}
+    for task in task_styles:
+        reason = task.note or "measured"
+        reasons[reason] = reasons.get(reason, 0) + 1
+    of = f"of {n} task{'s' if n != 1 else ''}"
+    return f"no {' and '.join(missing)}: " + "; ".join(f"{why} ({count} {of})" for why, count in reasons.items())
 
 
 def measure_dataset(dataset, config: StyleMeasureConfig = StyleMeasureConfig()) -> pd.DataFrame:
@@ -333,8 +382,10 @@ def measure_dataset(dataset, config: StyleMeasureConfig = StyleMeasureConfig()) 
     ``dataset`` is a :class:`mindmeld_lfd.tasks.dataset.CalibrationDataset` with truth
     columns. Tasks without truth are left out, and so is a participant without any:
     the frame's ``attrs["without_truth"]`` names those participants and
-    ``attrs["tasks_without_truth"]`` counts the tasks left out. ``dt`` of each rollout
-    is the median difference of its ``time`` column.
+    ``attrs["tasks_without_truth"]`` counts the tasks left out. A measure that cannot
+    be taken is NaN and ``attrs["notes"]`` says why (participant -> note, only those
+    with a NaN; :attr:`ParticipantStyle.note`); ``attrs["source"]`` is the dataset's
+    source. ``dt`` of each rollout is the median difference of its ``time`` column.
     """
     if not dataset.truth_columns:
         raise DatasetError(
@@ -374,4 +425,6 @@ def measure_dataset(dataset, config: StyleMeasureConfig = StyleMeasureConfig()) 
     )
     frame.attrs["without_truth"] = sorted(set(missing) - set(by_person))
     frame.attrs["tasks_without_truth"] = len(missing)
+    frame.attrs["notes"] = {r.participant: r.note for r in rows if r.note}
+    frame.attrs["source"] = dataset.source
     return frame

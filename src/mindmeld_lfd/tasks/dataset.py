@@ -16,6 +16,8 @@ truth_0..     float   optimal labels ``o_t`` (k columns or none; may be empty
 state_*       float   optional state features
 ============  ======  =========================================================
 
+Column names are distinct; the numbered ones (``label_i``, ``truth_i``, ``corrected_i``) are written with
+``i`` in plain ASCII digits without leading zeros (``label_1``, not ``label_01``).
 Rows of different tasks may come in any order (even interleaved); within a task
 they come in step order. Validation errors name the file, the data row (1-based, header excluded) and
 the column, and say what was expected. Writing then reading gives back the same
@@ -35,9 +37,11 @@ import pandas as pd
 from mindmeld_lfd.errors import DatasetError
 
 KEY_COLUMNS = ("participant", "task", "step", "time")
-_LABEL = re.compile(r"^label_(\d+)$")
-_TRUTH = re.compile(r"^truth_(\d+)$")
-_CORRECTED = re.compile(r"^corrected_(\d+)$")
+# ASCII digits only (``\d`` would take "label_\u0663" for label_3) and ``\Z``, not ``$`` (which also matches
+# before a trailing newline, so "label_0\n" would pass for label_0 and then not be found).
+_LABEL = re.compile(r"^label_([0-9]+)\Z")
+_TRUTH = re.compile(r"^truth_([0-9]+)\Z")
+_CORRECTED = re.compile(r"^corrected_([0-9]+)\Z")
 _CSV_MISSING = frozenset({"", "NA", "N/A", "NaN", "nan", "-NaN", "-nan", "NULL", "null", "None", "#N/A", "<NA>"})
 
 
@@ -192,19 +196,56 @@ def _plain(value):
     return value.item() if isinstance(value, np.generic) else value
 
 
-def _numbered(columns, pattern) -> list[tuple[int, str]]:
-    return sorted((int(m.group(1)), c) for c in columns if (m := pattern.match(c)))
+def _numbered(columns, pattern, prefix, source) -> list[tuple[int, str]]:
+    """The ``(i, name)`` of the columns ``{prefix}_{i}``, sorted by ``i``.
+
+    A number is written as ``str(i)``: ``label_01`` is refused (it would otherwise read as ``label_1`` and
+    then not be found under that name), and so are two spellings of one number (``label_1`` and ``label_01``).
+    """
+    found = [(int(m.group(1)), c) for c in columns if (m := pattern.match(c))]
+    by_number: dict[int, list[str]] = {}
+    for i, column in found:
+        by_number.setdefault(i, []).append(column)
+    for i, names in sorted(by_number.items()):
+        plain = f"{prefix}_{i}"
+        if len(names) > 1:
+            raise DatasetError(
+                f"{source}: columns {' and '.join(repr(c) for c in names)} both mean {plain}; "
+                f"keep one, named {plain!r} (column numbers have no leading zeros)"
+            )
+        if names[0] != plain:
+            raise DatasetError(
+                f"{source}: column {names[0]!r}: column numbers are written without leading zeros; rename it {plain!r}"
+            )
+    return sorted(found)
 
 
 def _check_contiguous(found, prefix, source) -> int:
-    indices = [i for i, _ in found]
+    indices = [i for i, _ in found]  # distinct (see _numbered)
     if indices != list(range(len(indices))):
-        missing = sorted(set(range(max(indices) + 1)) - set(indices))
+        present = set(indices)
+        missing = next(i for i in range(len(indices) + 1) if i not in present)  # never range(max + 1)
         raise DatasetError(
-            f"{source}: column {prefix}_{missing[0]} is missing; {prefix} columns must be "
+            f"{source}: column {prefix}_{missing} is missing; {prefix} columns must be "
             f"{prefix}_0 .. {prefix}_{{k-1}} without gaps (found {[c for _, c in found]})"
         )
     return len(indices)
+
+
+def _check_column_names(columns, source) -> None:
+    """Column names are distinct text (a frame built in code may have others; a file read by pandas not)."""
+    names = list(columns)
+    odd = next((c for c in names if not isinstance(c, str)), None)
+    if odd is not None:
+        raise DatasetError(
+            f"{source}: column name {odd!r} ({type(odd).__name__}) is not text; column names must be text "
+            f"(participant, task, step, time, label_0, ...)"
+        )
+    seen: set[str] = set()
+    for name in names:
+        if name in seen:
+            raise DatasetError(f"{source}: column {name!r} appears twice; each column must appear once")
+        seen.add(name)
 
 
 def from_frame(frame: pd.DataFrame, source: str = "<memory>") -> CalibrationDataset:
@@ -212,17 +253,19 @@ def from_frame(frame: pd.DataFrame, source: str = "<memory>") -> CalibrationData
 
     Rows are reported 1-based in the order given (for a file: the data row, header excluded).
     """
+    _check_column_names(frame.columns, source)
     missing = [c for c in KEY_COLUMNS if c not in frame.columns]
     if missing:
         raise DatasetError(
             f"{source}: missing column {missing[0]!r}; the exchange format needs columns "
             f"{', '.join(KEY_COLUMNS)}, label_0..label_{{k-1}}"
         )
-    labels = _numbered(frame.columns, _LABEL)
+    labels = _numbered(frame.columns, _LABEL, "label", source)
+    truths = _numbered(frame.columns, _TRUTH, "truth", source)
+    _numbered(frame.columns, _CORRECTED, "corrected", source)
     if not labels:
         raise DatasetError(f"{source}: missing column 'label_0'; teacher labels go in label_0..label_{{k-1}}")
     k = _check_contiguous(labels, "label", source)
-    truths = _numbered(frame.columns, _TRUTH)
     if truths:
         kt = _check_contiguous(truths, "truth", source)
         if kt != k:
@@ -341,10 +384,16 @@ def read_dataset(path) -> CalibrationDataset:
     suffix = path.suffix.lower()
     try:
         if suffix == ".parquet":
+            import pyarrow.parquet as pq
+
+            _check_column_names(pq.read_schema(path).names, str(path))  # else pyarrow's many-line error
             frame = pd.read_parquet(path)
         elif suffix == ".csv":
             # Names are text as written ("NA" is a participant, not a missing value); only
             # the numeric columns read pandas' usual missing-value markers as NaN.
+            # pandas renames a repeated name (a second label_0 becomes label_0.1): check the header as written
+            written = pd.read_csv(path, header=None, nrows=1, dtype=str, keep_default_na=False).iloc[0]
+            _check_column_names(written.tolist(), str(path))
             header = pd.read_csv(path, nrows=0).columns
             missing_markers = {c: sorted(_CSV_MISSING) for c in header if c not in ("participant", "task")}
             frame = pd.read_csv(
