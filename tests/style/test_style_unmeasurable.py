@@ -107,3 +107,24 @@ def test_style_evaluate_names_the_dataset_and_who_has_no_finite_measure(tmp_path
         "(3 of 3 tasks)"
     )
     assert "styles.parquet" not in err
+
+
+def test_style_measure_tells_why_a_measure_is_missing(tmp_path, capsys):
+    """The command printed 'still  nan' with nothing on stderr; now one note line per person whose measure is
+    NaN, and the JSON carries the note."""
+    import json
+
+    from mindmeld_lfd.cli import main
+
+    path = tmp_path / "calibration.parquet"
+    write_dataset(from_frame(_frame({"p1": lambda o: 0.8 * o, "still": lambda o: np.zeros_like(o)})), path)
+    assert main(["style", "measure", str(path)]) == 0
+    captured = capsys.readouterr()
+    notes = [line for line in captured.err.splitlines() if line.startswith("mindmeld-lfd: note: ")]
+    assert notes == [
+        "mindmeld-lfd: note: still: no delay: the labels never change, so they show no timing (3 of 3 tasks)"
+    ]
+    assert main(["style", "measure", str(path), "--json"]) == 0
+    rows = {r["participant"]: r for r in json.loads(capsys.readouterr().out)}
+    assert rows["still"]["delay"] is None and rows["still"]["note"].startswith("no delay: the labels never change")
+    assert rows["p1"]["note"] == "" and rows["p1"]["over_under"] == pytest.approx(np.log(0.8), abs=0.05)

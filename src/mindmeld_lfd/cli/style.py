@@ -45,6 +45,7 @@ def _style_measure(args) -> int:
     config = _style_config(args.label_limit)  # the option is checked before the data is read
     measured = measure_dataset(read_dataset(args.data), config)
     _note_left_out(measured)
+    _note_unmeasured(measured)
     if args.json:
         print(
             json.dumps(
@@ -53,6 +54,7 @@ def _style_measure(args) -> int:
                         "participant": r.participant,
                         "over_under": _json_number(r.over_under),
                         "delay": _json_number(r.delay),
+                        "note": measured.attrs.get("notes", {}).get(r.participant, ""),
                     }
                     for r in measured.itertuples()
                 ],
@@ -79,6 +81,15 @@ def _note_left_out(measured) -> None:
         )
 
 
+def _note_unmeasured(measured) -> None:
+    """Say on stderr why a participant's measure is NaN (style/measures.py; at most ten lines)."""
+    notes = measured.attrs.get("notes", {})
+    for person, note in list(notes.items())[:10]:
+        print(f"mindmeld-lfd: note: {person}: {note}", file=sys.stderr)
+    if len(notes) > 10:
+        print(f"mindmeld-lfd: note: and {len(notes) - 10} more participant(s) with a measure missing", file=sys.stderr)
+
+
 def _json_number(value: float):
     import math
 
@@ -102,6 +113,7 @@ def _style_evaluate(args) -> int:
     measured = measure_dataset(read_dataset(folder / "calibration.parquet"))
     _note_left_out(measured)
     evaluation = evaluate_styles(measured, pd.read_parquet(styles_path), str(styles_path))
+    _note_unmeasured(measured)  # after the check, whose one-line refusal names them itself
     figure = plot_style_evaluation(evaluation, folder / "style_evaluation.png")
     left_out = [
         f"{len(names)} {why}: {', '.join(names[:10])}{' ...' if len(names) > 10 else ''}"
