@@ -345,3 +345,123 @@ def test_fig4_curves_are_one_minus_kaplan_meier(study):
         np.testing.assert_allclose(ours.loc[fitted.surv_times], 1 - fitted.surv_prob, atol=1e-12)
         assert ours.iloc[0] == 0.0
         assert ours.is_monotonic_increasing
+
+
+ORACLE_GOAL_PROBABILITY = 0.85
+
+
+def _record_oracle_dagger(store, study: str, name: str, iterations: int = 5) -> None:
+    """oracle-DAgger's evaluations of test participant ``name`` (own generator: the other draws stay as they were)."""
+    from synthetic_store import _trial
+
+    rng = np.random.default_rng([7, int(name[1:])])
+    for iteration in range(1, iterations + 1):
+        goal = bool(rng.random() < ORACLE_GOAL_PROBABILITY)
+        distance = 0.5 if goal else max(3.0 + rng.normal(0, 1.0), 0.1)
+        store.record_trial(study, _trial(name, "evaluation", "oracle", iteration, "test", goal=goal, distance=distance))
+
+
+@pytest.fixture(scope="module")
+def oracle_study(tmp_path_factory):
+    """The ``study`` fixture's store (seed 1, surveys) with oracle-DAgger run after each test participant's three
+    conditions, as ``simulate mindmeld-study`` does unless ``--no-oracle-dagger``."""
+    from mindmeld_lfd.store import StudyStore
+
+    folder = tmp_path_factory.mktemp("oracle_study")
+    mark_complete = StudyStore.mark_complete
+
+    def with_oracle(self, study, name):
+        if self.participants(study).set_index("participant").loc[name, "group"] == "test":
+            _record_oracle_dagger(self, study, name)
+        return mark_complete(self, study, name)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(StudyStore, "mark_complete", with_oracle)
+        store = write_study(folder / "study.db", seed=1, surveys=True)
+    export = folder / "export"
+    export_study(store, STUDY, export)
+    store.close()
+    return folder, export
+
+
+@pytest.fixture(scope="module")
+def oracle_report(oracle_study, tmp_path_factory):
+    out = tmp_path_factory.mktemp("oracle_report")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        status = main(["report", str(oracle_study[0]), "--out", str(out), "--json"])
+    assert status == 0
+    return out, json.loads((out / "summary.json").read_text())
+
+
+def _markdown_row(markdown: str, first: str, *cells: str) -> list[list[str]]:
+    """The table rows of ``markdown`` whose cells start with ``first, *cells``."""
+    rows = [[c.strip() for c in line.split("|")[1:-1]] for line in markdown.splitlines() if line.startswith("| ")]
+    return [r for r in rows if r[: 1 + len(cells)] == [first, *cells]]
+
+
+def test_oracle_dagger_is_the_upper_bound_row_of_the_per_condition_tables_and_json(oracle_report, oracle_study):
+    out, summary = oracle_report
+    trials = pd.read_parquet(oracle_study[1] / "trials.parquet")
+    oracle = trials[trials["condition"] == "oracle"]  # trials.parquet: the evaluations
+    assert len(oracle) == 30  # 6 test participants x 5 iterations
+    per_person = oracle.groupby("participant")["final_distance"].mean()
+    entry = summary["mindmeld_study"]["conditions"]["oracle"]
+    assert entry == {
+        "participants": 6,
+        "evaluations": 30,
+        "goals_reached": int(oracle["goal_reached"].sum()),
+        "mean_distance": pytest.approx(per_person.mean(), rel=1e-12),
+        "sd_distance": pytest.approx(per_person.std(ddof=1), rel=1e-12),
+        "upper_bound": True,
+    }
+    assert list(summary["mindmeld_study"]["conditions"]) == ["mindmeld", "dagger", "bc", "oracle"]
+    for name in ("mindmeld", "dagger", "bc"):
+        assert "upper_bound" not in summary["mindmeld_study"]["conditions"][name]
+    markdown = (out / "report.md").read_text()
+    label = "oracle (upper bound)"
+    # the Study table: participants, evaluations, goals, mean final distance over the evaluations, last iteration
+    assert _markdown_row(markdown, label, "6", "30") == [
+        [label, "6", "30", str(int(oracle["goal_reached"].sum())), number(oracle["final_distance"].mean()), "5"]
+    ]
+    # the distance table (Table I / Fig. 5): M and SD over participants of their mean final distance
+    assert _markdown_row(markdown, label, number(per_person.mean())) == [
+        [label, number(per_person.mean()), number(per_person.std(ddof=1)), "6"]
+    ]
+    # the Kaplan-Meier table: every agent evaluated to iteration 5, so P at the last iteration = share with >= k goals
+    goals = oracle.groupby("participant")["goal_reached"].sum()
+    for k in (1, 2, 3, 4):
+        (row,) = _markdown_row(markdown, str(k), label)
+        assert row[2] == number((goals >= k).mean()) and row[4] == "6"
+    assert "left out of every test (log-rank, Poisson GEE, RM ANOVA, Table I)" in markdown
+    assert markdown.count("Grey dashed: oracle-DAgger, the upper bound (not in the tests).") == 2  # Figs. 4 and 5
+
+
+def test_oracle_trials_leave_every_test_and_the_paper_comparison_unchanged(report, oracle_report):
+    base, ours = report[1]["mindmeld_study"], oracle_report[1]["mindmeld_study"]
+    assert len(ours["tests"]) == len(base["tests"]) > 60
+    assert ours["tests"] == base["tests"]  # bit for bit: no oracle row, and every p as without it
+    for record in ours["tests"]:
+        assert "oracle" not in record["groups"]
+    logrank = _test(oracle_report[1], "logrank", "log-rank, goal reached 1x", "mindmeld vs dagger vs bc")
+    assert logrank["p"] == _test(report[1], "logrank", "log-rank, goal reached 1x", "mindmeld vs dagger vs bc")["p"]
+    for key in ("goal_probability", "paper_comparison", "could_not_run", "rollout_labels"):
+        assert ours[key] == base[key], key
+    assert {c: ours["conditions"][c] for c in ("mindmeld", "dagger", "bc")} == base["conditions"]
+
+
+def test_a_study_without_oracle_dagger_reports_exactly_what_it_did(report, oracle_report):
+    base_out, base = report
+    markdown = (base_out / "report.md").read_text()
+    assert "oracle" not in markdown.lower() and "upper bound" not in markdown
+    assert "oracle" not in (base_out / "report.html").read_text().lower()
+    assert list(base["mindmeld_study"]["conditions"]) == ["mindmeld", "dagger", "bc"]
+    # the oracle study's report less its oracle lines is the same report, line for line
+    ours = (oracle_report[0] / "report.md").read_text()
+    ours = ours.replace(" Grey dashed: oracle-DAgger, the upper bound (not in the tests).", "")
+    ours = ours.replace(str(oracle_report[0].parent), str(base_out.parent))  # the command in "Made by"
+    kept = [line for line in ours.splitlines() if "oracle (upper bound)" not in line]
+    made_by = re.compile(r"Made by: .*\*$")
+    assert [made_by.sub("", line) for line in kept if line] == [
+        made_by.sub("", line) for line in markdown.splitlines() if line
+    ]

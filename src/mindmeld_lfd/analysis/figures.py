@@ -8,10 +8,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from mindmeld_lfd.analysis.results import UPPER_BOUND_NAME
 from mindmeld_lfd.figures import pyplot, save_figure
 
 COLOURS = {"mindmeld": "tab:orange", "dagger": "tab:blue", "bc": "tab:green"}
 NAMES = {"mindmeld": "MIND MELD", "dagger": "DAgger", "bc": "BC"}
+REFERENCE_STYLE = {"color": "grey", "linestyle": "--", "linewidth": 1.6, "label": UPPER_BOUND_NAME}
+"""How oracle-DAgger, the upper bound, is drawn: a grey dashed reference curve without a band, so that it
+reads as a reference beside the three conditions, not as a fourth one."""
 
 
 def integer_ticks(axis) -> None:
@@ -21,8 +25,9 @@ def integer_ticks(axis) -> None:
     axis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))
 
 
-def goal_probability_figure(curves: pd.DataFrame, path) -> Path:
-    """Fig. 4a-d: probability of having reached the goal k = 1..4 times by each iteration, per condition."""
+def goal_probability_figure(curves: pd.DataFrame, path, reference: pd.DataFrame | None = None) -> Path:
+    """Fig. 4a-d: probability of having reached the goal k = 1..4 times by each iteration, per condition;
+    ``reference``: oracle-DAgger's curves (the same columns), drawn as the upper bound (:data:`REFERENCE_STYLE`)."""
     plt = pyplot()
     figure, axes = plt.subplots(2, 2, figsize=(9, 7), sharex=True, sharey=True)
     for ax, k in zip(axes.flat, sorted(curves["k"].unique())):
@@ -36,6 +41,10 @@ def goal_probability_figure(curves: pd.DataFrame, path) -> Path:
                 label=NAMES.get(condition, condition),
             )
             ax.fill_between(rows["iteration"], rows["ci_low"], rows["ci_high"], step="post", color=colour, alpha=0.15)
+        if reference is not None:
+            rows = reference[reference["k"] == k]
+            if len(rows):
+                ax.step(rows["iteration"], rows["probability"], where="post", **REFERENCE_STYLE)
         ax.set_title(f"({'abcd'[k - 1] if k <= 4 else k}) goal reached {k}x")
         ax.set_ylim(-0.02, 1.02)
         integer_ticks(ax.xaxis)
@@ -49,8 +58,9 @@ def goal_probability_figure(curves: pd.DataFrame, path) -> Path:
     return save_figure(figure, path)
 
 
-def distance_figure(per_iteration: pd.DataFrame, path) -> Path:
-    """Fig. 5: mean and SD of the final distance to the goal after each iteration, per condition."""
+def distance_figure(per_iteration: pd.DataFrame, path, reference: pd.DataFrame | None = None) -> Path:
+    """Fig. 5: mean and SD of the final distance to the goal after each iteration, per condition;
+    ``reference``: oracle-DAgger's means (the same columns), drawn as the upper bound (:data:`REFERENCE_STYLE`)."""
     plt = pyplot()
     figure, ax = plt.subplots(figsize=(7, 4.5))
     for condition, rows in per_iteration.groupby("condition", sort=False):
@@ -58,6 +68,8 @@ def distance_figure(per_iteration: pd.DataFrame, path) -> Path:
         ax.plot(rows["iteration"], rows["mean"], marker="o", color=colour, label=NAMES.get(condition, condition))
         sd = rows["sd"].fillna(0.0)
         ax.fill_between(rows["iteration"], rows["mean"] - sd, rows["mean"] + sd, color=colour, alpha=0.15)
+    if reference is not None and len(reference):
+        ax.plot(reference["iteration"], reference["mean"], marker="s", markersize=4, **REFERENCE_STYLE)
     ax.set_xlabel("iteration")
     integer_ticks(ax.xaxis)
     ax.set_ylabel("final distance to the goal (m)")

@@ -27,7 +27,12 @@ from mindmeld_lfd.analysis.correlation import (
 )
 from mindmeld_lfd.analysis.paper import goal_probabilities, paper_rows, table_one
 from mindmeld_lfd.analysis.render import Section, number, test_records, to_html, to_markdown
-from mindmeld_lfd.analysis.results import LFD_CONDITIONS, conditions_present, not_run_reason
+from mindmeld_lfd.analysis.results import (
+    LFD_CONDITIONS,
+    UPPER_BOUND,
+    conditions_present,
+    not_run_reason,
+)
 from mindmeld_lfd.analysis.software import software_record, software_text
 from mindmeld_lfd.analysis.study import StudyTables
 from mindmeld_lfd.errors import AnalysisError
@@ -88,7 +93,30 @@ class _Run:
             section.figure(path, f"{caption} Made by: {self.command}")
 
 
-def _study_section(run: _Run, tables: StudyTables, trials: pd.DataFrame, software: dict) -> None:
+UPPER_BOUND_ROW = f"{UPPER_BOUND} (upper bound)"
+"""The condition cell of oracle-DAgger's row in the report's per-condition tables."""
+UPPER_BOUND_TEXT = (
+    f"{UPPER_BOUND_ROW}: oracle-DAgger, DAgger with the label oracle as the teacher, is the study's upper bound, not "
+    "one of the paper's three conditions: it is shown beside them in the tables and as the grey dashed curve of "
+    "Figs. 4 and 5, and left out of every test (log-rank, Poisson GEE, RM ANOVA, Table I)."
+)
+REFERENCE_CAPTION = " Grey dashed: oracle-DAgger, the upper bound (not in the tests)."
+
+
+def _upper_bound_trials(trials: pd.DataFrame) -> pd.DataFrame:
+    """oracle-DAgger's evaluations (none when the study ran ``--no-oracle-dagger``)."""
+    return trials[trials["condition"] == UPPER_BOUND] if len(trials) else trials
+
+
+def _condition_row(label: str, rows_c: pd.DataFrame) -> list:
+    """A row of the Study section's table: one condition's evaluations."""
+    return [label, rows_c["participant"].nunique(), len(rows_c), int(rows_c["goal_reached"].sum()),
+            number(rows_c["final_distance"].mean()), int(rows_c["iteration"].max())]  # fmt: skip
+
+
+def _study_section(
+    run: _Run, tables: StudyTables, trials: pd.DataFrame, software: dict, reference: pd.DataFrame
+) -> None:
     s = run.section("Study")
     p = tables.participants
     groups = p["group"].value_counts().to_dict() if len(p) else {}
@@ -108,31 +136,39 @@ def _study_section(run: _Run, tables: StudyTables, trials: pd.DataFrame, softwar
     if without:
         s.skip(f"test participant(s) {', '.join(without)} have no evaluations: left out of every LfD test")
         run.skipped.append(f"participants without evaluations: {', '.join(without)}")
-    rows = []
-    for c in present:
-        rows_c = trials[trials["condition"] == c]
-        rows.append([c, rows_c["participant"].nunique(), len(rows_c), int(rows_c["goal_reached"].sum()),
-                     number(rows_c["final_distance"].mean()), int(rows_c["iteration"].max())])  # fmt: skip
+    rows = [_condition_row(c, trials[trials["condition"] == c]) for c in present]
+    if len(reference):
+        rows.append(_condition_row(UPPER_BOUND_ROW, reference))
     s.table(
         ("condition", "participants", "evaluations", "goals reached", "mean final distance (m)", "last iteration"), rows
     )
+    if len(reference):
+        s.text(UPPER_BOUND_TEXT)
 
 
-def _goal_sections(run: _Run, trials: pd.DataFrame) -> None:
+def _goal_sections(run: _Run, trials: pd.DataFrame, reference: pd.DataFrame) -> None:
     s = run.section("H3: reaching the goal (Fig. 4, Kaplan-Meier and log-rank)")
     curves = run.attempt(s, "Kaplan-Meier of reaching the goal", lambda: survival.goal_curves(trials))
+    upper = None
+    if curves is not None and len(reference):
+        upper = run.attempt(s, "Kaplan-Meier of oracle-DAgger (the upper bound)",
+                            lambda: survival.goal_curves(reference, wanted=(UPPER_BOUND,)))  # fmt: skip
     if curves is not None:
-        run.frames["curves"] = curves
+        run.frames["curves"] = curves  # the three conditions only: the paper's readings are taken on these
+        shown = (
+            curves if upper is None else pd.concat([curves, upper], ignore_index=True).sort_values("k", kind="stable")
+        )
         rows = []
-        for (k, condition), part in curves.groupby(["k", "condition"], sort=False):
+        for (k, condition), part in shown.groupby(["k", "condition"], sort=False):
             reached = part[part["probability"] >= 0.5]
             median = number(reached["iteration"].iloc[0]) if len(reached) else "not reached"
-            rows.append([k, condition, number(part["probability"].iloc[-1]), median, number(part["n"].iloc[0])])
+            label = UPPER_BOUND_ROW if condition == UPPER_BOUND else condition
+            rows.append([k, label, number(part["probability"].iloc[-1]), median, number(part["n"].iloc[0])])
         s.table(("k", "condition", "P(reached k times) at the last iteration", "median iteration", "n"), rows)
         run.figure(s, "fig4_goal_probability",
                    "Fig. 4: probability of reaching the goal once (a), twice (b), three (c) and four times (d) by "
-                   "iteration, Kaplan-Meier with 95 % CI.",
-                   lambda path: figures.goal_probability_figure(curves, path))  # fmt: skip
+                   "iteration, Kaplan-Meier with 95 % CI." + (REFERENCE_CAPTION if upper is not None else ""),
+                   lambda path: figures.goal_probability_figure(curves, path, reference=upper))  # fmt: skip
     run.record(s, "logrank", run.attempt(s, "log-rank tests", lambda: survival.goal_logrank(trials)))
     s = run.section("H3: how often the goal was reached (Poisson GEE)")
     run.record(
@@ -140,22 +176,27 @@ def _goal_sections(run: _Run, trials: pd.DataFrame) -> None:
     )
 
 
-def _distance_sections(run: _Run, trials: pd.DataFrame, participants: pd.DataFrame) -> None:
+def _distance_sections(run: _Run, trials: pd.DataFrame, participants: pd.DataFrame, reference: pd.DataFrame) -> None:
     s = run.section("H3: final distance to the goal (Table I, Fig. 5)")
     summary = run.attempt(s, "distance summary", lambda: distance.distance_summary(trials))
     if summary is not None and len(summary):
-        run.frames["distance_summary"] = summary
-        s.table(("condition", "M (m)", "SD (m)", "n"),
-                [[r.condition, number(r.mean), number(r.sd), number(r.n)] for r in summary.itertuples()])  # fmt: skip
+        run.frames["distance_summary"] = summary  # the three conditions only, as "Paper vs this run" reads them
+        rows = [[r.condition, number(r.mean), number(r.sd), number(r.n)] for r in summary.itertuples()]
+        if len(reference):
+            r = distance.distance_summary(reference).iloc[0]
+            rows.append([UPPER_BOUND_ROW, number(r["mean"]), number(r["sd"]), number(r["n"])])
+        s.table(("condition", "M (m)", "SD (m)", "n"), rows)
     run.record(
         s,
         "distance",
         run.attempt(s, "repeated-measures ANOVA of final distance", lambda: distance.distance_anova(trials)),
     )
     per_iteration = distance.distance_per_iteration(trials)
+    upper = distance.distance_per_iteration(reference) if len(reference) else None
     if len(per_iteration):
-        run.figure(s, "fig5_distance", "Fig. 5: mean (line) and SD (band) of the final distance to the goal after each iteration.",
-                   lambda path: figures.distance_figure(per_iteration, path))  # fmt: skip
+        caption = "Fig. 5: mean (line) and SD (band) of the final distance to the goal after each iteration."
+        run.figure(s, "fig5_distance", caption + (REFERENCE_CAPTION if upper is not None else ""),
+                   lambda path: figures.distance_figure(per_iteration, path, reference=upper))  # fmt: skip
     s = run.section("Ordering effects and covariates")
     run.record(
         s,
@@ -259,10 +300,13 @@ def _survey_sections(run: _Run, tables: StudyTables, present: list[str], item_se
     return subjective
 
 
-def _conditions(trials: pd.DataFrame) -> dict:
+def _conditions(trials: pd.DataFrame, reference: pd.DataFrame | None = None) -> dict:
+    """summary.json's ``conditions``: the three conditions present, then oracle-DAgger (``"upper_bound": true``)
+    when the study ran it."""
     out = {}
-    for condition in conditions_present(trials):
-        rows = trials[trials["condition"] == condition]
+    shown = conditions_present(trials) + ([UPPER_BOUND] if reference is not None and len(reference) else [])
+    for condition in shown:
+        rows = reference if condition == UPPER_BOUND else trials[trials["condition"] == condition]
         per = rows.groupby("participant")["final_distance"].mean()
         out[condition] = {
             "participants": int(rows["participant"].nunique()),
@@ -271,6 +315,8 @@ def _conditions(trials: pd.DataFrame) -> dict:
             "mean_distance": float(per.mean()),
             "sd_distance": float(per.std(ddof=1)) if len(per) > 1 else None,
         }
+        if condition == UPPER_BOUND:
+            out[condition]["upper_bound"] = True
     return out
 
 
@@ -294,12 +340,13 @@ def write_report(tables: StudyTables, out_dir, *, command: str = "mindmeld-lfd r
     out.mkdir(parents=True, exist_ok=True)
     run = _Run(out, command)
     trials = tables.trials
+    reference = _upper_bound_trials(trials)  # shown beside the conditions, never passed to a test
     trials = trials[trials["condition"].isin(LFD_CONDITIONS)] if len(trials) else trials
     present = conditions_present(trials)
     software = software_record(tables.events)
-    _study_section(run, tables, trials, software)
-    _goal_sections(run, trials)
-    _distance_sections(run, trials, tables.participants)
+    _study_section(run, tables, trials, software, reference)
+    _goal_sections(run, trials, reference)
+    _distance_sections(run, trials, tables.participants, reference)
     _style_sections(run, tables, trials)
     subjective = _survey_sections(run, tables, present, item_set)
     s = run.section("Table I (differences between the agents)")
@@ -327,7 +374,7 @@ def write_report(tables: StudyTables, out_dir, *, command: str = "mindmeld-lfd r
             "seed": tables.seed,
             **software,
             "tests": run.tests,
-            "conditions": _conditions(trials),
+            "conditions": _conditions(trials, reference),
             "rollout_labels": _records(run.frames.get("rollout_labels")),
             "goal_probability": [
                 {key: entry[key] for key in ("k", "condition", "iteration", "probability", "observed_to")}

@@ -34,6 +34,11 @@ RESULT_COLUMNS = (
 )
 LFD_CONDITIONS = ("mindmeld", "dagger", "bc")
 """The agents of MIND MELD Sec. V-C, in the order the paper compares them (MIND MELD first)."""
+UPPER_BOUND = "oracle"
+"""oracle-DAgger (DAgger with the label oracle as the teacher): the study's upper bound, not one of the paper's
+conditions. The report shows it beside them (descriptive tables, Figs. 4 and 5, ``conditions`` of the JSON) and
+leaves it out of every test."""
+UPPER_BOUND_NAME = "oracle-DAgger (upper bound)"
 
 
 def _number(value) -> float:

@@ -18,7 +18,7 @@ import pandas as pd
 from scipy import stats
 from statsmodels.duration.survfunc import survdiff
 
-from mindmeld_lfd.analysis.results import holm, require_conditions, result_frame, result_row
+from mindmeld_lfd.analysis.results import LFD_CONDITIONS, holm, require_conditions, result_frame, result_row
 from mindmeld_lfd.errors import AnalysisError
 
 GOAL_COUNTS = (1, 2, 3, 4)
@@ -63,11 +63,12 @@ def kaplan_meier(durations, events) -> pd.DataFrame:
     return pd.DataFrame({"time": time, "survival": survival, "ci_low": low, "ci_high": high})
 
 
-def goal_curves(trials: pd.DataFrame, goal_counts=GOAL_COUNTS) -> pd.DataFrame:
+def goal_curves(trials: pd.DataFrame, goal_counts=GOAL_COUNTS, wanted=LFD_CONDITIONS) -> pd.DataFrame:
     """Fig. 4's curves: ``k, condition, iteration, probability`` (``1 - S``: the probability of having
     reached the goal ``k`` times by that iteration) with its CI, per condition present, and ``observed_to``:
-    the condition's last evaluated iteration, past which the curve says nothing (:func:`probability_at`)."""
-    conditions = require_conditions(trials, "Kaplan-Meier of reaching the goal", at_least=1)
+    the condition's last evaluated iteration, past which the curve says nothing (:func:`probability_at`).
+    ``wanted``: the conditions to draw (default the paper's three; ``(UPPER_BOUND,)`` for oracle-DAgger's)."""
+    conditions = require_conditions(trials, "Kaplan-Meier of reaching the goal", at_least=1, wanted=wanted)
     last_iteration = trials.groupby("condition")["iteration"].max()
     frames = []
     for k in goal_counts:
