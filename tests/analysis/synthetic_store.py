@@ -41,7 +41,8 @@ def _ticks(rng, gain: float, delay: float, n: int = 80, dt: float = 0.1) -> Tick
 
 def _trial(participant, kind, condition, iteration, task, *, goal=False, distance=5.0, ticks=None) -> TrialRecord:
     return TrialRecord(participant, kind, condition, iteration, task, bool(goal), not goal and distance > 8,
-                       float(distance), 100, 10.0, START, START + timedelta(seconds=10), ticks)  # fmt: skip
+                       float(distance), 100 if ticks is None else len(ticks), 10.0, START, START + timedelta(seconds=10),
+                       ticks)  # fmt: skip
 
 
 def write_study(

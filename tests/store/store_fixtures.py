@@ -31,7 +31,7 @@ def ticks(seed: int, n: int = 60, *, labels: bool = True) -> TickSeries:
     """A tick series of awkward float64 values (not representable in fewer bits), NaN in the optimal labels."""
     rng = np.random.default_rng(seed)
     time = np.cumsum(rng.uniform(0.05, 0.15, n))
-    optimal = rng.normal(0.0, 300.0, n)
+    optimal = np.clip(rng.normal(0.0, 300.0, n), -540.0, 540.0)  # wheel degrees, within the wheel range
     optimal[::7] = np.nan  # a person has no optimal label at some ticks
     return TickSeries(
         time=time,

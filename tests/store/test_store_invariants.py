@@ -14,7 +14,8 @@ from mindmeld_lfd.store import EmbeddingRecord, StudyStore, TickSeries
 from mindmeld_lfd.store.ticks import decode_ticks, encode_ticks
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
-label = st.one_of(finite, st.just(float("nan")))
+degrees = st.floats(-540.0, 540.0, width=64)  # the wheel and the labels: wheel degrees (-0.0, subnormals included)
+label = st.one_of(degrees, st.just(float("nan")))
 
 
 _ROUNDS = itertools.count()
@@ -27,7 +28,8 @@ def _bits(values) -> list[int]:
 @st.composite
 def tick_series(draw):
     n = draw(st.integers(0, 30))
-    columns = {name: draw(st.lists(finite, min_size=n, max_size=n)) for name in ("x", "y", "heading", "speed", "wheel")}
+    columns = {name: draw(st.lists(finite, min_size=n, max_size=n)) for name in ("x", "y", "heading", "speed")}
+    columns["wheel"] = draw(st.lists(degrees, min_size=n, max_size=n))
     time = np.sort(np.array(draw(st.lists(finite, min_size=n, max_size=n)), dtype=float))
     labels = {
         name: (draw(st.lists(label, min_size=n, max_size=n)) if draw(st.booleans()) else None)

@@ -99,7 +99,7 @@ def test_ticks_without_labels_and_trials_without_ticks(store):
     n = 5
     kinematics = TickSeries(*(np.arange(n, dtype=float) * k for k in (0.1, 1.0, 2.0, 3.0, 4.0, 5.0)))
     with_ticks = trial("p01", 0, kind="demonstration", condition="none")
-    t1 = store.record_trial(STUDY, type(with_ticks)(**{**with_ticks.__dict__, "ticks": kinematics}))
+    t1 = store.record_trial(STUDY, type(with_ticks)(**{**with_ticks.__dict__, "steps": n, "ticks": kinematics}))
     t2 = store.record_trial(STUDY, type(with_ticks)(**{**with_ticks.__dict__, "task": "other", "ticks": None}))
     back = store.tick_series(t1)
     assert back.label is None and back.optimal is None and back.corrected is None

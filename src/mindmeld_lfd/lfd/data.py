@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.sim.car import WHEEL_LIMIT_DEG
 from mindmeld_lfd.sim.rollout import CarTrajectory
 
 Trajectory = CarTrajectory
@@ -44,9 +45,26 @@ class Transition:
 _FIELDS = ("images", "kinematics", "labels", "raw_labels", "optimal_labels", "rounds")
 
 
+def _check_wheel_degrees(name: str, values: np.ndarray, unknown: bool) -> None:
+    """``Transitions.<name>`` must be wheel degrees in [-540, 540] (``unknown``: NaN allowed, meaning unknown)."""
+    if values.dtype.kind not in "fiu":
+        raise ConfigError(f"Transitions.{name} must be numbers (wheel degrees), got dtype {values.dtype}")
+    given = ~np.isnan(values) if unknown else np.ones(values.shape, bool)
+    bad = given & ~((values >= -WHEEL_LIMIT_DEG) & (values <= WHEEL_LIMIT_DEG))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        what = (
+            "wheel degrees in [-540, 540], or NaN where unknown" if unknown else "finite wheel degrees in [-540, 540]"
+        )
+        raise ConfigError(f"Transitions.{name} row {i} is {float(values[i])!r}; {name} must be {what}")
+
+
 @dataclass(frozen=True, eq=False)
 class Transitions:
-    """The labelled dataset ``D`` of ``N`` states; every array has ``N`` rows."""
+    """The labelled dataset ``D`` of ``N`` states; every array has ``N`` rows (array-likes such as lists are
+    converted with ``np.asarray``). Every label is in wheel degrees, [-540, 540]; ``labels`` and ``raw_labels``
+    are finite, ``optimal_labels`` NaN where unknown. A bad field raises :class:`ConfigError` naming it (and
+    the first bad row)."""
 
     images: np.ndarray
     """``(N, H, W, 3)`` uint8."""
@@ -55,24 +73,39 @@ class Transitions:
     labels: np.ndarray
     """``(N,)`` wheel degrees, the targets of training."""
     raw_labels: np.ndarray
+    """``(N,)`` wheel degrees, the teacher's own labels ``a_t`` (equal to ``labels`` unless corrected)."""
     optimal_labels: np.ndarray
+    """``(N,)`` wheel degrees, the optimal labels ``o_t`` (NaN where unknown)."""
     rounds: np.ndarray
     """``(N,)`` int64, the round each row came from."""
 
     def __post_init__(self) -> None:
-        n = len(self.labels)
-        for name in _FIELDS:
-            if len(getattr(self, name)) != n:
-                raise ConfigError(f"Transitions.{name} has {len(getattr(self, name))} rows, labels has {n}")
+        for name in _FIELDS:  # lists (or any array-like) become arrays; an array is kept as it is (not copied)
+            value = getattr(self, name)
+            if not isinstance(value, np.ndarray):
+                try:
+                    object.__setattr__(self, name, np.asarray(value))
+                except (TypeError, ValueError):
+                    raise ConfigError(f"Transitions.{name} must be an array, got {type(value).__name__}") from None
+        for name in _FIELDS[2:]:
+            value = getattr(self, name)
+            if value.ndim != 1:
+                raise ConfigError(f"Transitions.{name} must be (N,), one value per state, got shape {value.shape}")
         if self.images.ndim != 4 or self.images.dtype != np.uint8:
             raise ConfigError(
                 f"Transitions.images must be (N, H, W, 3) uint8, got {self.images.shape} {self.images.dtype}"
             )
-        if self.kinematics.shape[1:] != (6,):
-            raise ConfigError(f"Transitions.kinematics must be (N, 6), got {self.kinematics.shape}")
-        if not np.all(np.isfinite(self.labels)):
-            i = int(np.flatnonzero(~np.isfinite(self.labels))[0])
-            raise ConfigError(f"Transitions.labels row {i} is {self.labels[i]!r}; labels must be finite wheel degrees")
+        if self.kinematics.ndim != 2 or self.kinematics.shape[1:] != (6,):
+            raise ConfigError(
+                "Transitions.kinematics must be (N, 6) rows of [x, y, heading, speed, acceleration, yaw_rate], "
+                f"got {self.kinematics.shape}"
+            )
+        n = len(self.labels)
+        for name in _FIELDS:
+            if len(getattr(self, name)) != n:
+                raise ConfigError(f"Transitions.{name} has {len(getattr(self, name))} rows, labels has {n}")
+        for name in ("labels", "raw_labels", "optimal_labels"):
+            _check_wheel_degrees(name, getattr(self, name), unknown=name == "optimal_labels")
 
     def __len__(self) -> int:
         return int(len(self.labels))

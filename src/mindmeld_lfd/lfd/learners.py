@@ -36,6 +36,10 @@ from mindmeld_lfd.teachers.drive import teacher_controller
 from mindmeld_lfd.teachers.interface import Episode, Teacher
 
 
+def _is_whole(value) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
 @dataclass(frozen=True)
 class LearnerConfig:
     """How rounds are run (the policy's own training is :class:`~mindmeld_lfd.lfd.policy.PolicyConfig`)."""
@@ -60,10 +64,20 @@ class LearnerConfig:
     there), yet it sits beside the states the policy must get right (0: keep every label)."""
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.rounds, (int, np.integer)) and self.rounds >= 0):
+        if not (_is_whole(self.rounds) and self.rounds >= 0):
             raise ConfigError(f"LearnerConfig.rounds must be an integer >= 0, got {self.rounds!r}")
-        if not (isinstance(self.explorations, (int, np.integer)) and self.explorations >= 0):
+        if not (_is_whole(self.explorations) and self.explorations >= 0):
             raise ConfigError(f"LearnerConfig.explorations must be an integer >= 0, got {self.explorations!r}")
+        limit = self.time_limit
+        if limit is not None and not (
+            isinstance(limit, (int, float, np.integer, np.floating))
+            and not isinstance(limit, (bool, np.bool_))
+            and np.isfinite(limit)
+            and limit > 0
+        ):
+            raise ConfigError(
+                f"LearnerConfig.time_limit must be a finite number of seconds > 0 (None: the scene's), got {limit!r}"
+            )
         if not (np.isfinite(self.exploration_noise) and self.exploration_noise >= 0):
             raise ConfigError(f"LearnerConfig.exploration_noise must be >= 0 degrees, got {self.exploration_noise!r}")
         if not (np.isfinite(self.crash_trim) and self.crash_trim >= 0):

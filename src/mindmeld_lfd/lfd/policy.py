@@ -37,6 +37,24 @@ LOCK_LABEL = 539.5
 """Labels at or beyond this magnitude (wheel degrees) are at the lock (``PolicyConfig.saturation_aware``)."""
 WARM_TRAINABLE = ("all", "last_conv", "head")
 """The values of ``PolicyConfig.warm_trainable``."""
+SEED_LIMIT = 2**64
+"""``PolicyConfig.seed`` is an integer in ``[0, SEED_LIMIT)``: what a torch generator takes; a round's derived
+seed (``seed * 1_000_003 + round``) is reduced modulo it (no seed below ``2**64 / 1_000_003`` is changed)."""
+_WHOLE_FIELDS = {
+    "first_stride": 1,
+    "kinematics_hidden": 1,
+    "hidden": 1,
+    "epochs": 1,
+    "min_updates": 0,
+    "warm_updates": 0,
+    "batch_size": 1,
+    "num_threads": 1,
+}
+"""The whole-number fields of ``PolicyConfig`` and their least value."""
+
+
+def _is_whole(value) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
 @dataclass(frozen=True)
@@ -93,9 +111,22 @@ class PolicyConfig:
     acceleration_scale: float = 3.0
     yaw_rate_scale: float = 1.6
     seed: int = 0
+    """Seeds the initial weights and each round's mini-batch order: an integer in [0, 2**64 - 1]."""
     num_threads: int = 1
 
     def __post_init__(self) -> None:
+        for name, least in _WHOLE_FIELDS.items():
+            value = getattr(self, name)
+            if not (_is_whole(value) and value >= least):
+                raise ConfigError(f"PolicyConfig.{name} = {value!r} is out of range; give an integer >= {least}")
+        if not (_is_whole(self.seed) and 0 <= self.seed < SEED_LIMIT):
+            raise ConfigError(
+                f"PolicyConfig.seed = {self.seed!r} is out of range; give an integer in 0..{SEED_LIMIT - 1}"
+            )
+        if not (isinstance(self.channels, (tuple, list)) and all(_is_whole(c) for c in self.channels)):
+            raise ConfigError(
+                f"PolicyConfig.channels = {self.channels!r} is out of range; give a tuple of integers >= 1"
+            )
         checks = {
             "channels": len(self.channels) >= 1 and all(int(c) >= 1 for c in self.channels),
             "first_stride": self.first_stride in (2, 4),
@@ -208,7 +239,8 @@ class Policy:
         torch.set_num_threads(cfg.num_threads)
         if not cfg.warm_start:
             self.network_ = self._fresh_network()
-        generator = torch.Generator().manual_seed(int(cfg.seed) * 1_000_003 + self.rounds_)
+        # modulo 2**64, the generator's range: the same seed for every (seed, round) it took before
+        generator = torch.Generator().manual_seed((int(cfg.seed) * 1_000_003 + self.rounds_) % SEED_LIMIT)
         warm = cfg.warm_start and self.rounds_ > 0
         frozen = frozen_convolutions(cfg, warm)
         network = self.network_.train()
@@ -269,12 +301,33 @@ class Policy:
 
     # ------------------------------------------------------------ acting
     def predict(self, images: np.ndarray, kinematics: np.ndarray) -> np.ndarray:
-        """Wheel commands in degrees ``(n,)`` for ``(n, H, W, 3)`` images and ``(n, 6)`` kinematics."""
+        """Wheel commands in degrees ``(n,)`` for ``(n, H, W, 3)`` uint8 images (as the camera gives them) and
+        ``(n, 6)`` kinematics ``[x, y, heading, speed, acceleration, yaw_rate]`` (``(6,)``: one state). A policy
+        without the image (``use_image`` off) takes ``images=None``."""
         torch.set_num_threads(self.config.num_threads)
-        kinematics = np.asarray(kinematics).reshape(-1, 6)
+        kinematics = np.asarray(kinematics)
+        if kinematics.ndim not in (1, 2) or kinematics.shape[-1] != 6:
+            raise ConfigError(
+                f"kinematics of shape {kinematics.shape}; the policy takes (n, 6) rows of "
+                "[x, y, heading, speed, acceleration, yaw_rate] (or (6,) for one state)"
+            )
+        kinematics = kinematics.reshape(-1, 6)
+        if self.config.use_image and images is None:
+            raise ConfigError(
+                f"the policy looks at the camera: give (n, {', '.join(map(str, self.image_shape))}) uint8 images, "
+                "got None"
+            )
         images = np.zeros((len(kinematics), *self.image_shape), np.uint8) if images is None else np.asarray(images)
-        if self.config.use_image and images.shape[1:] != self.image_shape:
-            raise ConfigError(f"images of shape {images.shape[1:]}; the policy takes {self.image_shape}")
+        if self.config.use_image:
+            if images.shape[1:] != self.image_shape:
+                raise ConfigError(f"images of shape {images.shape[1:]}; the policy takes {self.image_shape}")
+            if images.dtype != np.uint8:
+                raise ConfigError(
+                    f"images of dtype {images.dtype}; the policy takes uint8 images (0..255) as the camera gives them"
+                    " (floats in [0, 1]: (images * 255).round().astype(np.uint8))"
+                )
+            if len(images) != len(kinematics):
+                raise ConfigError(f"{len(images)} images for {len(kinematics)} rows of kinematics; give one each")
         with torch.no_grad():
             out = self.network_(images_tensor(images), torch.as_tensor(kinematic_features(kinematics, self.config)))
         return action_to_wheel(np.clip(out.double().numpy(), -1.0, 1.0))

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from mindmeld_lfd.errors import RecordError
+from mindmeld_lfd.sim.car import WHEEL_LIMIT_DEG
 
 STUDY_KINDS = ("mindmeld", "reciprocal")
 """A MIND MELD LfD study, or a Reciprocal MIND MELD coaching study."""
@@ -140,6 +141,8 @@ TICK_COLUMNS = ("time", "x", "y", "heading", "speed", "wheel", "label", "optimal
 """Per-tick columns: time s, rear-axle pose (m, m, rad), speed m/s, actual wheel deg, and the labels in deg:
 the teacher's ``a_t``, the optimal ``o_t`` and the corrected ``a_t + d̂_t`` (the last three optional)."""
 REQUIRED_TICK_COLUMNS = TICK_COLUMNS[:6]
+WHEEL_TICK_COLUMNS = TICK_COLUMNS[5:]
+"""The columns in wheel degrees, each within [-540, 540] (DESIGN.md units): the wheel and the three labels."""
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -147,7 +150,9 @@ class TickSeries:
     """The car's state and the labels at every control tick of one trial, as float64 arrays of one length.
 
     The kinematic columns must be finite; a label column may be absent (None) or hold NaN where no label
-    was given (a person has no optimal label).
+    was given (a person has no optimal label). The wheel and the labels are wheel degrees within [-540, 540]:
+    :class:`TrialRecord` checks that when a trial is recorded (:func:`check_wheel_ranges`), not when stored ticks
+    are read back, so nothing once stored becomes unreadable.
     """
 
     time: np.ndarray
@@ -203,7 +208,8 @@ class TrialRecord:
     """One trial of one participant, with its outcome and (optionally) its tick series.
 
     A trial is identified by (participant, kind, condition, iteration, task): recording the same key twice
-    is refused, so a resumed runner cannot duplicate a trial.
+    is refused, so a resumed runner cannot duplicate a trial. With ``ticks``, ``steps`` is their number
+    (one tick per control step).
     """
 
     participant: str
@@ -239,6 +245,26 @@ class TrialRecord:
             raise _fail(self, "ended_at", self.ended_at, f"not before started_at ({self.started_at})")
         if self.ticks is not None and not isinstance(self.ticks, TickSeries):
             raise _fail(self, "ticks", type(self.ticks).__name__, "a TickSeries or None")
+        if self.ticks is not None and len(self.ticks) != self.steps:
+            raise _fail(self, "steps", self.steps, f"the number of ticks in TrialRecord.ticks ({len(self.ticks)})")
+        if self.ticks is not None:
+            check_wheel_ranges(self.ticks)
+
+
+def check_wheel_ranges(ticks: TickSeries) -> None:
+    """Refuse a tick series whose wheel or labels leave [-540, 540] wheel degrees (DESIGN.md units), naming the
+    column and the first such tick; NaN labels (none given) pass."""
+    for name in WHEEL_TICK_COLUMNS:
+        array = getattr(ticks, name)
+        outside = None if array is None else np.abs(array) > WHEEL_LIMIT_DEG
+        if outside is not None and outside.any():
+            first = int(np.flatnonzero(outside)[0])
+            raise _fail(
+                ticks,
+                name,
+                f"{array[first]} at tick {first}",
+                f"wheel degrees in [-{WHEEL_LIMIT_DEG:g}, {WHEEL_LIMIT_DEG:g}] at every tick",
+            )
 
 
 @dataclasses.dataclass(frozen=True)
