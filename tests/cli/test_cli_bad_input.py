@@ -261,7 +261,24 @@ def test_a_negative_seed_is_a_usage_error_before_anything_runs(argv, tmp_path, m
         main(argv)
     err = capsys.readouterr().err.strip()
     assert raised.value.code == USAGE_ERROR and len(err.splitlines()) == 1
-    assert "seed" in err and "integer in 0..2**64-1, got -1" in err
+    assert "seed" in err and "integer in 0..2**32-1 (4294967295), got -1" in err
+    assert _files(tmp_path) == set()
+
+
+@pytest.mark.parametrize("argv", NEGATIVE_SEEDS, ids=lambda argv: " ".join(argv[:2]))
+def test_a_seed_of_2_32_or_more_is_a_usage_error_before_anything_runs(argv, tmp_path, monkeypatch, capsys):
+    """Seeds are drawn from 32-bit words: 2**32 would be seed 0 again (and 10**12 overflowed the policy's torch
+    seed after the calibration group had run); every command refuses it in one line."""
+    monkeypatch.chdir(tmp_path)
+    from mindmeld_lfd.cli.parser import seed_argument
+
+    assert seed_argument(str(2**32 - 1)) == 2**32 - 1
+    for seed in (2**32, 10**12):
+        with pytest.raises(SystemExit) as raised:
+            main([str(seed) if a == "-1" else a for a in argv])
+        err = capsys.readouterr().err.strip()
+        assert raised.value.code == USAGE_ERROR and len(err.splitlines()) == 1
+        assert f"integer in 0..2**32-1 (4294967295), got {seed}" in err
     assert _files(tmp_path) == set()
 
 

@@ -95,7 +95,8 @@ def test_the_teacher_factory_is_called_once_for_every_participant(study):
     calls = [json.loads(line) for line in (root / "calls.jsonl").read_text().splitlines()]
     expected = [[f"c{i + 1:03d}", participant_seed(1, "calibration", i)] for i in range(4)]
     expected += [[f"t{i + 1:03d}", participant_seed(1, "test", i)] for i in range(2)]
-    assert sorted(calls) == expected  # two workers append in either order
+    # and once more for c001 before the study starts: the runner checks the factory before writing anything
+    assert sorted(calls) == sorted([*expected, expected[0]])  # two workers append in either order
     assert len({seed for _, seed in calls}) == 6
 
 

@@ -91,7 +91,7 @@ def test_cli_simulate_then_measure_then_evaluate(task_dir, tmp_path, capsys):
     assert main(["style", "measure", str(out / "calibration.parquet"), "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert [r["participant"] for r in rows] == [f"p00{i}" for i in range(1, 7)]
-    assert set(rows[0]) == {"participant", "over_under", "delay"}
+    assert set(rows[0]) == {"participant", "over_under", "delay", "note"} and rows[0]["note"] == ""
     styles = pd.read_parquet(out / "styles.parquet")
     assert spearmanr([r["over_under"] for r in rows], styles["log_gain"])[0] > 0.7
 
@@ -124,3 +124,15 @@ def test_cli_measure_without_truth_exits_2_with_one_line(tmp_path, capsys):
         main(["simulate", "calibration", "--participants", "0", "--out", str(tmp_path / "x"), "--tasks", str(tmp_path)])
         == 2
     )
+
+
+def test_population_seeds_are_32_bit_whole_numbers_and_small_seeds_keep_their_people():
+    # the same people as ever for a small seed (every recorded result comes from such seeds)
+    assert Population(3, 0).styles[0].gain == 1.0366959534133469
+    assert Population(3, 0).teacher(1).seed == 2077960003
+    assert Population(1, 2**32 - 1).styles  # the largest seed
+    for seed in (2**32, 2**32 + 2, -1):  # 2**32 would be the people of seed 0, 2**32 + 2 those of seed 2
+        with pytest.raises(ConfigError, match=r"Population.seed must be a whole number in 0\.\.4294967295"):
+            Population(3, seed)
+    with pytest.raises(ConfigError, match="Population.seed"):
+        Population(3, True)

@@ -23,9 +23,10 @@ def _integer_argument(text: str, low: int, high: int | None, what: str) -> int:
 
 
 def seed_argument(text: str) -> int:
-    """The argparse ``type`` of every ``--seed``: an integer in 0..2**64-1 (numpy's generators take no negative
-    seed, torch's none of 2**64 or more)."""
-    return _integer_argument(text, 0, 2**64 - 1, "a seed is an integer in 0..2**64-1")
+    """The argparse ``type`` of every ``--seed``: a whole number in 0..2**32-1 (numpy's generators take no negative
+    seed, and the seeds are drawn from 32-bit words: a larger one would alias a smaller one, and the seeds derived
+    from it could overflow torch's)."""
+    return _integer_argument(text, 0, 2**32 - 1, "a seed is an integer in 0..2**32-1 (4294967295)")
 
 
 def count_argument(text: str) -> int:

@@ -100,18 +100,20 @@ def observations(task: CalibrationTask) -> Iterator[Observation]:
         )
 
 
-def label_task(teacher: Teacher, task: CalibrationTask, seed: int = 0) -> np.ndarray:
-    """The teacher's label ``a_t`` at every tick of a task (raises ConfigError for a label out of range)."""
+def label_task(teacher: Teacher, task: CalibrationTask, seed: int = 0, participant: str | None = None) -> np.ndarray:
+    """The teacher's label ``a_t`` at every tick of a task (raises ConfigError for a label out of range, naming
+    ``participant`` when given)."""
+    who = "" if participant is None else f"participant {participant}, "
     teacher.begin_episode(episode(task, seed))
     labels = np.empty(task.rollout.length)
     for obs in observations(task):
         value = teacher.act(obs)
         if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-            raise ConfigError(f"{task.name} tick {obs.step}: the teacher's label must be a number, got {value!r}")
+            raise ConfigError(f"{who}{task.name} tick {obs.step}: the teacher's label must be a number, got {value!r}")
         value = float(value)
         if not math.isfinite(value) or abs(value) > WHEEL_LIMIT:
             raise ConfigError(
-                f"{task.name} tick {obs.step}: the teacher's label must be a finite wheel angle in "
+                f"{who}{task.name} tick {obs.step}: the teacher's label must be a finite wheel angle in "
                 f"[-{WHEEL_LIMIT:g}, {WHEEL_LIMIT:g}] degrees, got {value!r}"
             )
         labels[obs.step] = value
@@ -188,7 +190,7 @@ def run_calibration(
     for name in now.remaining:
         task = task_set.task(name)
         started = datetime.now(UTC)
-        labels = label_task(teacher, task, seed)
+        labels = label_task(teacher, task, seed, participant)
         try:
             trial_id = store.record_trial(study, trial_record(participant, task, labels, started, datetime.now(UTC)))
         except StoreError:

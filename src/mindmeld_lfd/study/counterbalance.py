@@ -12,6 +12,7 @@ import itertools
 import numpy as np
 
 from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.teachers.population import check_seed
 
 LFD_CONDITIONS = ("bc", "dagger", "mindmeld")
 """The study's conditions (oracle-DAgger is an upper bound run for everyone, not a condition)."""
@@ -27,7 +28,7 @@ def condition_orders(n: int, seed: int = 0, conditions: tuple[str, ...] = LFD_CO
     if not (isinstance(n, int | np.integer) and n >= 0):
         raise ConfigError(f"the number of participants to counterbalance must be an integer >= 0, got {n!r}")
     orders = all_orders(tuple(conditions))
-    rng = np.random.default_rng([int(seed) & 0xFFFFFFFF, 6])
+    rng = np.random.default_rng([check_seed(seed, "the counterbalancing seed"), 6])
     out: list[tuple[str, ...]] = []
     while len(out) < n:
         out.extend(orders[i] for i in rng.permutation(len(orders)))

@@ -65,6 +65,7 @@ from mindmeld_lfd.study.counterbalance import condition_orders
 from mindmeld_lfd.study.teachers import make_teacher, participant_name, true_style
 from mindmeld_lfd.tasks.calibration import CalibrationTaskSet
 from mindmeld_lfd.teachers import Truth
+from mindmeld_lfd.teachers.population import check_seed
 
 PROTOCOL = "mindmeld-study"
 STORE_FILE = "study.db"
@@ -111,9 +112,12 @@ class StudyConfig:
         for name in ("calibration_participants", "test_participants"):
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
                 raise ConfigError(f"StudyConfig.{name} must be an integer >= 1, got {getattr(self, name)!r}")
-        for name in ("policy_min_updates", "seed", "task_seed"):
-            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 0):
-                raise ConfigError(f"StudyConfig.{name} must be an integer >= 0, got {getattr(self, name)!r}")
+        if not (isinstance(self.policy_min_updates, int) and self.policy_min_updates >= 0):
+            raise ConfigError(
+                f"StudyConfig.policy_min_updates must be an integer >= 0, got {self.policy_min_updates!r}"
+            )
+        for name in ("seed", "task_seed"):  # a larger seed would alias a smaller one (see check_seed)
+            check_seed(getattr(self, name), f"StudyConfig.{name}")
         for name in ("iterations", "policy_epochs", "meld_epochs"):  # no iteration: no policy is ever evaluated
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
                 raise ConfigError(f"StudyConfig.{name} must be an integer >= 1, got {getattr(self, name)!r}")
@@ -347,7 +351,7 @@ def _run_test_participant(ctx: StudyContext, index: int, record, status: str, me
     for task in ctx.task_set.tasks:
         started = datetime.now(UTC)
         with section("calibration"):
-            labels = calibration.label_task(teacher, task, config.seed)
+            labels = calibration.label_task(teacher, task, config.seed, name)
         _record(ctx, calibration.trial_record(name, task, labels, started, datetime.now(UTC)))
     with section("store"):
         person = calibration_dataset(store, study, ctx.task_set, [name], what=f"participant {name}")

@@ -247,7 +247,7 @@ def run_person(ctx: PersonStudy, participant: str, person: Person) -> str:
         if ("calibration", "none", 0, task.name) in keys:
             continue
         started = datetime.now(UTC)
-        labels = calibration.label_task(teacher, task, config.seed)
+        labels = calibration.label_task(teacher, task, config.seed, participant)
         store.record_trial(study, calibration.trial_record(participant, task, labels, started, datetime.now(UTC)))
         keys.add(("calibration", "none", 0, task.name))
         person.on_trial(task.name)

@@ -11,17 +11,23 @@ progress bar counts participants.
 
 Resume: rerunning with the same config skips every participant already complete in the store and redoes
 the ones cut off (see :mod:`~mindmeld_lfd.study.mindmeld_study`); a different config in the same folder is
-refused. The runner assumes it is the only one running the study in ``DIR``.
+refused, and so is another calibration task set (``--tasks``). Nothing is written before the options, the
+task set and the teacher factory (called once, for the first participant) are checked. A local worker whose
+runner process is gone (killed) stops before its next write to the store. The runner assumes it is the only one
+running the study in ``DIR``.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
+import hashlib
 import json
+import os
 from pathlib import Path
 
-from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.errors import ConfigError, MindMeldError
 from mindmeld_lfd.store import StudyStore
 from mindmeld_lfd.study.mindmeld_study import (
     STORE_FILE,
@@ -32,8 +38,9 @@ from mindmeld_lfd.study.mindmeld_study import (
     fit_mindmeld,
     run_calibration_participant,
     run_test_participant,
+    truth_for,
 )
-from mindmeld_lfd.study.study_folder import write_or_check_config
+from mindmeld_lfd.study.study_folder import CONFIG_FILE, write_or_check_config
 
 TASKS_DIR = "tasks"
 MELD_DIR = "meld"
@@ -47,28 +54,121 @@ ADDED_OPTIONS = {
 """Study options added after studies had begun, with the value a config.json written without them means."""
 
 
+def task_set_fingerprint(task_set) -> str:
+    """SHA-256 of a calibration task set's content (its ``tasks.json`` index and every rollout's numbers): the
+    same for a task set and the copy of it written to and read back from a folder."""
+    import numpy as np
+
+    from mindmeld_lfd.tasks.io import rollout_frame, task_set_index
+
+    digest = hashlib.sha256(json.dumps(task_set_index(task_set), sort_keys=True).encode("utf-8"))
+    for task in task_set.tasks:
+        digest.update(np.ascontiguousarray(rollout_frame(task.rollout).to_numpy(dtype=float)).tobytes())
+    return digest.hexdigest()
+
+
+def task_set_provenance(task_set) -> dict:
+    """What ``config.json`` records of the task set a study runs on (``task_set``: its seed and fingerprint)."""
+    return {"seed": int(task_set.config.seed), "fingerprint": task_set_fingerprint(task_set)}
+
+
 def _task_set(directory: Path, config: StudyConfig, tasks=None, cache_dir=None):
-    """The study's calibration tasks: ``DIR/tasks`` when a run wrote it, else ``tasks`` (a task set or a
-    task-set folder) or the default set built with ``config.task_seed``, written to ``DIR/tasks``."""
-    from mindmeld_lfd.tasks.io import INDEX_FILE, load_task_set, write_task_set
+    """The study's calibration tasks and whether ``DIR/tasks`` must still be written: ``DIR/tasks`` when a run
+    wrote it (a ``tasks`` given as well must be the same task set), else ``tasks`` (a task set or a task-set
+    folder) or the default set built with ``config.task_seed``. Nothing is written here."""
+    from mindmeld_lfd.tasks.io import INDEX_FILE, load_task_set
 
     folder = directory / TASKS_DIR
+    given = None
+    if tasks is not None:
+        given = tasks if hasattr(tasks, "tasks") else load_task_set(tasks)
     if (folder / INDEX_FILE).is_file():
-        return load_task_set(folder)
-    if tasks is None:
-        from mindmeld_lfd.tasks.calibration import CalibrationConfig, build_task_set
+        task_set = load_task_set(folder)
+        if given is not None and task_set_fingerprint(given) != task_set_fingerprint(task_set):
+            raise ConfigError(
+                f"{directory} holds a study run on another calibration task set (its copy: {folder}); rerun with "
+                "the same --tasks (or none) to resume it, or choose another --out folder"
+            )
+        return task_set, False
+    if given is not None:
+        return given, True
+    from mindmeld_lfd.tasks.calibration import CalibrationConfig, build_task_set
 
-        task_set = build_task_set(CalibrationConfig(seed=config.task_seed), cache_dir=cache_dir)
-    else:
-        task_set = tasks if hasattr(tasks, "tasks") else load_task_set(tasks)
-    write_task_set(task_set, folder)
-    return task_set
+    return build_task_set(CalibrationConfig(seed=config.task_seed), cache_dir=cache_dir), True
+
+
+def _absolute_factory(spec: str) -> str:
+    """``FILE.py:NAME`` with ``FILE.py`` made absolute (a resume from another working folder names the same file)."""
+    path_text, _, name = str(spec).rpartition(":")
+    return f"{Path(path_text).expanduser().resolve()}:{name}"
+
+
+def _with_stored_factory(directory: Path, config: StudyConfig) -> StudyConfig:
+    """``config`` with its teacher factory as the study in ``directory`` spells it when both name the same file
+    (a study begun before the path was stored absolute kept it as typed), else with the absolute path."""
+    if config.teacher_factory is None:
+        return config
+    wanted = _absolute_factory(config.teacher_factory)
+    path = directory / CONFIG_FILE
+    if path.is_file():
+        try:
+            stored = json.loads(path.read_text(encoding="utf-8")).get("teacher_factory")
+        except (ValueError, AttributeError):
+            stored = None  # write_or_check_config names the damage
+        if isinstance(stored, str) and ":" in stored and _absolute_factory(stored) == wanted:
+            return dataclasses.replace(config, teacher_factory=stored)
+    return dataclasses.replace(config, teacher_factory=wanted)
+
+
+def _check_teacher_factory(config: StudyConfig, task_set) -> None:
+    """Call the factory once, for the first calibration participant with its own seed, and have its teacher label
+    the first calibration task: a factory that fails, returns no Teacher or a teacher whose labels are out of
+    range fails here, before anything is written (nothing of this trial run is kept)."""
+    from mindmeld_lfd.study import calibration
+    from mindmeld_lfd.study.teachers import make_teacher, participant_name
+
+    name = participant_name("calibration", 0)
+    n = config.group_size("calibration")
+    teacher = make_teacher(config.teacher_factory, "calibration", n, config.seed, 0, name, truth_for(task_set, None))
+    if task_set.tasks:
+        calibration.label_task(teacher, task_set.tasks[0], config.seed, participant=name)
+
+
+class ParentGone(BaseException):
+    """The process that started a worker is gone: the worker must not write to the store any more."""
+
+
+class GuardedStore:
+    """A worker's store: every call first checks that the runner process ``parent`` is still this process's
+    parent, so a worker orphaned by a killed runner (reparented) stops before its next write."""
+
+    def __init__(self, store: StudyStore, parent: int):
+        self._store, self._parent = store, int(parent)
+
+    def check_parent(self) -> None:
+        if os.getppid() != self._parent:
+            raise ParentGone(f"the study's runner (pid {self._parent}) is gone")
+
+    def __getattr__(self, name: str):
+        value = getattr(self._store, name)
+        if not callable(value):
+            return value
+
+        @functools.wraps(value)
+        def guarded(*args, **kwargs):
+            self.check_parent()
+            return value(*args, **kwargs)
+
+        return guarded
 
 
 @functools.lru_cache(maxsize=2)
-def study_context(directory: str, config_json: str, group: str, cache_dir: str | None) -> StudyContext:
+def study_context(
+    directory: str, config_json: str, group: str, cache_dir: str | None, parent: int | None = None
+) -> StudyContext:
     """One process's view of the study for one group (cached: a worker runs several participants; the test
-    group's view holds the MIND MELD model, which does not exist while the calibration group runs)."""
+    group's view holds the MIND MELD model, which does not exist while the calibration group runs). ``parent``:
+    the runner's pid when this is a local worker process (its store is a :class:`GuardedStore`)."""
     from mindmeld_lfd.sim.scene import get_scene
     from mindmeld_lfd.study.costs import MeteredModel, MeteredOracle
     from mindmeld_lfd.tasks.io import load_task_set
@@ -82,18 +182,27 @@ def study_context(directory: str, config_json: str, group: str, cache_dir: str |
 
         model = MeteredModel(MindMeld.load(path / MELD_DIR))
     store = StudyStore.open(path / STORE_FILE)
+    if parent is not None:
+        store = GuardedStore(store, parent)
     oracle = MeteredOracle(scene, cache_dir=cache_dir)
     return StudyContext(store, config, load_task_set(path / TASKS_DIR), scene, oracle, model, path)
 
 
-def _job(directory: str, config_json: str, group: str, index: int, cache_dir: str | None = None) -> str:
+def _job(
+    directory: str, config_json: str, group: str, index: int, cache_dir: str | None = None, parent: int | None = None
+) -> str:
+    """Run one participant. ``parent``: the runner's pid, given to a local worker process: once the runner is
+    gone, the worker exits before its next write to the store (a rerun redoes the participant)."""
     import torch
 
     torch.set_num_threads(1)
-    ctx = study_context(directory, config_json, group, cache_dir)
-    if group == "calibration":
-        return run_calibration_participant(ctx, index)
-    return run_test_participant(ctx, index)
+    try:
+        ctx = study_context(directory, config_json, group, cache_dir, parent)
+        if group == "calibration":
+            return run_calibration_participant(ctx, index)
+        return run_test_participant(ctx, index)
+    except ParentGone:
+        os._exit(3)  # no one waits for this worker's result, and its queued jobs must not run
 
 
 def _run_jobs(directory: Path, config: StudyConfig, group: str, indices: list[int], workers: int, bar, **how) -> None:
@@ -114,7 +223,7 @@ def _run_jobs(directory: Path, config: StudyConfig, group: str, indices: list[in
     from joblib import Parallel, delayed
 
     parallel = Parallel(n_jobs=min(workers, len(args)), backend="loky", return_as="generator_unordered")
-    for _ in parallel(delayed(_job)(*a) for a in args):
+    for _ in parallel(delayed(_job)(*a, parent=os.getpid()) for a in args):
         bar.update(1)
 
 
@@ -145,14 +254,24 @@ def run_study(
         from mindmeld_lfd.study.ray_backend import require_ray
 
         require_ray()  # a missing extra fails here, before any work
+    directory = Path(directory)
+    # Everything a user can get wrong is checked before anything is written into the study folder.
     if config.teacher_factory is not None:
         from mindmeld_lfd.study.teachers import load_teacher_factory
 
-        load_teacher_factory(config.teacher_factory)  # a bad FILE.py:NAME fails here, before any work
-    directory = Path(directory)
+        load_teacher_factory(config.teacher_factory)  # a bad FILE.py:NAME fails here, as typed
+    config = _with_stored_factory(directory, config)
+    task_set, write_tasks = _task_set(directory, config, tasks, cache_dir)
+    if config.teacher_factory is not None:
+        _check_teacher_factory(config, task_set)
+    used = task_set_provenance(task_set)
     directory.mkdir(parents=True, exist_ok=True)
-    write_or_check_config(directory, config.to_dict(), added=ADDED_OPTIONS)
-    task_set = _task_set(directory, config, tasks, cache_dir)
+    # a config.json written before the task set was recorded: DIR/tasks (checked above) is the set it ran on
+    write_or_check_config(directory, {**config.to_dict(), "task_set": used}, added={**ADDED_OPTIONS, "task_set": used})
+    if write_tasks:
+        from mindmeld_lfd.tasks.io import write_task_set
+
+        write_task_set(task_set, directory / TASKS_DIR)
     store = StudyStore.create(directory / STORE_FILE)
     ensure_study(store, config, task_set)
     participants = store.participants(config.study)
@@ -163,11 +282,29 @@ def run_study(
         from mindmeld_lfd.study.ray_backend import ray_session
 
         session = ray_session(workers)  # one Ray start for both groups
-    with session, tqdm(total=total, initial=len(complete), desc="participants", unit="p", disable=not progress) as bar:
-        for group in ("calibration", "test"):
-            if group == "test":
-                model = fit_mindmeld(store, config, task_set, directory / MELD_DIR)
-                correct_calibration_labels(store, config, task_set, model)
-            todo = [i for i, p in enumerate(config.participants(group)) if p not in complete]
-            _run_jobs(directory, config, group, todo, workers, bar, backend=backend, cache_dir=cache_dir)
+    try:
+        with (
+            session,
+            tqdm(total=total, initial=len(complete), desc="participants", unit="p", disable=not progress) as bar,
+        ):
+            for group in ("calibration", "test"):
+                if group == "test":
+                    model = fit_mindmeld(store, config, task_set, directory / MELD_DIR)
+                    correct_calibration_labels(store, config, task_set, model)
+                todo = [i for i, p in enumerate(config.participants(group)) if p not in complete]
+                _run_jobs(directory, config, group, todo, workers, bar, backend=backend, cache_dir=cache_dir)
+    except MindMeldError as error:  # a user's mistake seen mid-study (a teacher's bad label): say what is kept
+        raise _kept(error, directory) from error
     return status_summary(store, config.study)
+
+
+def _kept(error: MindMeldError, directory: Path) -> MindMeldError:
+    """``error`` with what happens to the study folder said: resumable, or removed to start over."""
+    message = (
+        f"{error}; the study so far is kept in {directory}: rerun with the same options to resume it (after fixing "
+        f"the cause, e.g. the teacher factory's file), or delete {directory} to start over"
+    )
+    try:
+        return type(error)(message)
+    except Exception:
+        return ConfigError(message)

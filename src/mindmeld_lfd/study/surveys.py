@@ -29,6 +29,7 @@ import numpy as np
 from mindmeld_lfd.analysis.questionnaires import instruments, split_instrument
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.store import EventRecord, StudyStore, SurveyResponse
+from mindmeld_lfd.teachers.population import check_seed
 
 DEMOGRAPHICS = "demographics"
 """The study's own form (age and gender, what the MIND MELD study reports of its participants)."""
@@ -171,14 +172,14 @@ class SyntheticRespondent(Respondent):
     """A synthetic participant's answers: seeded uniform draws over each item's range (no model of attitudes)."""
 
     def __init__(self, seed: int = 0):
-        self.seed = int(seed)
+        self.seed = check_seed(seed, "SyntheticRespondent seed")
 
     def consent(self, text: str) -> bool:
         return True
 
     def answer(self, questionnaire: Questionnaire, problem: str | None = None) -> Mapping[str, object]:
         digest = hashlib.sha256(questionnaire.instrument.encode()).digest()
-        rng = np.random.default_rng([self.seed & 0xFFFFFFFF, int.from_bytes(digest[:4], "little")])
+        rng = np.random.default_rng([self.seed, int.from_bytes(digest[:4], "little")])
         out: dict[str, object] = {}
         for item in questionnaire.items:
             if item.kind == "choice":

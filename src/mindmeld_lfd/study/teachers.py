@@ -1,7 +1,9 @@
 """Who the simulated participants are: the built-in synthetic population, or a user's ``FILE.py:NAME`` factory.
 
 A factory is a function ``NAME(participant_id: str, seed: int) -> Teacher``, called once each time a
-participant is run (a participant that is redone after a crash is made again). The protocol hands every
+participant is run (a participant that is redone after a crash is made again), and once more by the runner
+before anything is written, for the first calibration participant with its seed, to check it (an exception it
+raises is a ConfigError naming the factory). The protocol hands every
 teacher its truth through the privileged channel synthetic teachers use (``teacher.with_truth(truth)``,
 when the teacher has it); a teacher without it is used as returned.
 """
@@ -18,10 +20,12 @@ import numpy as np
 
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.teachers import Population, Teacher, Truth
+from mindmeld_lfd.teachers.population import SEED_LIMIT, check_seed
 
 GROUP_CODES = {"calibration": 1, "test": 2}
 TEST_POPULATION_OFFSET = 10_000
-"""The test group's built-in population is drawn from ``seed + 10_000`` (disjoint from the calibration group)."""
+"""The test group's built-in population is drawn from ``seed + 10_000`` (disjoint from the calibration group;
+taken modulo ``2**32``, as it always was, so a study seed near ``2**32 - 1`` keeps its population)."""
 
 
 def participant_name(group: str, index: int) -> str:
@@ -31,13 +35,14 @@ def participant_name(group: str, index: int) -> str:
 
 def participant_seed(seed: int, group: str, index: int) -> int:
     """The seed handed to a factory for one participant (derived from the study seed, group and index)."""
-    rng = np.random.default_rng([int(seed) & 0xFFFFFFFF, GROUP_CODES[group], int(index)])
+    rng = np.random.default_rng([check_seed(seed, "the study seed"), GROUP_CODES[group], int(index)])
     return int(rng.integers(2**31))
 
 
 def population(group: str, n: int, seed: int) -> Population:
     """The built-in synthetic population of ``group``."""
-    return Population(n, seed if group == "calibration" else seed + TEST_POPULATION_OFFSET)
+    seed = check_seed(seed, "the study seed")
+    return Population(n, seed if group == "calibration" else (seed + TEST_POPULATION_OFFSET) % SEED_LIMIT)
 
 
 def true_style(group: str, n: int, seed: int, index: int) -> dict:
@@ -77,7 +82,13 @@ def make_teacher(
     """Participant ``index`` of ``group`` (``n`` people) as a teacher holding ``truth``."""
     if factory is None:
         return population(group, n, seed).teacher(index, truth)
-    teacher = load_teacher_factory(factory)(participant, participant_seed(seed, group, index))
+    make = load_teacher_factory(factory)
+    try:
+        teacher = make(participant, participant_seed(seed, group, index))
+    except Exception as exc:  # an error in the user's file, not ours
+        raise ConfigError(
+            f"--teacher-factory {factory} raised {type(exc).__name__}: {exc} (making {participant})"
+        ) from exc
     if not isinstance(teacher, Teacher):
         raise ConfigError(
             f"--teacher-factory {factory} returned {type(teacher).__name__} for {participant}, not a Teacher "

@@ -26,6 +26,19 @@ from mindmeld_lfd.teachers.synthetic import SyntheticTeacher, Truth, replay_labe
 """The robot's state at each step, kept in the recorded dataset: m, m, rad, m/s, wheel degrees, command degrees."""
 
 
+SEED_LIMIT = 2**32
+"""Every seed of a population, a study and the participants derived from it is a whole number in
+``0..SEED_LIMIT - 1`` (``0..2**32-1``): numpy draws from 32-bit words, so a larger seed would alias a smaller
+one, and the policy seeds derived from a study seed stay within torch's range."""
+
+
+def check_seed(seed, what: str = "seed") -> int:
+    """``seed`` as an ``int``, or a ConfigError naming ``what`` when it is not a whole number in ``0..2**32-1``."""
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not 0 <= int(seed) < SEED_LIMIT:
+        raise ConfigError(f"{what} must be a whole number in 0..{SEED_LIMIT - 1} (0..2**32-1), got {seed!r}")
+    return int(seed)
+
+
 def participant_name(index: int) -> str:
     return f"p{index + 1:03d}"
 
@@ -41,6 +54,7 @@ class Population:
     def __post_init__(self) -> None:
         if not (isinstance(self.n, (int, np.integer)) and self.n >= 1):
             raise ConfigError(f"Population.n must be an integer >= 1, got {self.n!r}")
+        check_seed(self.seed, "Population.seed")
 
     @property
     def participants(self) -> list[str]:
@@ -48,16 +62,14 @@ class Population:
 
     @property
     def styles(self) -> list[TeacherStyle]:
-        return [
-            self.distribution.draw(np.random.default_rng([int(self.seed) & 0xFFFFFFFF, 1, i])) for i in range(self.n)
-        ]
+        return [self.distribution.draw(np.random.default_rng([int(self.seed), 1, i])) for i in range(self.n)]
 
     def teacher(self, index: int, truth: Truth | None = None) -> SyntheticTeacher:
         """Person ``index`` as a teacher (its noise seed is derived from the population seed)."""
         if not 0 <= index < self.n:
             raise ConfigError(f"participant index {index} out of range 0..{self.n - 1}")
-        style = self.distribution.draw(np.random.default_rng([int(self.seed) & 0xFFFFFFFF, 1, index]))
-        noise_seed = int(np.random.default_rng([int(self.seed) & 0xFFFFFFFF, 2, index]).integers(2**31))
+        style = self.distribution.draw(np.random.default_rng([int(self.seed), 1, index]))
+        noise_seed = int(np.random.default_rng([int(self.seed), 2, index]).integers(2**31))
         return SyntheticTeacher(style, seed=noise_seed, truth=truth)
 
     def styles_frame(self) -> pd.DataFrame:
