@@ -7,7 +7,7 @@ import zipfile
 
 import pandas as pd
 import pytest
-from web_helpers import AUTH, EXPERIMENTER, create, run_over_socket
+from web_helpers import AUTH, EXPERIMENTER, create, run_over_socket, serve_in_process
 
 from mindmeld_lfd.teachers import Population, Truth
 
@@ -229,3 +229,48 @@ def test_bad_bot_options_stop_it_before_it_creates_anyone(live_server, task_dir,
     err = _one_error_line(capsys)
     assert status == 2 and f"{options[-2]} must be" in err and options[-1] in err
     assert state.store.participants(state.study).empty
+
+
+def test_serve_on_an_address_in_use_is_one_line_status_2_and_makes_no_database(task_dir, tmp_path, monkeypatch, capsys):
+    """Another server on the port: one line naming the address, status 2, no database; the port free again, the
+    socket serve bound is the one the app is served on (no gap for another process to take it)."""
+    import socket
+
+    from mindmeld_lfd.cli import main
+
+    db = tmp_path / "new" / "study.db"
+    capsys.readouterr()
+    with socket.socket() as other:
+        other.bind(("127.0.0.1", 0))
+        other.listen()
+        port = other.getsockname()[1]
+        status = main(["serve", "--db", str(db), "--tasks", str(task_dir), "--port", str(port),
+                       "--experimenter-token", EXPERIMENTER])  # fmt: skip
+        err = capsys.readouterr().err
+    assert status == 2 and not db.parent.exists()
+    assert err == f"mindmeld-lfd: error: 127.0.0.1:{port} is in use (another server runs there?); give another --port\n"
+    status, served = serve_in_process(monkeypatch, "--db", db, "--tasks", task_dir, port=port)
+    assert status == 0 and len(served) == 1 and served[0].listened == ("127.0.0.1", port)
+    assert f"study app on http://127.0.0.1:{port}/" in capsys.readouterr().err and db.exists()
+
+
+def test_an_overlong_authorization_header_is_a_401_like_any_wrong_token(make_client):
+    client = make_client()
+    for length in (257, 300, 10_000):
+        headers = {"Authorization": "Bearer " + "x" * (length - 7)}
+        response = client.get("/api/participants", headers=headers)
+        assert response.status_code == 401 and response.headers["www-authenticate"] == "Bearer", length
+        assert client.post("/api/participants", json={"count": 1}, headers=headers).status_code == 401
+    padded = {"Authorization": "Bearer " + EXPERIMENTER + " " * 250}  # the right token, but over 256 characters
+    assert client.get("/api/participants", headers=padded).status_code == 401
+    assert client.get("/api/participants", headers=AUTH).status_code == 200
+    assert len(client.app.state.study.store.participants("mindmeld-calibration")) == 0
+
+
+def test_every_page_names_an_icon_the_server_serves(make_client):
+    client = make_client()
+    for page in ("/", "/gamepad.html", "/experimenter.html"):
+        html = client.get(page).text
+        assert '<link rel="icon" href="favicon.ico">' in html, page
+    icon = client.get("/favicon.ico")  # also what a browser asks for by itself
+    assert icon.status_code == 200 and icon.content[:4] == b"\x00\x00\x01\x00" and len(icon.content) > 100

@@ -196,3 +196,58 @@ def test_a_participant_consents_answers_a_questionnaire_drives_and_labels_a_task
     drive = ticks[ticks["task"] == "practice_drive"]["label"].to_numpy()
     assert len(drive) == 30 and drive.max() >= 200.0 and drive[0] == 0.0  # 3 s at 10 Hz; the left arrow held 1 s
     assert len(ticks[ticks["task"] == "task_01"]) == 94
+
+
+def test_a_double_click_sends_answers_once_and_0_participants_are_refused_with_a_message(task_dir, tmp_path):
+    """The experimenter page refuses 0 participants with a message that stays (and asks the server nothing); the
+    participant's double click on Continue sends the demographics once; no request of either page gets a 4xx.
+    (Headless Chromium asks for no icon: test_every_page_names_an_icon_the_server_serves checks it.)"""
+    playwright = pytest.importorskip("playwright.sync_api")
+    db = tmp_path / "study.db"
+    server = Server(db, task_dir, 1.0)
+    server.args = (*server.args, "--protocol", "mindmeld-study", "--practice-seconds", 3)
+    server.start()
+    try:
+        link = httpx.post(server.url + "/api/participants", json={"count": 1, "group": "calibration"}, headers=AUTH,
+                          timeout=10, trust_env=False).json()["participants"][0]  # fmt: skip
+        with playwright.sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+            try:
+                page = browser.new_page()
+                refused, posts, sent = [], [], []
+                page.on("response", lambda r: refused.append((r.status, r.url)) if r.status >= 400 else None)
+                page.on("request", lambda r: posts.append(r.url) if r.method == "POST" else None)
+                page.on("websocket", lambda ws: ws.on("framesent", lambda frame: sent.append(frame)))
+                page.goto(server.url + "/experimenter.html", timeout=20_000)
+                page.fill("#token", AUTH["Authorization"].split()[1])
+                with page.expect_response(lambda r: r.url.endswith("/api/participants"), timeout=10_000):
+                    page.click("#connect")
+                page.fill("#count", "0")
+                page.click("#create")
+                said = page.inner_text("#create-error")
+                with page.expect_response(lambda r: r.url.endswith("/api/participants"), timeout=10_000):
+                    page.click("#connect")  # a refresh of the progress table: the message stays
+                page.wait_for_function("document.getElementById('study').textContent.length > 0", timeout=10_000)
+                said_after = page.inner_text("#create-error")
+                page.goto(server.url + link["link"], timeout=20_000)
+                page.wait_for_selector("#consent-agree:visible", timeout=30_000)
+                page.click("#consent-agree")
+                page.wait_for_selector('#form-items [name="age"]', timeout=10_000)
+                page.fill('#form-items [name="age"]', "29")
+                page.check('#form-items [name="gender"][value="male"]')
+                # a double click before the server's reply (a slow server): two clicks in one task of the page
+                page.evaluate("() => { const b = document.getElementById('form-submit'); b.click(); b.click(); }")
+                page.wait_for_selector('#form-items [name="game1"]', timeout=10_000)
+                assert page.is_enabled("#form-submit")  # the next form's Continue works again
+                # (a second answer would have been sent at the second click, before the first had even left)
+            finally:
+                browser.close()
+    finally:
+        server.stop()
+    assert "from 1 to 200" in said and said_after == said and posts == []
+    answers = [frame for frame in sent if '"answers"' in frame]
+    assert len(answers) == 1 and '"demographics"' in answers[0]
+    assert refused == []
+    with StudyStore.open(db) as store:
+        surveys = store.surveys("mindmeld-study")
+    assert surveys.set_index("item")["response"].to_dict() == {"age": "29", "gender": "male"}

@@ -1,11 +1,15 @@
 """The participant socket: a synthetic teacher over it records exactly what it records in simulation."""
 
+import asyncio
 import json
+import logging
+import threading
 import time
 
+import httpx
 import numpy as np
 import pytest
-from web_helpers import AUTH, create, run_over_socket
+from web_helpers import AUTH, create, next_message, run_over_socket, socket_address
 
 from mindmeld_lfd.teachers import Population, Truth, record_calibration
 
@@ -139,3 +143,176 @@ def test_too_many_messages_close_the_socket(make_client, task_set):
         assert (
             close["type"] == "websocket.close" and close["code"] == 1008 and "20 messages per second" in close["reason"]
         )
+
+
+class _SlowToFinish:
+    """``protocol.run`` wrapped: each session thread, once its protocol stops, waits for ``gate`` (at most 20 s)
+    before it ends -- as one training a policy when its participant reloads -- and the threads running at once
+    are counted (``peak``)."""
+
+    def __init__(self, run):
+        self.run, self.gate, self.lock = run, threading.Event(), threading.Lock()
+        self.running = self.peak = self.calls = 0
+
+    def __call__(self, participant, person):
+        with self.lock:
+            self.running += 1
+            self.calls += 1
+            self.peak = max(self.peak, self.running)
+        try:
+            self.run(participant, person)
+        finally:
+            self.gate.wait(20.0)
+            with self.lock:
+                self.running -= 1
+
+
+def _post_participant(url):
+    response = httpx.post(url + "/api/participants", json={"count": 1}, headers=AUTH, timeout=30, trust_env=False)
+    assert response.status_code == 201, response.text
+    return response.json()["participants"][0]
+
+
+def test_connections_at_once_for_one_participant_never_run_two_sessions(live_server, monkeypatch):
+    """A reload while the old session's thread is still busy, then another: the newest connection wins, every
+    older one is closed with 4409, the newest starts only once the old thread has ended; one thread at a time."""
+    import websockets
+
+    url, state = live_server
+    link = _post_participant(url)
+    slow = _SlowToFinish(state.protocol.run)
+    monkeypatch.setattr(state.protocol, "run", slow)
+    state.hub.TELL_AFTER = 0.0  # a waiting connection is told so at once (this app only)
+
+    async def scenario():
+        seen = {}
+        address = socket_address(url, link["token"])
+        async with websockets.connect(address) as a:
+            seen["a"] = [(await next_message(a))["type"], (await next_message(a)).get("task")]
+            async with websockets.connect(address) as b:
+                seen["b"] = [(await next_message(b))["type"]]
+                seen["a"].append((await next_message(a)).get("code"))  # replaced
+                seen["b"].append((await next_message(b)).get("step"))  # waits: a's thread is still busy
+                async with websockets.connect(address) as c:
+                    seen["c"] = [(await next_message(c))["type"]]
+                    seen["b"].append((await next_message(b)).get("code"))  # replaced while it waited
+                    seen["c"].append((await next_message(c)).get("step"))
+                    seen["running while c waits"] = slow.running
+                    slow.gate.set()  # a's thread ends: c's turn
+                    seen["c"].append((await next_message(c)).get("task"))
+                    seen["live"] = list(state.hub.live())
+        return seen
+
+    try:
+        seen = asyncio.run(scenario())
+    finally:
+        slow.gate.set()
+    assert slow.peak == 1 and slow.calls == 2  # a's session and c's, never at once; b's never started
+    assert seen["running while c waits"] == 1 and seen["live"] == ["p001"]
+    assert seen["a"] == ["hello", "task_01", 4409]
+    assert seen["b"] == ["hello", "waiting", 4409]
+    assert seen["c"] == ["hello", "waiting", "task_01"]
+    events = state.store.events(state.study)
+    assert events["kind"].tolist().count("begin") == 1  # begun once, by a's session
+
+
+def test_a_connection_that_waits_too_long_for_an_older_session_is_told_to_retry(live_server, monkeypatch):
+    import websockets
+
+    url, state = live_server
+    link = _post_participant(url)
+    slow = _SlowToFinish(state.protocol.run)
+    monkeypatch.setattr(state.protocol, "run", slow)
+    state.hub.wait = 0.3  # this app only
+
+    async def scenario():
+        seen = {}
+        address = socket_address(url, link["token"])
+        async with websockets.connect(address) as a:
+            seen["a"] = [(await next_message(a))["type"], (await next_message(a)).get("task")]
+            async with websockets.connect(address) as b:
+                seen["b"] = [(await next_message(b))["type"], await next_message(b)]
+            seen["a"].append((await next_message(a)).get("code"))
+        slow.gate.set()
+        async with websockets.connect(address) as c:  # the retry, once the old thread has ended
+            seen["c"] = [(await next_message(c))["type"], (await next_message(c)).get("task")]
+        return seen
+
+    try:
+        seen = asyncio.run(scenario())
+    finally:
+        slow.gate.set()
+    assert seen["a"] == ["hello", "task_01", 4409]
+    assert seen["b"][0] == "hello" and seen["b"][1]["code"] == 1013 and "try again" in seen["b"][1]["reason"]
+    assert seen["c"] == ["hello", "task_01"]
+    assert slow.peak == 1 and slow.calls == 2
+
+
+class _Errors(logging.Handler):
+    """The records at ERROR or above of the loggers it is attached to."""
+
+    def __init__(self):
+        super().__init__(logging.ERROR)
+        self.records = []
+
+    def emit(self, record):
+        self.records.append(record)
+
+
+def test_a_client_that_goes_away_is_no_error_and_an_error_of_ours_still_is(live_server, monkeypatch):
+    """A protocol that sends all the time (as real-time ticks do): clients that close the socket, or drop the
+    connection, while messages are on their way log nothing at ERROR; a send that fails for a bug of ours does."""
+    import websockets
+    from pydantic import BaseModel
+
+    from mindmeld_lfd.web.messages import NoticeMessage
+
+    class Broken(BaseModel):
+        def model_dump_json(self, **options):
+            raise ValueError("a bug of ours")
+
+    url, state = live_server
+    errors = _Errors()
+    for name in ("uvicorn.error", "mindmeld_lfd"):  # uvicorn's logger does not propagate to the root
+        monkeypatch.setattr(logging.getLogger(name), "handlers", [*logging.getLogger(name).handlers, errors])
+    chatty = {"broken": False}
+
+    def run(participant, person):
+        channel = person.teacher.channel
+        for i in range(2000):  # at most 10 s; channel.sleep raises SessionClosed once the socket is gone
+            channel.send(Broken() if chatty["broken"] and i == 3 else NoticeMessage(step="test", text=str(i)))
+            channel.sleep(0.005)
+
+    monkeypatch.setattr(state.protocol, "run", run)
+    links = [_post_participant(url) for _ in range(3)]
+
+    def ended(records=0):  # bounded: the sessions end once their sockets are gone (and the error is logged)
+        end = time.monotonic() + 20
+        while (state.hub.live() or len(errors.records) < records) and time.monotonic() < end:
+            time.sleep(0.01)
+
+    async def leave(token, how):
+        async with websockets.connect(socket_address(url, token)) as ws:
+            kinds = [(await next_message(ws))["type"] for _ in range(5)]
+            if how == "abort":
+                ws.transport.abort()  # a lost network or a killed browser: no close frame
+            else:
+                await ws.close()  # a reload or a closed tab: the close handshake
+        return kinds
+
+    closed = asyncio.run(leave(links[0]["token"], "close"))
+    aborted = asyncio.run(leave(links[1]["token"], "abort"))
+    ended()
+    assert closed == aborted == ["hello"] + ["notice"] * 4
+    assert [r.getMessage() for r in errors.records] == []
+    chatty["broken"] = True
+
+    async def broken(token):
+        async with websockets.connect(socket_address(url, token)) as ws:
+            return [(await next_message(ws)).get("type") for _ in range(6)]
+
+    got = asyncio.run(broken(links[2]["token"]))
+    ended(records=1)  # and an error of the first two, logged late, would be counted here too
+    assert got[:4] == ["hello", "notice", "notice", "notice"] and got[-1] == "close"
+    assert len(errors.records) == 1 and "Exception in ASGI application" in errors.records[0].getMessage()
+    assert errors.records[0].exc_info[0] is ValueError

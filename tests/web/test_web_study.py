@@ -262,3 +262,40 @@ def test_serve_refuses_a_bad_meld_model_at_start_before_it_makes_a_store(task_di
                                       "--db", existing, "--tasks", task_dir)  # fmt: skip
     assert status == 2 and served == [] and "missing: not a MIND MELD model directory" in capsys.readouterr().err
     assert {p.name: p.read_bytes() for p in existing.parent.iterdir()} == before
+
+
+def test_the_same_answers_sent_twice_are_taken_once_and_the_connection_stays(make_client, tmp_path):
+    """A double click: consent and a questionnaire's answers sent again after the server took them (and showed
+    the next form) are ignored -- stored once, the socket kept; other answers to an answered form still 1008."""
+    (tmp_path / "twice").mkdir()
+    client = _study_client(make_client, tmp_path, "twice")
+    token = _create(client, 1, "calibration")[0]["token"]
+    store = client.app.state.study.store
+    consent = {"type": "consent", "agree": True}
+    demographics = {"type": "answers", "instrument": "demographics", "answers": {"age": 41, "gender": "female"}}
+    with client.websocket_connect(f"/ws?token={token}") as ws:
+        _until(ws, "consent_form")
+        ws.send_json(consent)
+        assert _until(ws, "survey")["questionnaire"]["instrument"] == "demographics"  # the consent was taken
+        ws.send_json(consent)  # again, while the demographics form is shown
+        ws.send_json(demographics)
+        assert _until(ws, "survey_saved")["instrument"] == "demographics"
+        ws.send_json(demographics)  # again, after it was stored
+        prior = _until(ws, "survey")["questionnaire"]
+        assert prior["instrument"] == "prior_experience"
+        ws.send_json(demographics)  # and again, while the next form is shown
+        ws.send_json({"type": "answers", "instrument": "prior_experience",
+                      "answers": {item["id"]: 2 for item in prior["items"]}})  # fmt: skip
+        assert _until(ws, "survey_saved")["instrument"] == "prior_experience"
+        assert _until(ws, "trial")["task"] == "practice_drive"  # the session went on
+        ws.send_json({**demographics, "answers": {"age": 42, "gender": "female"}})  # not a repeat: other answers
+        close = ws.receive()
+        while close["type"] != "websocket.close":
+            close = ws.receive()
+        assert close["code"] == 1008 and "answers to 'demographics'" in close["reason"]
+    surveys = store.surveys(STUDY)
+    assert surveys.groupby("instrument").size().to_dict() == {"demographics": 2, "prior_experience": 16}
+    assert surveys[surveys["instrument"] == "demographics"].set_index("item")["response"].to_dict() == {
+        "age": "41", "gender": "female"
+    }  # fmt: skip
+    assert store.events(STUDY)["kind"].tolist().count("consent") == 1

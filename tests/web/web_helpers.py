@@ -79,16 +79,22 @@ def live_server(tmp_path, task_set):
         thread.join(timeout=30.0)
 
 
-def serve_in_process(monkeypatch, *args) -> tuple[int, list]:
-    """``mindmeld-lfd serve ARGS`` in this process with uvicorn.run replaced (nothing is served, nothing waits):
-    (exit status, the apps it would have served)."""
-    import uvicorn
-
+def serve_in_process(monkeypatch, *args, port=None) -> tuple[int, list]:
+    """``mindmeld-lfd serve ARGS`` in this process with its ``run_server`` replaced (nothing is served, nothing
+    waits): (exit status, the apps it would have served). Each app's ``listened`` is the address of the socket it
+    was handed."""
     from mindmeld_lfd.cli import main
+    from mindmeld_lfd.cli import serve as serve_command
 
     served = []
-    monkeypatch.setattr(uvicorn, "run", lambda app, **options: served.append(app))
-    status = main(["serve", "--experimenter-token", EXPERIMENTER, "--port", str(free_port()), *map(str, args)])
+
+    def run_server(app, sock):
+        app.listened = sock.getsockname()
+        served.append(app)
+
+    monkeypatch.setattr(serve_command, "run_server", run_server)
+    port = free_port() if port is None else port
+    status = main(["serve", "--experimenter-token", EXPERIMENTER, "--port", str(port), *map(str, args)])
     for app in served:
         app.state.study.store.close()
     return status, served
@@ -163,3 +169,23 @@ class Server:
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait(timeout=20)
+
+
+async def next_message(ws, timeout=10.0) -> dict:
+    """The next message of a ``websockets`` client connection, or ``{"type": "close", "code", "reason"}`` once it
+    is closed, or ``{"type": "silence"}`` when nothing came within ``timeout`` s."""
+    import asyncio
+
+    import websockets
+
+    try:
+        return json.loads(await asyncio.wait_for(ws.recv(), timeout))
+    except websockets.ConnectionClosed as closed:
+        code = closed.rcvd.code if closed.rcvd is not None else None
+        return {"type": "close", "code": code, "reason": closed.rcvd.reason if closed.rcvd is not None else ""}
+    except TimeoutError:
+        return {"type": "silence"}
+
+
+def socket_address(url: str, token: str) -> str:
+    return url.replace("http://", "ws://") + f"/ws?token={token}"

@@ -89,13 +89,53 @@ def check_protocol_options(args) -> None:
             raise ConfigError(f"{options}: for --protocol {protocol}, and this app runs --protocol {args.protocol}")
 
 
-def _serve(args) -> int:
+def listen(host: str, port: int):
+    """A TCP socket bound to ``host:port`` and listening, for uvicorn to serve on (``run_server``).
+
+    Bound before the store is opened: an address in use (another server on the port) is a ConfigError, one
+    line, and no database is created. The socket is then handed to uvicorn as it is, so no other process can
+    take the port in between (a check that binds and lets go would leave that gap)."""
+    import errno
+    import socket
+
+    from mindmeld_lfd.errors import ConfigError
+
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    where = f"[{host}]:{port}" if family == socket.AF_INET6 else f"{host}:{port}"
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as uvicorn: a restart right after a stop
+        sock.bind((host, port))
+        sock.listen(2048)
+    except OSError as error:
+        sock.close()
+        if error.errno == errno.EADDRINUSE:
+            raise ConfigError(f"{where} is in use (another server runs there?); give another --port") from None
+        raise ConfigError(f"cannot listen on {where} (--host, --port): {error.strerror or error}") from None
+    sock.set_inheritable(True)
+    return sock
+
+
+def run_server(app, sock) -> None:
+    """Serve ``app`` with uvicorn on the listening socket ``sock`` until the server is stopped (SIGINT, SIGTERM)."""
     import uvicorn
 
+    from mindmeld_lfd.web.messages import MAX_MESSAGE_BYTES
+
+    config = uvicorn.Config(
+        app,
+        log_level="warning",
+        ws_max_size=MAX_MESSAGE_BYTES * 4,
+        ws_ping_interval=20.0,
+        ws_ping_timeout=20.0,
+    )
+    uvicorn.Server(config).run(sockets=[sock])
+
+
+def _serve(args) -> int:
     from mindmeld_lfd.analysis.questionnaires import load_item_file
     from mindmeld_lfd.errors import ConfigError
     from mindmeld_lfd.web.app import create_app
-    from mindmeld_lfd.web.messages import MAX_MESSAGE_BYTES
     from mindmeld_lfd.web.state import ServerConfig
     from mindmeld_lfd.web.tokens import new_token
 
@@ -142,27 +182,25 @@ def _serve(args) -> int:
         study_options=options,
         questionnaires=args.questionnaires,
     )
+    sock = listen(args.host, args.port)  # the address first: one in use stops here, before the store is made
     try:
-        app = create_app(config, task_set)  # checks --meld-model / --coach before it makes the store (and its folder)
-    except ConfigError as error:  # StudyConfig names its field; the user typed the option
-        from mindmeld_lfd.cli.study import option_names
+        try:
+            app = create_app(config, task_set)  # checks --meld-model / --coach before it makes the store
+        except ConfigError as error:  # StudyConfig names its field; the user typed the option
+            from mindmeld_lfd.cli.study import option_names
 
-        raise ConfigError(option_names(str(error))) from None
-    warning = placeholder_warning(app.state.study.protocol, app.state.study.item_set)
-    if warning:
-        print(f"mindmeld-lfd: warning: {warning}", file=sys.stderr, flush=True)
-    shown = token if args.experimenter_token is None else "(as given)"
-    print(f"study app on http://{args.host}:{args.port}/  experimenter token: {shown}", file=sys.stderr, flush=True)
-    print(f"experimenter page: http://{args.host}:{args.port}/experimenter.html", file=sys.stderr, flush=True)
-    uvicorn.run(
-        app,
-        host=args.host,
-        port=args.port,
-        log_level="warning",
-        ws_max_size=MAX_MESSAGE_BYTES * 4,
-        ws_ping_interval=20.0,
-        ws_ping_timeout=20.0,
-    )
+            raise ConfigError(option_names(str(error))) from None
+        warning = placeholder_warning(app.state.study.protocol, app.state.study.item_set)
+        if warning:
+            print(f"mindmeld-lfd: warning: {warning}", file=sys.stderr, flush=True)
+        shown = token if args.experimenter_token is None else "(as given)"
+        host, port = sock.getsockname()[:2]  # the port bound (--port 0: one the system chose)
+        address = f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
+        print(f"study app on http://{address}/  experimenter token: {shown}", file=sys.stderr, flush=True)
+        print(f"experimenter page: http://{address}/experimenter.html", file=sys.stderr, flush=True)
+        run_server(app, sock)
+    finally:
+        sock.close()
     return 0
 
 

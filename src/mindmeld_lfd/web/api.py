@@ -33,12 +33,21 @@ def app_state(request: Request) -> AppState:
     return request.app.state.study
 
 
+MAX_AUTHORIZATION = 256
+"""The longest ``Authorization`` header compared with the token; a longer one is refused like a wrong token (401)."""
+
+
 def require_experimenter(
-    state: AppState = Depends(app_state), authorization: str | None = Header(default=None, max_length=256)
+    state: AppState = Depends(app_state), authorization: str | None = Header(default=None)
 ) -> AppState:
-    """The experimenter's token, as ``Authorization: Bearer TOKEN``; 401 without it."""
-    scheme, _, token = (authorization or "").partition(" ")
-    if scheme.lower() != "bearer" or not same_secret(token.strip(), state.config.experimenter_token):
+    """The experimenter's token, as ``Authorization: Bearer TOKEN``; 401 without it (or with a wrong one)."""
+    authorization = authorization or ""
+    scheme, _, token = authorization.partition(" ")
+    if (
+        len(authorization) > MAX_AUTHORIZATION
+        or scheme.lower() != "bearer"
+        or not same_secret(token.strip(), state.config.experimenter_token)
+    ):
         raise HTTPException(
             401, "experimenter token required: Authorization: Bearer TOKEN", {"WWW-Authenticate": "Bearer"}
         )

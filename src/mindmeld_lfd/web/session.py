@@ -101,6 +101,8 @@ class Channel:
         self.form: str | None = None
         """The form shown now: an instrument, ``consent``, or None."""
         self._reply = None
+        self._last: tuple[str, BaseModel] | None = None
+        """The last form answered and its answers (a repeat of them is ignored: a double click)."""
 
     # -- called from the socket (event-loop thread)
     def on_wheel(self, message: WheelMessage) -> str | None:
@@ -117,10 +119,15 @@ class Channel:
         return None
 
     def on_form(self, message: AnswersMessage | ConsentMessage) -> str | None:
-        """Take the answers to the form shown; return why they break the protocol, or None."""
+        """Take the answers to the form shown; return why they break the protocol, or None.
+
+        The same answers again to the form answered last (a double click, sent before the page took the form
+        away) are ignored: they were taken once, and are stored once."""
         shown = "consent" if isinstance(message, ConsentMessage) else message.instrument
         with self._cond:
             if self.form is None or shown != self.form:
+                if self._last == (shown, message):
+                    return None
                 return f"answers to {shown!r}, but the form shown is {self.form!r}"
             self._reply = message
             self._cond.notify_all()
@@ -158,6 +165,7 @@ class Channel:
                 self._check()
                 self._cond.wait(1.0)
             reply, self.form, self._reply = self._reply, None, None
+            self._last = (form, reply)
         return reply
 
     def wait_start(self) -> None:

@@ -14,7 +14,7 @@ import time
 
 from fastapi import APIRouter, WebSocket
 from pydantic import BaseModel, ValidationError
-from starlette.websockets import WebSocketDisconnect
+from starlette.websockets import WebSocketDisconnect, WebSocketDisconnected, WebSocketState
 
 from mindmeld_lfd.web.messages import (
     MAX_MESSAGE_BYTES,
@@ -22,12 +22,13 @@ from mindmeld_lfd.web.messages import (
     CompleteMessage,
     ConsentMessage,
     HelloMessage,
+    NoticeMessage,
     Progress,
     StartMessage,
     client_message,
 )
-from mindmeld_lfd.web.session import Close
-from mindmeld_lfd.web.state import AppState
+from mindmeld_lfd.web.session import Close, ParticipantSession
+from mindmeld_lfd.web.state import REPLACED, AppState, Turn
 
 router = APIRouter()
 
@@ -63,26 +64,28 @@ async def _writer(websocket: WebSocket, outbox: asyncio.Queue) -> None:
         await websocket.send_text(item.model_dump_json())
 
 
-async def _reader(websocket: WebSocket, session, outbox: asyncio.Queue, limit: RateLimit) -> None:
+async def _reader(websocket: WebSocket, session, outbox: asyncio.Queue, limit: RateLimit) -> bool:
+    """Feed the client's messages to the session; True when the client went away, False when it broke the
+    protocol and a close for it is in the outbox."""
     while True:
         message = await websocket.receive()
         if message["type"] == "websocket.disconnect":
-            return
+            return True
         text = message.get("text")
         if text is None:
             outbox.put_nowait(Close(1003, "send JSON text messages, not binary"))
-            return
+            return False
         if len(text.encode("utf-8")) > MAX_MESSAGE_BYTES:
             outbox.put_nowait(Close(1009, f"message over {MAX_MESSAGE_BYTES} bytes"))
-            return
+            return False
         if not limit.take():
             outbox.put_nowait(Close(1008, f"more than {limit.rate:g} messages per second"))
-            return
+            return False
         try:
             parsed = client_message.validate_json(text)
         except ValidationError as error:
             outbox.put_nowait(Close(1007, _reason(error)))
-            return
+            return False
         if isinstance(parsed, StartMessage):
             session.channel.on_start()
             continue
@@ -92,11 +95,40 @@ async def _reader(websocket: WebSocket, session, outbox: asyncio.Queue, limit: R
             problem = session.channel.on_wheel(parsed)
         if problem is not None:
             outbox.put_nowait(Close(1008, problem[:120]))
-            return
+            return False
+
+
+async def _client_gone(error: Exception, websocket: WebSocket) -> bool:
+    """Whether ``error`` only says that the client went away (no error of ours, nothing to log)."""
+    if isinstance(error, WebSocketDisconnect | WebSocketDisconnected):  # starlette's: a send or receive too late
+        return True
+    if not isinstance(error, RuntimeError):
+        return False
+    # uvicorn refuses a send after the client's close frame with a plain RuntimeError; its disconnect is queued
+    if websocket.client_state != WebSocketState.DISCONNECTED:
+        with contextlib.suppress(TimeoutError, RuntimeError, WebSocketDisconnect, OSError):
+            async with asyncio.timeout(1.0):
+                for _ in range(1000):  # messages the client sent before it closed, then its disconnect
+                    if (await websocket.receive())["type"] == "websocket.disconnect":
+                        break
+    return websocket.client_state == WebSocketState.DISCONNECTED
+
+
+WAITING = "This session is still open in another window, finishing its last step; it continues here in a moment."
 
 
 @router.websocket("/ws")
 async def participant_socket(websocket: WebSocket) -> None:
+    """One participant's connection. A client that goes away (a reload, a closed tab, the server stopping) is
+    no error: nothing of it is logged; an error of ours still is (uvicorn logs it)."""
+    try:
+        await _participant_socket(websocket)
+    except (RuntimeError, WebSocketDisconnect) as error:
+        if not await _client_gone(error, websocket):
+            raise
+
+
+async def _participant_socket(websocket: WebSocket) -> None:
     state: AppState = websocket.app.state.study
     await websocket.accept()
     token = websocket.query_params.get("token")
@@ -104,6 +136,7 @@ async def participant_socket(websocket: WebSocket) -> None:
     if participant is None:
         await websocket.close(4401, "unknown or revoked participant token")
         return
+
     done, total, status = await asyncio.get_running_loop().run_in_executor(None, state.protocol.progress, participant)
     pacing = state.pacing
     await websocket.send_text(
@@ -122,24 +155,48 @@ async def participant_socket(websocket: WebSocket) -> None:
         await websocket.send_text(CompleteMessage(progress=Progress(done=done, total=total)).model_dump_json())
         await websocket.close(1000, "the protocol is complete")
         return
+
+    async def waiting() -> None:
+        await websocket.send_text(NoticeMessage(step="waiting", text=WAITING).model_dump_json())
+
+    # the newest connection wins; it starts only once the participant's older session (if any) has ended
+    turn = await state.hub.acquire(participant, on_wait=waiting)
+    if isinstance(turn, Close):
+        await websocket.close(turn.code, turn.reason[:120])
+        return
+    try:
+        await _run_session(websocket, state, turn)
+    finally:
+        state.hub.release(turn)
+
+
+async def _run_session(websocket: WebSocket, state: AppState, turn: Turn) -> None:
+    participant = turn.participant
     outbox: asyncio.Queue[BaseModel | Close] = asyncio.Queue()
     loop = asyncio.get_running_loop()
 
     def send(item: BaseModel | Close) -> None:
         loop.call_soon_threadsafe(outbox.put_nowait, item)
 
-    session = await state.hub.open(state, participant, send)
+    session = ParticipantSession(state, participant, send)
+    if not state.hub.start(turn, session):  # a newer connection came meanwhile
+        await websocket.close(REPLACED.code, REPLACED.reason)
+        return
     writer = asyncio.create_task(_writer(websocket, outbox))
     reader = asyncio.create_task(_reader(websocket, session, outbox, RateLimit(state.config.messages_per_second())))
     try:
-        done, _ = await asyncio.wait({writer, reader}, return_when=asyncio.FIRST_COMPLETED)
-        if reader in done and not writer.done():
-            # the reader stopped (a disconnect or a close it asked for): let the writer send that close
-            with contextlib.suppress(asyncio.TimeoutError):
-                await asyncio.wait_for(asyncio.shield(writer), timeout=2.0)
+        await asyncio.wait({writer, reader}, return_when=asyncio.FIRST_COMPLETED)
+        if reader.done() and not reader.cancelled() and reader.exception() is None:
+            if reader.result():  # the client went away: nothing more to send
+                session.channel.close("disconnected")
+            elif not writer.done():  # the client broke the protocol: let the writer send the close it asked for
+                await asyncio.wait({writer}, timeout=2.0)
     finally:
-        state.hub.release(session)
+        session.channel.close("disconnected")
         for task in (reader, writer):
             task.cancel()
-            with contextlib.suppress(asyncio.CancelledError, WebSocketDisconnect, RuntimeError):
-                await task
+        # asyncio.wait, not gather: a cancellation of this handler (the server stopping) stays its own
+        await asyncio.wait({reader, writer})
+    for task in (reader, writer):
+        if not task.cancelled() and task.exception() is not None:
+            raise task.exception()  # participant_socket tells a client gone from an error of ours

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import asyncio
+import itertools
+import math
 import threading
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -62,31 +65,113 @@ class ServerConfig:
         return 40.0 + 2.0 * self.time_scale / 0.1
 
 
-class Hub:
-    """The live sessions, one per participant: a newer connection replaces the older one."""
+REPLACED = Close(4409, "replaced by a newer connection of this participant")
 
-    def __init__(self):
+
+@dataclass(eq=False)
+class Turn:
+    """A connection's claim to run its participant's session (:meth:`Hub.acquire`)."""
+
+    participant: str
+    number: int
+    session: ParticipantSession | None = None
+    given_up: bool = False
+    """Let go before a session started (replaced meanwhile, or the socket closed)."""
+    stopped: bool = False
+    """Asked to stop by a newer connection (its socket told 4409)."""
+
+    def busy(self) -> bool:
+        """Whether this turn still holds the participant: a session thread runs, or one is about to start."""
+        if self.session is None:
+            return not self.given_up
+        return self.session.thread.is_alive()
+
+
+class Hub:
+    """The live sessions, one per participant: the newest connection wins, and never two run at once.
+
+    A connection takes a turn (:meth:`acquire`): the participant's older connection, if any, is asked to stop
+    (its socket is closed with 4409) and the newcomer waits until that session's thread has ended -- it may be
+    busy for a while, say training a policy. A still newer connection arriving meanwhile takes the turn from the
+    waiting one (4409 too). Only the holder of the latest turn starts a session (:meth:`start`), and only when no
+    thread of the participant's runs: at every moment at most one protocol thread per participant.
+    """
+
+    POLL = 0.02
+    """Wall seconds between looks at an older session's thread while waiting for it to end."""
+    TELL_AFTER = 1.0
+    """Wall seconds of waiting after which the waiting connection is told why (a replaced session that stops at
+    once, the usual case, says nothing)."""
+
+    def __init__(self, wait: float = 60.0):
+        self.wait = wait
+        """Wall seconds a connection waits for an older session's thread to end before it is told to retry (1013)."""
         self._lock = threading.Lock()
         self.sessions: dict[str, ParticipantSession] = {}
+        self._latest: dict[str, int] = {}
+        self._holders: dict[str, Turn] = {}
+        self._numbers = itertools.count(1)
 
-    async def open(self, state: AppState, participant: str, send) -> ParticipantSession:
-        with self._lock:
-            old = self.sessions.pop(participant, None)
-        if old is not None:
-            old.channel.send(Close(4409, "replaced by a newer connection of this participant"))
-            old.channel.close("replaced by a newer connection")
-            await asyncio.get_running_loop().run_in_executor(None, old.thread.join, 60.0)
-        session = ParticipantSession(state, participant, send)
-        with self._lock:
-            self.sessions[participant] = session
-        session.start()
-        return session
+    def _stop(self, turn: Turn) -> None:
+        """Ask the session of an older turn to stop (under the lock); one whose thread has ended has closed its
+        socket already (every way out of ``ParticipantSession._run`` does)."""
+        if turn.session is None or turn.stopped or not turn.busy():
+            return
+        turn.stopped = True
+        turn.session.channel.send(REPLACED)
+        turn.session.channel.close("replaced by a newer connection")
+        if self.sessions.get(turn.participant) is turn.session:
+            del self.sessions[turn.participant]
 
-    def release(self, session: ParticipantSession) -> None:
-        session.channel.close("disconnected")
+    async def acquire(self, participant: str, on_wait=None) -> Turn | Close:
+        """This connection's turn once no older session of ``participant`` runs, or why it gets none: 4409 (a newer
+        connection came meanwhile) or 1013 (the older session did not end within :attr:`wait` s: try again).
+        ``on_wait()`` (a coroutine function) is awaited once if the connection waits longer than :attr:`TELL_AFTER`."""
         with self._lock:
-            if self.sessions.get(session.participant) is session:
-                del self.sessions[session.participant]
+            number = next(self._numbers)
+            self._latest[participant] = number
+            holder = self._holders.get(participant)
+            if holder is not None:
+                self._stop(holder)
+        began = time.monotonic()
+        end, tell = began + self.wait, began + self.TELL_AFTER
+        while True:
+            with self._lock:
+                if self._latest[participant] != number:
+                    return REPLACED
+                holder = self._holders.get(participant)
+                if holder is None or not holder.busy():
+                    turn = Turn(participant, number)
+                    self._holders[participant] = turn
+                    return turn
+            now = time.monotonic()
+            if now >= end:
+                return Close(1013, f"an earlier connection of {participant} is still finishing; try again")
+            if on_wait is not None and now >= tell:
+                tell = math.inf
+                await on_wait()
+            await asyncio.sleep(self.POLL)
+
+    def start(self, turn: Turn, session: ParticipantSession) -> bool:
+        """Start ``session`` on ``turn``; False (nothing started) if a newer connection has taken the turn."""
+        with self._lock:
+            if self._latest.get(turn.participant) != turn.number or turn.given_up:
+                turn.given_up = True
+                return False
+            turn.session = session
+            self.sessions[turn.participant] = session
+            session.start()
+        return True
+
+    def release(self, turn: Turn) -> None:
+        """The turn's socket is closed: its session stops (its thread ends at the protocol's next step)."""
+        if turn.session is not None:
+            turn.session.channel.close("disconnected")
+        with self._lock:
+            if turn.session is None:
+                turn.given_up = True
+            elif self.sessions.get(turn.participant) is turn.session:
+                del self.sessions[turn.participant]
 
     def live(self) -> dict[str, ParticipantSession]:
         with self._lock:

@@ -42,7 +42,7 @@ function connect() {
 // ---- forms: consent and questionnaires (the items come from the server, from the analysis layer's item file)
 let form = null;
 function showForm(kind) {
-  $("form").hidden = false; $("scene").hidden = true; $("start").disabled = true;
+  $("form").hidden = false; $("scene").hidden = true; $("start").disabled = true; $("form-submit").disabled = false;
   $("form-submit").hidden = kind !== "survey";
   $("consent-agree").hidden = $("consent-decline").hidden = $("consent-text").hidden = kind !== "consent";
 }
@@ -93,6 +93,8 @@ $("form").addEventListener("submit", (e) => {
     answers[item.id] = item.kind === "choice" ? checked.value : Number(checked.value);
   }
   if (missing.length) { $("form-problem").textContent = "Please answer every item (" + missing.length + " left)."; return; }
+  if (form.sent) return;  // a double click: the answers are on their way once
+  form.sent = true; $("form-submit").disabled = true;  // enabled again with the next form (or this one, refused)
   send({ type: "answers", instrument: form.q.instrument, answers });
   $("form-problem").textContent = "Sending…";
 });
