@@ -220,8 +220,8 @@ def test_start_heading_is_wrapped_into_the_observation_space():
     assert obs["kinematics"][2] == pytest.approx(4.0 - 2 * np.pi)
     assert info["pose"][2] == pytest.approx(4.0 - 2 * np.pi)
     assert env.observation_space.contains(obs)
-    _, info = env.reset(options={"start_pose": [4.0, 20.0, np.pi]})
-    assert info["pose"][2] == -np.pi
+    obs, info = env.reset(options={"start_pose": [4.0, 20.0, np.pi]})
+    assert info["pose"][2] == np.pi and env.observation_space.contains(obs)  # pi is in range: kept
     _, info = env.reset(options={"start_pose": [4.0, 20.0, -3.0]})
     assert info["pose"][2] == -3.0  # in range: kept as given
 
@@ -270,3 +270,14 @@ def test_a_scene_given_first_is_told_it_went_to_render_mode(first):
     message = str(refused.value)
     assert "the first argument is render_mode: give the scene as scene=..." in message
     assert "Scene(" not in message and len(message) < 200  # not the whole scene's repr
+
+
+def test_a_start_heading_of_pi_is_kept_as_calibration_3_records_it():
+    """calibration_3 starts at heading pi; teachers.drive passes the scene's start, so wrapping pi to -pi changed
+    the first recorded state of every drive there."""
+    from mindmeld_lfd.sim.env import _start_pose
+    from mindmeld_lfd.sim.scene import get_scene
+
+    start = get_scene("calibration_3").start.as_array()
+    assert start[2] == np.pi and _start_pose(start)[2] == np.pi and _start_pose([1.0, 1.0, -np.pi])[2] == -np.pi
+    assert _start_pose([1.0, 1.0, 4.0])[2] == pytest.approx(4.0 - 2 * np.pi, abs=1e-12)

@@ -27,17 +27,13 @@ from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.lfd.data import Transitions
 from mindmeld_lfd.lfd.evaluate import Evaluation
 from mindmeld_lfd.lfd.labels import CorrectedLabels, LabelSource, OracleLabels, TeacherLabels, optimal_labels
-from mindmeld_lfd.lfd.policy import Policy
+from mindmeld_lfd.lfd.policy import Policy, is_whole_number
 from mindmeld_lfd.sim.camera import CameraConfig
 from mindmeld_lfd.sim.car import CarConfig
 from mindmeld_lfd.sim.rollout import CarTrajectory, rollout
 from mindmeld_lfd.sim.scene import Scene
 from mindmeld_lfd.teachers.drive import teacher_controller
 from mindmeld_lfd.teachers.interface import Episode, Teacher
-
-
-def _is_whole(value) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
 @dataclass(frozen=True)
@@ -64,9 +60,9 @@ class LearnerConfig:
     there), yet it sits beside the states the policy must get right (0: keep every label)."""
 
     def __post_init__(self) -> None:
-        if not (_is_whole(self.rounds) and self.rounds >= 0):
+        if not (is_whole_number(self.rounds) and self.rounds >= 0):
             raise ConfigError(f"LearnerConfig.rounds must be an integer >= 0, got {self.rounds!r}")
-        if not (_is_whole(self.explorations) and self.explorations >= 0):
+        if not (is_whole_number(self.explorations) and self.explorations >= 0):
             raise ConfigError(f"LearnerConfig.explorations must be an integer >= 0, got {self.explorations!r}")
         limit = self.time_limit
         if limit is not None and not (

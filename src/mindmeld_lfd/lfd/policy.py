@@ -53,7 +53,8 @@ _WHOLE_FIELDS = {
 """The whole-number fields of ``PolicyConfig`` and their least value."""
 
 
-def _is_whole(value) -> bool:
+def is_whole_number(value) -> bool:
+    """An int or numpy integer, not a bool: what the configs' count fields take."""
     return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
@@ -117,13 +118,13 @@ class PolicyConfig:
     def __post_init__(self) -> None:
         for name, least in _WHOLE_FIELDS.items():
             value = getattr(self, name)
-            if not (_is_whole(value) and value >= least):
+            if not (is_whole_number(value) and value >= least):
                 raise ConfigError(f"PolicyConfig.{name} = {value!r} is out of range; give an integer >= {least}")
-        if not (_is_whole(self.seed) and 0 <= self.seed < SEED_LIMIT):
+        if not (is_whole_number(self.seed) and 0 <= self.seed < SEED_LIMIT):
             raise ConfigError(
                 f"PolicyConfig.seed = {self.seed!r} is out of range; give an integer in 0..{SEED_LIMIT - 1}"
             )
-        if not (isinstance(self.channels, (tuple, list)) and all(_is_whole(c) for c in self.channels)):
+        if not (isinstance(self.channels, (tuple, list)) and all(is_whole_number(c) for c in self.channels)):
             raise ConfigError(
                 f"PolicyConfig.channels = {self.channels!r} is out of range; give a tuple of integers >= 1"
             )

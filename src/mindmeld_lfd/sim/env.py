@@ -19,8 +19,8 @@ An episode terminates on goal or collision and is truncated when its time
 reaches the time limit (the scene's unless overridden). Cars of a batch that
 have terminated stay where they are and earn nothing until reset.
 
-A start pose must be finite and inside the scene's arena (its heading is wrapped
-to [-pi, pi)); anything else is a :class:`ConfigError`.
+A start pose must be finite and inside the scene's arena (a heading outside
+[-pi, pi] is wrapped into it); anything else is a :class:`ConfigError`.
 """
 
 from __future__ import annotations
@@ -74,7 +74,8 @@ class BatchStep:
 
 
 def _start_pose(value) -> np.ndarray:
-    """``[x, y, heading]`` (or ``(n, 3)``) as floats, checked finite, the heading wrapped to [-pi, pi)."""
+    """``[x, y, heading]`` (or ``(n, 3)``) as floats, checked finite, a heading outside [-pi, pi] wrapped into
+    it (pi itself, calibration_3's start, is kept: a recorded drive must not change)."""
     try:
         pose = value.as_array() if isinstance(value, Pose) else np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -86,7 +87,7 @@ def _start_pose(value) -> np.ndarray:
         which = pose.reshape(-1, 3)[int(np.flatnonzero(bad)[0])].tolist()
         raise ConfigError(f"a start pose must be finite [x, y, heading] (metres, metres, radians), got {which}")
     heading = pose[..., 2]
-    outside = ~((heading >= -np.pi) & (heading < np.pi))
+    outside = ~((heading >= -np.pi) & (heading <= np.pi))
     if outside.any():  # headings already in range are kept bit for bit
         pose = pose.copy()
         pose[..., 2] = np.where(outside, wrap_angle(heading), heading)

@@ -87,8 +87,9 @@ def _check_sqlite_file(url: URL, *, create: bool) -> None:
     # Asked of SQLite, not by reading the file: closing any handle of the file drops every POSIX lock this process
     # holds on it, SQLite's included, and the next process to close the database would then delete the WAL of a
     # server still writing (a second store opened in the server, e.g. its export). SQLite keeps such handles open.
-    probe = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
+    probe = None
     try:
+        probe = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True, timeout=30.0)
         probe.execute("PRAGMA schema_version").fetchone()
     except sqlite3.DatabaseError as error:
         if error.sqlite_errorcode != sqlite3.SQLITE_NOTADB:
@@ -100,7 +101,8 @@ def _check_sqlite_file(url: URL, *, create: bool) -> None:
             + (", or a new path to create one" if create else "")
         ) from None
     finally:
-        probe.close()
+        if probe is not None:
+            probe.close()
 
 
 def _sqlite_connect(busy_timeout_s: float, dbapi_connection, connection_record) -> None:

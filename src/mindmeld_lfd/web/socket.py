@@ -3,7 +3,8 @@
 Close codes (with a reason): 1000 protocol complete; 1003 a binary message; 1007 a message that is no
 valid :data:`~mindmeld_lfd.web.messages.ClientMessage`; 1008 a protocol violation (too many messages,
 a wheel for a tick not shown, answers to a form not shown, no answer in lock-step); 1009 a message over the size limit; 1011 a
-server error; 4401 an unknown or revoked participant token; 4409 replaced by a newer connection.
+server error; 1013 not yet (no MIND MELD model, or an earlier connection of the participant still finishing:
+try again); 4401 an unknown or revoked participant token; 4409 replaced by a newer connection.
 """
 
 from __future__ import annotations
