@@ -48,9 +48,8 @@ def _run_report(study_dir, out, capsys) -> dict:
     return json.loads(captured.out)
 
 
-@pytest.fixture(scope="module")
-def study(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("study")
+def _exported_study(folder):
+    """The seed-1 synthetic study in ``folder / "study.db"`` and its export: ``(folder, export folder)``."""
     store = write_study(folder / "study.db", seed=1, surveys=True)
     export = folder / "export"
     export_study(store, STUDY, export)
@@ -58,14 +57,23 @@ def study(tmp_path_factory):
     return folder, export
 
 
-@pytest.fixture(scope="module")
-def report(study, tmp_path_factory):
-    out = tmp_path_factory.mktemp("report")
+def _report(study_folder, out):
+    """``mindmeld-lfd report`` of the study into ``out``: ``(out, summary.json)``."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        status = main(["report", str(study[0]), "--out", str(out), "--json"])
+        status = main(["report", str(study_folder), "--out", str(out), "--json"])
     assert status == 0
     return out, json.loads((out / "summary.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    return _exported_study(tmp_path_factory.mktemp("study"))
+
+
+@pytest.fixture(scope="module")
+def report(study, tmp_path_factory):
+    return _report(study[0], tmp_path_factory.mktemp("report"))
 
 
 def _test(summary: dict, section: str, test: str, groups: str) -> dict:
@@ -377,21 +385,12 @@ def oracle_study(tmp_path_factory):
 
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(StudyStore, "mark_complete", with_oracle)
-        store = write_study(folder / "study.db", seed=1, surveys=True)
-    export = folder / "export"
-    export_study(store, STUDY, export)
-    store.close()
-    return folder, export
+        return _exported_study(folder)
 
 
 @pytest.fixture(scope="module")
 def oracle_report(oracle_study, tmp_path_factory):
-    out = tmp_path_factory.mktemp("oracle_report")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        status = main(["report", str(oracle_study[0]), "--out", str(out), "--json"])
-    assert status == 0
-    return out, json.loads((out / "summary.json").read_text())
+    return _report(oracle_study[0], tmp_path_factory.mktemp("oracle_report"))
 
 
 def _markdown_row(markdown: str, first: str, *cells: str) -> list[list[str]]:

@@ -136,3 +136,68 @@ def test_population_seeds_are_32_bit_whole_numbers_and_small_seeds_keep_their_pe
             Population(3, seed)
     with pytest.raises(ConfigError, match="Population.seed"):
         Population(3, True)
+
+
+def _snapshot(folder):
+    """Every file under ``folder`` (hidden ones included) with its bytes; folders as None."""
+    return {str(p.relative_to(folder)): (p.read_bytes() if p.is_file() else None) for p in sorted(folder.rglob("*"))}
+
+
+# ------------------------------------------------------------ simulate calibration writes all four files or none
+SIMULATE_OUTPUTS = ("calibration.parquet", "styles.parquet", "config.json", "teachers.png")
+
+
+def _simulate(task_dir, out, seed=0):
+    return main(
+        ["simulate", "calibration", "--participants", "2", "--seed", str(seed), "--tasks", str(task_dir)]
+        + ["--out", str(out)]
+    )
+
+
+@pytest.mark.parametrize("in_the_way", SIMULATE_OUTPUTS)
+def test_cli_simulate_calibration_refuses_a_folder_in_the_way_and_writes_nothing(
+    task_dir, tmp_path, capsys, in_the_way
+):
+    out = tmp_path / "OUT"
+    out.mkdir()
+    for name in SIMULATE_OUTPUTS:  # a previous run's files, and a folder where one of them goes
+        if name == in_the_way:
+            (out / name).mkdir()
+        else:
+            (out / name).write_bytes(b"previous run: " + name.encode())
+    before = _snapshot(out)
+    assert _simulate(task_dir, out) == 2
+    assert _snapshot(out) == before  # 3 old files byte for byte, no new or temporary file
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{out / in_the_way} is a folder" in err[0] and "nothing was written" in err[0]
+
+
+def test_cli_simulate_calibration_failed_write_keeps_the_previous_run(task_dir, tmp_path, capsys, monkeypatch):
+    import errno
+
+    import mindmeld_lfd.teachers.figures as figures
+
+    out = tmp_path / "OUT"
+    assert _simulate(task_dir, out, seed=0) == 0
+    first = _snapshot(out)
+    assert sorted(first) == sorted(SIMULATE_OUTPUTS)
+    plot = figures.plot_teachers
+
+    def refused(frame, styles, path, **kwargs):  # the last of the four files fails, half written
+        plot(frame, styles, path, **kwargs)
+        raise PermissionError(errno.EACCES, "Permission denied", str(path))
+
+    monkeypatch.setattr(figures, "plot_teachers", refused)
+    capsys.readouterr()
+    assert _simulate(task_dir, out, seed=1) == 2
+    assert "Permission denied" in capsys.readouterr().err
+    assert _snapshot(out) == first  # seed 0's labels and styles, together; no temporary file left
+    fresh = tmp_path / "new" / "run"
+    assert _simulate(task_dir, fresh, seed=1) == 2
+    assert not (tmp_path / "new").exists()  # the folders it created are gone again
+    monkeypatch.setattr(figures, "plot_teachers", plot)
+    assert _simulate(task_dir, out, seed=1) == 0
+    second = _snapshot(out)
+    assert sorted(second) == sorted(SIMULATE_OUTPUTS)
+    assert all(second[name] != first[name] for name in ("calibration.parquet", "styles.parquet", "config.json"))
+    assert json.loads(second["config.json"])["seed"] == 1

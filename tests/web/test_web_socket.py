@@ -173,15 +173,24 @@ def _post_participant(url):
     return response.json()["participants"][0]
 
 
-def test_connections_at_once_for_one_participant_never_run_two_sessions(live_server, monkeypatch):
-    """A reload while the old session's thread is still busy, then another: the newest connection wins, every
-    older one is closed with 4409, the newest starts only once the old thread has ended; one thread at a time."""
-    import websockets
-
+@pytest.fixture
+def held_session(live_server, monkeypatch):
+    """``(url, state, link, slow)``: one participant of a live server whose session threads are held at their end
+    (:class:`_SlowToFinish`) until ``slow.gate`` is set -- at the latest when the test ends."""
     url, state = live_server
     link = _post_participant(url)
     slow = _SlowToFinish(state.protocol.run)
     monkeypatch.setattr(state.protocol, "run", slow)
+    yield url, state, link, slow
+    slow.gate.set()
+
+
+def test_connections_at_once_for_one_participant_never_run_two_sessions(held_session):
+    """A reload while the old session's thread is still busy, then another: the newest connection wins, every
+    older one is closed with 4409, the newest starts only once the old thread has ended; one thread at a time."""
+    import websockets
+
+    url, state, link, slow = held_session
     state.hub.TELL_AFTER = 0.0  # a waiting connection is told so at once (this app only)
 
     async def scenario():
@@ -203,10 +212,7 @@ def test_connections_at_once_for_one_participant_never_run_two_sessions(live_ser
                     seen["live"] = list(state.hub.live())
         return seen
 
-    try:
-        seen = asyncio.run(scenario())
-    finally:
-        slow.gate.set()
+    seen = asyncio.run(scenario())
     assert slow.peak == 1 and slow.calls == 2  # a's session and c's, never at once; b's never started
     assert seen["running while c waits"] == 1 and seen["live"] == ["p001"]
     assert seen["a"] == ["hello", "task_01", 4409]
@@ -216,13 +222,10 @@ def test_connections_at_once_for_one_participant_never_run_two_sessions(live_ser
     assert events["kind"].tolist().count("begin") == 1  # begun once, by a's session
 
 
-def test_a_connection_that_waits_too_long_for_an_older_session_is_told_to_retry(live_server, monkeypatch):
+def test_a_connection_that_waits_too_long_for_an_older_session_is_told_to_retry(held_session):
     import websockets
 
-    url, state = live_server
-    link = _post_participant(url)
-    slow = _SlowToFinish(state.protocol.run)
-    monkeypatch.setattr(state.protocol, "run", slow)
+    url, state, link, slow = held_session
     state.hub.wait = 0.3  # this app only
 
     async def scenario():
@@ -238,10 +241,7 @@ def test_a_connection_that_waits_too_long_for_an_older_session_is_told_to_retry(
             seen["c"] = [(await next_message(c))["type"], (await next_message(c)).get("task")]
         return seen
 
-    try:
-        seen = asyncio.run(scenario())
-    finally:
-        slow.gate.set()
+    seen = asyncio.run(scenario())
     assert seen["a"] == ["hello", "task_01", 4409]
     assert seen["b"][0] == "hello" and seen["b"][1]["code"] == 1013 and "try again" in seen["b"][1]["reason"]
     assert seen["c"] == ["hello", "task_01"]

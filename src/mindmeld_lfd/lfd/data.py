@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mindmeld_lfd.errors import ConfigError
-from mindmeld_lfd.sim.car import WHEEL_LIMIT_DEG
+from mindmeld_lfd.sim.car import first_outside_wheel_range
 from mindmeld_lfd.sim.rollout import CarTrajectory
 
 Trajectory = CarTrajectory
@@ -49,10 +49,8 @@ def _check_wheel_degrees(name: str, values: np.ndarray, unknown: bool) -> None:
     """``Transitions.<name>`` must be wheel degrees in [-540, 540] (``unknown``: NaN allowed, meaning unknown)."""
     if values.dtype.kind not in "fiu":
         raise ConfigError(f"Transitions.{name} must be numbers (wheel degrees), got dtype {values.dtype}")
-    given = ~np.isnan(values) if unknown else np.ones(values.shape, bool)
-    bad = given & ~((values >= -WHEEL_LIMIT_DEG) & (values <= WHEEL_LIMIT_DEG))
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
+    i = first_outside_wheel_range(values, missing_ok=unknown)
+    if i is not None:
         what = (
             "wheel degrees in [-540, 540], or NaN where unknown" if unknown else "finite wheel degrees in [-540, 540]"
         )

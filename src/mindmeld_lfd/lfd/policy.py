@@ -37,8 +37,8 @@ LOCK_LABEL = 539.5
 """Labels at or beyond this magnitude (wheel degrees) are at the lock (``PolicyConfig.saturation_aware``)."""
 WARM_TRAINABLE = ("all", "last_conv", "head")
 """The values of ``PolicyConfig.warm_trainable``."""
-SEED_LIMIT = 2**64
-"""``PolicyConfig.seed`` is an integer in ``[0, SEED_LIMIT)``: what a torch generator takes; a round's derived
+TORCH_SEED_LIMIT = 2**64
+"""``PolicyConfig.seed`` is an integer in ``[0, TORCH_SEED_LIMIT)``: what a torch generator takes; a round's derived
 seed (``seed * 1_000_003 + round``) is reduced modulo it (no seed below ``2**64 / 1_000_003`` is changed)."""
 _WHOLE_FIELDS = {
     "first_stride": 1,
@@ -120,9 +120,9 @@ class PolicyConfig:
             value = getattr(self, name)
             if not (is_whole_number(value) and value >= least):
                 raise ConfigError(f"PolicyConfig.{name} = {value!r} is out of range; give an integer >= {least}")
-        if not (is_whole_number(self.seed) and 0 <= self.seed < SEED_LIMIT):
+        if not (is_whole_number(self.seed) and 0 <= self.seed < TORCH_SEED_LIMIT):
             raise ConfigError(
-                f"PolicyConfig.seed = {self.seed!r} is out of range; give an integer in 0..{SEED_LIMIT - 1}"
+                f"PolicyConfig.seed = {self.seed!r} is out of range; give an integer in 0..{TORCH_SEED_LIMIT - 1}"
             )
         if not (isinstance(self.channels, (tuple, list)) and all(is_whole_number(c) for c in self.channels)):
             raise ConfigError(
@@ -241,7 +241,7 @@ class Policy:
         if not cfg.warm_start:
             self.network_ = self._fresh_network()
         # modulo 2**64, the generator's range: the same seed for every (seed, round) it took before
-        generator = torch.Generator().manual_seed((int(cfg.seed) * 1_000_003 + self.rounds_) % SEED_LIMIT)
+        generator = torch.Generator().manual_seed((int(cfg.seed) * 1_000_003 + self.rounds_) % TORCH_SEED_LIMIT)
         warm = cfg.warm_start and self.rounds_ > 0
         frozen = frozen_convolutions(cfg, warm)
         network = self.network_.train()

@@ -26,6 +26,15 @@ WHEEL_LIMIT_DEG = 540.0
 """Steering wheel range of the papers' Xbox wheel: [-540, 540] degrees."""
 
 
+def first_outside_wheel_range(values, missing_ok: bool = False) -> int | None:
+    """The index of the first of ``values`` that is not wheel degrees in ``[-WHEEL_LIMIT_DEG, WHEEL_LIMIT_DEG]``
+    (NaN counts as in range when ``missing_ok``: no label given), or None when every one is."""
+    values = np.asarray(values, dtype=float)
+    inside = (values >= -WHEEL_LIMIT_DEG) & (values <= WHEEL_LIMIT_DEG)
+    bad = ~(inside | np.isnan(values)) if missing_ok else ~inside
+    return int(np.flatnonzero(bad)[0]) if bad.any() else None
+
+
 def wheel_to_action(wheel_deg):
     """Wheel degrees -> normalized action in [-1, 1] (the one place this is converted)."""
     return np.asarray(wheel_deg, dtype=float) / WHEEL_LIMIT_DEG

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from mindmeld_lfd.errors import RecordError
-from mindmeld_lfd.sim.car import WHEEL_LIMIT_DEG
+from mindmeld_lfd.sim.car import WHEEL_LIMIT_DEG, first_outside_wheel_range
 
 STUDY_KINDS = ("mindmeld", "reciprocal")
 """A MIND MELD LfD study, or a Reciprocal MIND MELD coaching study."""
@@ -256,9 +256,8 @@ def check_wheel_ranges(ticks: TickSeries) -> None:
     column and the first such tick; NaN labels (none given) pass."""
     for name in WHEEL_TICK_COLUMNS:
         array = getattr(ticks, name)
-        outside = None if array is None else np.abs(array) > WHEEL_LIMIT_DEG
-        if outside is not None and outside.any():
-            first = int(np.flatnonzero(outside)[0])
+        first = None if array is None else first_outside_wheel_range(array, missing_ok=True)
+        if first is not None:
             raise _fail(
                 ticks,
                 name,
