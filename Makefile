@@ -6,8 +6,9 @@ STAMP := $(VENV)/.installed
 DEV_STAMP := $(VENV)/.installed-dev
 BENCH_STAMP := $(VENV)/.installed-bench
 RAY_STAMP := $(VENV)/.installed-ray
+POSTGRES_STAMP := $(VENV)/.installed-postgres
 
-.PHONY: demo demo-quick lint test test-fast bench docs clean install-ray reproduce lock
+.PHONY: demo demo-quick lint test test-fast bench docs clean install-ray install-postgres reproduce lock
 
 # Every install into .venv takes the versions in constraints.txt (the lock), so tests, benchmarks and studies
 # run on the same numerical libraries everywhere: a release of numpy or torch moves a fit's float rounding.
@@ -50,7 +51,14 @@ lock:
 	  $(LOCK_VENV)/bin/pip freeze --exclude-editable | sed 's/+cpu$$//'; } > $(LOCK)
 	rm -rf $(LOCK_VENV)
 
+# psycopg, for a PostgreSQL study store (CI installs it and runs the store's PostgreSQL tests on .ci/postgres)
+$(POSTGRES_STAMP): pyproject.toml $(LOCK) $(STAMP)
+	$(PIP_INSTALL) -e '.[postgres]'
+	touch $@
+
 install-ray: $(RAY_STAMP)
+
+install-postgres: $(POSTGRES_STAMP)
 
 demo: $(STAMP)
 	$(BIN)/mindmeld-lfd demo --out runs/demo

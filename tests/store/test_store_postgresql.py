@@ -1,11 +1,10 @@
 """The store on PostgreSQL (a multi-site study): the same guarantees as on SQLite.
 
-Runs only where ``MINDMELD_LFD_TEST_POSTGRES_URL`` names a database the tests may empty, e.g.
-``postgresql+psycopg://postgres@/mmtest?host=/tmp/pg&port=55432`` (needs ``pip install 'psycopg[binary]'``).
-Every test drops and recreates the ``public`` schema of that database.
+Runs only where ``MINDMELD_LFD_TEST_POSTGRES_URL`` names a database the tests may empty (``.ci/run`` starts one
+with ``.ci/postgres start DIR``, which prints such a URL; the ``postgres`` extra installs psycopg). Every test
+drops and recreates the ``public`` schema of that database (the ``postgres_url`` fixture of tests/conftest.py).
 """
 
-import os
 import subprocess
 import time
 
@@ -20,22 +19,9 @@ from mindmeld_lfd.errors import SchemaVersionError, StoreError
 from mindmeld_lfd.store import StudyStore
 from mindmeld_lfd.store.schema import Base
 
-URL = os.environ.get("MINDMELD_LFD_TEST_POSTGRES_URL")
-pytestmark = pytest.mark.skipif(not URL, reason="MINDMELD_LFD_TEST_POSTGRES_URL is not set (no PostgreSQL to test on)")
 
-
-@pytest.fixture
-def url():
-    engine = create_engine(URL)
-    with engine.begin() as connection:
-        connection.execute(text("DROP SCHEMA public CASCADE"))
-        connection.execute(text("CREATE SCHEMA public"))
-    engine.dispose()
-    return URL
-
-
-def test_round_trip_atomicity_and_duplicates(url, monkeypatch):
-    with StudyStore.create(url) as store:
+def test_round_trip_atomicity_and_duplicates(postgres_url, monkeypatch):
+    with StudyStore.create(postgres_url) as store:
         assert store.engine.dialect.name == "postgresql" and store.revision == "0001_initial"
         store.add_study(study_record())
         store.add_participants(STUDY, [participant("p01")])
@@ -62,22 +48,22 @@ def test_round_trip_atomicity_and_duplicates(url, monkeypatch):
             assert compare_metadata(context, Base.metadata) == []
 
 
-def test_a_newer_schema_is_refused(url):
-    StudyStore.create(url).close()
-    engine = create_engine(url)
+def test_a_newer_schema_is_refused(postgres_url):
+    StudyStore.create(postgres_url).close()
+    engine = create_engine(postgres_url)
     with engine.begin() as connection:
         connection.execute(text("UPDATE alembic_version SET version_num = '0002_from_the_future'"))
     engine.dispose()
     with pytest.raises(SchemaVersionError, match="'0002_from_the_future', newer than this mindmeld-lfd knows"):
-        StudyStore.open(url)
+        StudyStore.open(postgres_url)
 
 
-def test_concurrent_writers_lose_nothing(url):
+def test_concurrent_writers_lose_nothing(postgres_url):
     names, per_writer = ["w1", "w2", "w3"], 30
     start = str(time.time() + 3.0)
     procs = [
         subprocess.Popen(
-            [*WRITER, url, name, str(per_writer), "100", start],
+            [*WRITER, postgres_url, name, str(per_writer), "100", start],
             env=subprocess_env(),
             stderr=subprocess.PIPE,
             stdout=subprocess.DEVNULL,
@@ -87,7 +73,7 @@ def test_concurrent_writers_lose_nothing(url):
     for proc in procs:
         _, stderr = proc.communicate(timeout=120)
         assert proc.returncode == 0, stderr.decode()
-    with StudyStore.open(url) as store:
+    with StudyStore.open(postgres_url) as store:
         frame = store.trials(STUDY)
         for name in names:
             rows = frame[frame["participant"] == name]
@@ -99,8 +85,8 @@ def test_concurrent_writers_lose_nothing(url):
         assert store.completed_participants(STUDY) == names
 
 
-def test_a_snapshot_does_not_see_later_writes(url):
-    with StudyStore.create(url) as store, StudyStore.open(url) as other:
+def test_a_snapshot_does_not_see_later_writes(postgres_url):
+    with StudyStore.create(postgres_url) as store, StudyStore.open(postgres_url) as other:
         store.add_study(study_record())
         store.add_participants(STUDY, [participant("p01")])
         store.begin_participant(STUDY, "p01")

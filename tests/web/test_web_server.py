@@ -128,10 +128,11 @@ def test_bad_bot_options_are_one_line_and_status_2(server_factory, task_dir, tmp
     assert bad_scale.returncode == 2 and "--time-scale" in bad_scale.stderr
 
 
+@pytest.mark.parametrize("backend", ["sqlite", "postgresql"])
 def test_a_server_killed_mid_trial_and_restarted_loses_and_duplicates_nothing(
-    server_factory, task_dir, task_set, tmp_path
+    backend, server_factory, task_dir, task_set, tmp_path, request
 ):
-    db = tmp_path / "study.db"
+    db = tmp_path / "study.db" if backend == "sqlite" else request.getfixturevalue("postgres_url")
     server = server_factory(db, task_dir, 40)  # 400 ticks/s per participant: a task lasts 0.2-0.5 s
     server.start()
     experimenter = Experimenter(server.url, EXPERIMENTER)
@@ -161,7 +162,7 @@ def test_a_server_killed_mid_trial_and_restarted_loses_and_duplicates_nothing(
             raise AssertionError(f"the bots did not reach {target} tasks within 60 s")
         server.kill()
         kills += 1
-        assert _integrity(db) == "ok"
+        assert backend != "sqlite" or _integrity(db) == "ok"
         with StudyStore.open(db) as store:
             before = store.trials("mindmeld-calibration")
         assert before.set_index(["participant", "task"]).index.is_unique
@@ -172,7 +173,7 @@ def test_a_server_killed_mid_trial_and_restarted_loses_and_duplicates_nothing(
     assert not bots.is_alive() and kills == 2
     assert [r.complete for r in results] == [True, True]
     assert all(r.connections >= 3 for r in results)  # reconnected after each kill
-    assert _integrity(db) == "ok"
+    assert backend != "sqlite" or _integrity(db) == "ok"
     with StudyStore.open(db) as store:
         trials = store.trials("mindmeld-calibration")
         ticks = store.ticks("mindmeld-calibration")
