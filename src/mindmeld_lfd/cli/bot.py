@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 
 from mindmeld_lfd.cli.parser import folder_argument, seed_argument
 
@@ -104,9 +105,16 @@ def _bot(args) -> int:
                 "connections": r.connections,
                 "closes": r.closes,
                 "feedback": r.feedback,
+                "gave_up": r.gave_up,
             }  # fmt: skip
             for r in results
         ],
     }
     print(json.dumps(summary, indent=2))
+    for r in results:  # after the summary: the last lines a person reads say why
+        if r.gave_up is not None:
+            print(f"mindmeld-lfd: bot {r.participant} gave up: {r.gave_up}", file=sys.stderr)
+    if summary["complete"] != len(results) and not any(r.gave_up for r in results):
+        print(f"mindmeld-lfd: {len(results) - summary['complete']} bot(s) not complete within --timeout "
+              f"{args.timeout:g} s", file=sys.stderr)  # fmt: skip
     return 0 if summary["complete"] == len(results) else 1

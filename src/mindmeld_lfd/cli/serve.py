@@ -19,11 +19,11 @@ def add_commands(sub) -> None:
         "--time-scale", type=float, default=1.0, help="simulated seconds per wall second; != 1 is lock-step (bots)"
     )
     p.add_argument("--tasks", default=None, help="task-set folder (tasks build); default: build it from --task-seed")
-    p.add_argument("--task-seed", type=seed_argument, default=0, help="seed of the calibration task set (default: 0)")
-    p.add_argument("--seed", type=seed_argument, default=0, help="the study's seed (default: 0)")
     p.add_argument(
-        "--study", default="mindmeld-calibration", help="study name in the store (default: the protocol's name)"
+        "--task-seed", type=seed_argument, default=None, help="seed of the calibration task set built (default: 0)"
     )
+    p.add_argument("--seed", type=seed_argument, default=0, help="the study's seed (default: 0)")
+    p.add_argument("--study", default=None, help="study name in the store (default: the protocol's name)")
     p.add_argument("--countdown", type=float, default=3.0, help="seconds of countdown before each trial")
     p.add_argument(
         "--cache-dir", type=folder_argument, default=None, help="label-oracle cache used when building the task set"
@@ -89,6 +89,37 @@ def check_protocol_options(args) -> None:
             raise ConfigError(f"{options}: for --protocol {protocol}, and this app runs --protocol {args.protocol}")
 
 
+_NUMBERS = {
+    # option: (smallest, largest, whether the smallest is allowed, what to give)
+    "time_scale": (0.0, 10_000.0, False, "a finite number in (0, 10000]: 1 is real time (people), other values lock-step"),
+    "countdown": (0.0, 600.0, True, "a finite number of seconds in [0, 600]"),
+    "practice_seconds": (0.0, 3600.0, False, "a finite number of seconds > 0 (at most 3600)"),
+    "time_limit": (0.0, 3600.0, False, "a finite number of seconds > 0 (at most 3600), or leave it out: the scene's"),
+    "iterations": (1, None, True, "an integer >= 1"),
+    "meld_epochs": (1, None, True, "an integer >= 1"),
+    "rounds": (2, None, True, "an integer >= 2 (feedback comes between rounds)"),
+}  # fmt: skip
+"""The numeric options checked at start, before a socket is bound or a store opened (``--policy-epochs`` and
+``--policy-min-updates`` are checked by the study's config, built at start too)."""
+
+
+def check_numbers(args) -> None:
+    """Refuse a numeric option out of its range (NaN and infinity included), naming the option and what is right:
+    ``--practice-seconds inf: give a finite number of seconds > 0``. A value let through would stop every
+    participant's session later instead."""
+    import math
+
+    from mindmeld_lfd.errors import ConfigError
+
+    for name, (low, high, closed, what) in _NUMBERS.items():
+        value = getattr(args, name)
+        if value is None:
+            continue
+        ok = math.isfinite(value) and (value >= low if closed else value > low) and (high is None or value <= high)
+        if not ok:
+            raise ConfigError(f"--{name.replace('_', '-')} {value:g}: give {what}")
+
+
 def listen(host: str, port: int):
     """A TCP socket bound to ``host:port`` and listening, for uvicorn to serve on (``run_server``).
 
@@ -142,33 +173,33 @@ def _serve(args) -> int:
     if not 0 <= args.port <= 65535:
         raise ConfigError(f"--port must be in 0..65535, got {args.port}")
     check_protocol_options(args)
+    check_numbers(args)
     if args.questionnaires is not None:
         load_item_file(args.questionnaires)  # a bad file stops here, before the task set is built
-    task_set, task_seed = None, args.task_seed
+    task_set, task_seed = None, 0 if args.task_seed is None else args.task_seed
     if args.tasks is not None:
         from mindmeld_lfd.tasks.io import load_task_set
 
         task_set = load_task_set(args.tasks)
         task_seed = task_set.config.seed
+        if args.task_seed is not None and args.task_seed != task_seed:  # the folder's tasks would be served
+            raise ConfigError(
+                f"--task-seed {args.task_seed}: the task set in --tasks {args.tasks} was built with seed {task_seed}; "
+                "leave out --task-seed (the folder's tasks are served) or give the folder built with it"
+            )
     token = args.experimenter_token or new_token()
     options = None
-    study = args.study
+    study = args.protocol if args.study is None else args.study  # a name typed is kept, the default's too
     if args.protocol == "mindmeld-study":
         from mindmeld_lfd.web.protocols import StudyOptions
 
-        given = _given(args, _PROTOCOL_OPTIONS["mindmeld-study"])
-        options = StudyOptions(**given, meld_model=args.meld_model)
-        if options.iterations < 1 or options.meld_epochs < 1 or not options.practice_seconds > 0:
-            raise ConfigError("--iterations and --meld-epochs must be >= 1 and --practice-seconds > 0")
-        if options.time_limit is not None and not options.time_limit > 0:
-            raise ConfigError(f"--time-limit must be > 0 seconds, got {options.time_limit}")
-        study = "mindmeld-study" if args.study == "mindmeld-calibration" else args.study
+        # the study's and its drives' configs are built from these at start (web/protocols.load_inputs)
+        options = StudyOptions(**_given(args, _PROTOCOL_OPTIONS["mindmeld-study"]), meld_model=args.meld_model)
     elif args.protocol == "reciprocal-study":
         from mindmeld_lfd.web.protocols import StudyOptions
 
         # checked, with the files they name, when the app is made (web/protocols.load_inputs)
         options = StudyOptions(**_given(args, _PROTOCOL_OPTIONS["reciprocal-study"]), meld_model=args.meld_model)
-        study = "reciprocal-study" if args.study == "mindmeld-calibration" else args.study
     config = ServerConfig(
         db=args.db,
         experimenter_token=token,

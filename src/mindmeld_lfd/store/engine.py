@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import sqlite3
 from pathlib import Path
 
@@ -83,6 +84,8 @@ def _check_sqlite_file(url: URL, *, create: bool) -> None:
                 "(from Python: StudyStore.create)"
             )
         path.parent.mkdir(parents=True, exist_ok=True)
+        if not os.access(path.parent, os.W_OK):
+            raise StoreError(f"cannot create the study database {path}: its folder {path.parent} is not writable")
         return
     # Asked of SQLite, not by reading the file: closing any handle of the file drops every POSIX lock this process
     # holds on it, SQLite's included, and the next process to close the database would then delete the WAL of a
@@ -93,6 +96,12 @@ def _check_sqlite_file(url: URL, *, create: bool) -> None:
         probe.execute("PRAGMA schema_version").fetchone()
     except sqlite3.DatabaseError as error:
         if error.sqlite_errorcode != sqlite3.SQLITE_NOTADB:
+            if not os.access(path.parent, os.W_OK):  # WAL mode: -wal and -shm are made beside the database
+                raise StoreError(
+                    f"cannot open the study database {path}: its folder {path.parent} is not writable, and SQLite "
+                    f"needs to create {path.name}-wal and {path.name}-shm beside it; make the folder writable, or "
+                    "copy the database into one that is"
+                ) from None
             raise StoreError(f"cannot read the study database {path}: {error}") from None
         with open(path, "rb") as file:  # not a database, so no lock of SQLite's is held on it
             header = file.read(len(_SQLITE_HEADER))
@@ -145,6 +154,38 @@ def make_engine(url: URL, *, create: bool, busy_timeout_s: float = BUSY_TIMEOUT_
         event.listen(engine, "connect", functools.partial(_sqlite_connect, busy_timeout_s))
         event.listen(engine, "begin", _sqlite_begin)
     return engine
+
+
+def check_writable(engine: Engine) -> None:
+    """Refuse (:class:`StoreError`) a database this process cannot write, before anything is served from it.
+
+    SQLite opens a file it may not write (no write permission, ``chattr +i``, a read-only disk) read-only without
+    a word, and even ``BEGIN IMMEDIATE`` succeeds; only a write fails. So a write that changes nothing is tried
+    (the schema's ``user_version`` set to itself) and rolled back. PostgreSQL: a read-only transaction (a hot
+    standby, ``default_transaction_read_only``) is refused the same way.
+    """
+    shown = engine.url.render_as_string(hide_password=True)
+    where = engine.url.database if engine.dialect.name == "sqlite" else shown
+    try:
+        with engine.execution_options(**{WRITE_OPTION: True}).connect() as connection:
+            with connection.begin() as transaction:
+                if engine.dialect.name == "sqlite":
+                    version = int(connection.exec_driver_sql("PRAGMA user_version").scalar())
+                    connection.exec_driver_sql(f"PRAGMA user_version = {version}")
+                elif engine.dialect.name == "postgresql":
+                    if connection.execute(text("SELECT current_setting('transaction_read_only')")).scalar() == "on":
+                        raise StoreError(
+                            f"the study database {shown} is read-only for this connection (a standby, or "
+                            "default_transaction_read_only); give a database this user may write"
+                        )
+                transaction.rollback()
+    except OperationalError as error:
+        if getattr(error.orig, "sqlite_errorcode", None) == sqlite3.SQLITE_READONLY:
+            raise StoreError(
+                f"the study database {where} is read-only (no write permission for this user, an immutable file "
+                "(chattr +i), or a read-only disk); make it writable, or give a copy that is"
+            ) from None
+        raise StoreError(f"cannot write the study database {where}: {error.orig}") from None
 
 
 def migrate(engine: Engine, *, create: bool) -> str:

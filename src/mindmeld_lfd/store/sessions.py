@@ -7,7 +7,9 @@ and writers (``store.StudyStore``) use only these sessions and lookups.
 from __future__ import annotations
 
 import contextlib
+import threading
 from collections.abc import Iterator
+from dataclasses import dataclass, field
 
 from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session
@@ -15,6 +17,15 @@ from sqlalchemy.orm import Session
 from mindmeld_lfd.errors import StoreError
 from mindmeld_lfd.store.engine import WRITE_OPTION
 from mindmeld_lfd.store.schema import Participant, Study
+
+
+@dataclass(eq=False)
+class WriteUnit:
+    """A write transaction that the store's other writes and reads in the same thread join (:meth:`StoreSessions._unit`)."""
+
+    session: Session
+    added: list[str] = field(default_factory=list)
+    """The pseudonyms of the participants this transaction inserted."""
 
 
 class StoreSessions:
@@ -26,6 +37,7 @@ class StoreSessions:
         """The schema revision of the database (the code's head once opened)."""
         self._write_engine = engine.execution_options(**{WRITE_OPTION: True})
         self._pinned: Session | None = None
+        self._local = threading.local()  # .unit: the WriteUnit this thread is inside, if any
 
     @property
     def url(self) -> str:
@@ -48,12 +60,39 @@ class StoreSessions:
     # ------------------------------------------------------------ sessions
     @contextlib.contextmanager
     def _write(self) -> Iterator[Session]:
-        """One write transaction: committed when the block ends, rolled back (nothing written) if it raises."""
+        """One write transaction: committed when the block ends, rolled back (nothing written) if it raises.
+
+        Inside a :meth:`_unit` of this thread the block joins that transaction instead (a second write transaction
+        of the same thread would wait for the unit's own SQLite write lock)."""
+        unit = self._current_unit()
+        if unit is not None:
+            yield unit.session
+            return
         with Session(self._write_engine, expire_on_commit=False) as session, session.begin():
             yield session
 
+    def _current_unit(self) -> WriteUnit | None:
+        return getattr(self._local, "unit", None)
+
+    @contextlib.contextmanager
+    def _unit(self) -> Iterator[WriteUnit]:
+        """One write transaction that every write and read of this store in this thread joins until the block ends
+        (other threads keep their own transactions): what is read in it is what is written in it."""
+        if self._current_unit() is not None:
+            raise RuntimeError("a write unit is already open in this thread")
+        with Session(self._write_engine, expire_on_commit=False) as session, session.begin():
+            self._local.unit = unit = WriteUnit(session)
+            try:
+                yield unit
+            finally:
+                self._local.unit = None
+
     @contextlib.contextmanager
     def _read(self) -> Iterator[Session]:
+        unit = self._current_unit()
+        if unit is not None:
+            yield unit.session
+            return
         if self._pinned is not None:
             yield self._pinned
             return

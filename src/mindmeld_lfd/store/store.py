@@ -11,12 +11,12 @@ added) in the same transaction that starts it again.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
-from sqlalchemy import delete, select
+from sqlalchemy import delete, select, text
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -24,7 +24,7 @@ from mindmeld_lfd import __version__
 from mindmeld_lfd.errors import StoreError
 from mindmeld_lfd.provenance import software_versions, version_changes
 from mindmeld_lfd.store import frames
-from mindmeld_lfd.store.engine import database_url, make_engine, migrate
+from mindmeld_lfd.store.engine import check_writable, database_url, make_engine, migrate
 from mindmeld_lfd.store.records import (
     EmbeddingRecord,
     EventRecord,
@@ -46,9 +46,17 @@ from mindmeld_lfd.store.schema import (
 )
 from mindmeld_lfd.store.ticks import decode_ticks, encode_ticks
 
+ENROL_ATTEMPTS = 8
+"""How many times :meth:`StudyStore.enrol` takes new names when another writer took them first."""
+_PG_ENROL_LOCK = 0x6D6D6570  # "mmep": PostgreSQL advisory lock (with the study's id) held while naming participants
+
 
 def _now() -> datetime:
     return datetime.now(UTC)
+
+
+class _NameTaken(Exception):
+    """An enrolment attempt did not add exactly the names it took (another writer stored one meanwhile)."""
 
 
 class StudyStore(frames.StoreReads):
@@ -59,11 +67,14 @@ class StudyStore(frames.StoreReads):
     def open(cls, target: str | Path, *, create: bool = False) -> StudyStore:
         """Open the store at ``target`` (a path to a SQLite file, or a SQLAlchemy URL), upgrading an older schema.
 
-        Without ``create`` the database must already hold a study schema.
+        Without ``create`` the database must already hold a study schema. With ``create`` (a writer: the study
+        runner, ``serve``) a database this process cannot write is refused at once (``check_writable``).
         """
         url = database_url(target)
         engine = make_engine(url, create=create)
         try:
+            if create:
+                check_writable(engine)
             revision = migrate(engine, create=create)
         except BaseException:
             engine.dispose()
@@ -83,6 +94,9 @@ class StudyStore(frames.StoreReads):
         conflict is retried, and the retry finds the row the first one wrote. (SQLite writers never race:
         each write transaction holds the write lock from its start.)
         """
+        if self._current_unit() is not None:  # inside a unit the conflict is the unit's to retry (enrol)
+            with self._write() as session:
+                return write(session)
         try:
             with self._write() as session:
                 return write(session)
@@ -150,6 +164,8 @@ class StudyStore(frames.StoreReads):
                     )
                 )
                 added += 1
+                if (unit := self._current_unit()) is not None:
+                    unit.added.append(record.participant)
                 continue
             stored = frames.participant_record(row)
             for field in ("group", "condition_order", "true_style"):
@@ -160,6 +176,50 @@ class StudyStore(frames.StoreReads):
                     )
         session.flush()
         return added
+
+    def enrol(self, study: str, count: int, add: Callable[[list[str]], object], *, prefix: str = "p") -> list[str]:
+        """Name ``count`` new participants of ``study`` and add them, atomically; return their pseudonyms.
+
+        One write transaction reads the study's pseudonyms, takes the ``count`` lowest free ones (``p001``,
+        ``p002``, ...) and calls ``add(names)``, which must add exactly those participants through this store
+        (``add_participants``); its reads and writes in this thread join the transaction, so what it counts (say
+        the participants before, for counterbalancing) is what is written. So no name is ever given out twice,
+        by two threads, two processes or two servers on one database: SQLite's write lock is held from the
+        transaction's start, PostgreSQL's enrolments of one study wait for each other (an advisory lock), and a
+        name another writer took meanwhile (a unique-key conflict, or ``add`` finding it already stored) rolls
+        the attempt back and the names are taken again, at most :data:`ENROL_ATTEMPTS` times.
+        """
+        if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+            raise StoreError(f"enrol needs a count of participants >= 1, got {count!r}")
+        for _ in range(ENROL_ATTEMPTS):
+            try:
+                with self._unit() as unit:
+                    names = self._free_pseudonyms(unit.session, study, count, prefix)
+                    add(names)
+                    if sorted(unit.added) != sorted(names):
+                        raise _NameTaken(names, unit.added)
+                return names
+            except (IntegrityError, _NameTaken):
+                continue
+        raise StoreError(
+            f"could not name {count} new participant(s) of study {study!r} in {ENROL_ATTEMPTS} attempts: other "
+            "writers kept taking the same pseudonyms; try again"
+        )
+
+    def _free_pseudonyms(self, session: Session, study: str, count: int, prefix: str) -> list[str]:
+        study_row = self._study_row(session, study)
+        if self.engine.dialect.name == "postgresql":  # enrolments of one study, at every site, one at a time
+            session.execute(
+                text("SELECT pg_advisory_xact_lock(:key, :study)"), {"key": _PG_ENROL_LOCK, "study": study_row.id}
+            )
+        taken = set(session.scalars(select(Participant.pseudonym).where(Participant.study_id == study_row.id)))
+        names: list[str] = []
+        n = 0
+        while len(names) < count:  # at most count + len(taken) steps
+            n += 1
+            if (name := f"{prefix}{n:03d}") not in taken:
+                names.append(name)
+        return names
 
     def begin_participant(self, study: str, participant: str, *, reset: bool = False) -> None:
         """Mark a pending participant in progress (a ``begin`` event with the software versions of this process).

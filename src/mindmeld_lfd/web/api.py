@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
-import io
+import logging
+import shutil
 import tempfile
-import zipfile
 from pathlib import Path
 
 from fastapi import APIRouter, Depends, Header, HTTPException, Request
 from fastapi import Path as PathParam
-from fastapi.responses import Response
+from fastapi.responses import FileResponse
+from starlette.background import BackgroundTask
 
-from mindmeld_lfd.store import StudyStore, export_study
+from mindmeld_lfd.store.export_process import ExportFailed, export_zip_in_process
 from mindmeld_lfd.web.messages import (
     PSEUDONYM_PATTERN,
     CreateParticipants,
@@ -25,6 +26,7 @@ from mindmeld_lfd.web.messages import (
 from mindmeld_lfd.web.state import AppState
 from mindmeld_lfd.web.tokens import same_secret
 
+logger = logging.getLogger(__name__)
 health = APIRouter()
 experimenter = APIRouter(prefix="/api")
 
@@ -76,20 +78,15 @@ def get_study(state: AppState = Depends(require_experimenter)) -> StudyInfo:
 
 @experimenter.post("/participants", response_model=ParticipantLinks, status_code=201)
 def create_participants(body: CreateParticipants, state: AppState = Depends(require_experimenter)) -> ParticipantLinks:
-    """New pseudonymous participants (``p001``, ...) and the link of each, its token shown only here."""
-    with state.enrolment:
-        existing = set(state.store.participants(state.study)["participant"])
-        names, n = [], 1
-        while len(names) < body.count:
-            name = f"p{n:03d}"
-            if name not in existing:
-                names.append(name)
-            n += 1
-        state.protocol.add(names, body.group)
-        links = []
-        for name in names:
-            token = state.registry.issue(name)
-            links.append(ParticipantLink(participant=name, token=token, link=f"/?token={token}"))
+    """New pseudonymous participants (``p001``, ...) and the link of each, its token shown only here.
+
+    The names are taken and the participants added in one write transaction (``StudyStore.enrol``), so two
+    requests at once -- to this server or to another one on the same database -- never get the same name."""
+    names = state.store.enrol(state.study, body.count, lambda names: state.protocol.add(names, body.group))
+    links = []
+    for name in names:
+        token = state.registry.issue(name)
+        links.append(ParticipantLink(participant=name, token=token, link=f"/?token={token}"))
     return ParticipantLinks(participants=links)
 
 
@@ -97,10 +94,12 @@ def create_participants(body: CreateParticipants, state: AppState = Depends(requ
 def new_link(
     participant: str = PathParam(pattern=PSEUDONYM_PATTERN), state: AppState = Depends(require_experimenter)
 ) -> ParticipantLink:
-    """A new link for a participant (to resume on another device); the old link stops working."""
+    """A new link for a participant (to resume on another device); the old link stops working: a session open on
+    it is closed (4401, the trial in progress not saved)."""
     if participant not in set(state.store.participants(state.study)["participant"]):
         raise HTTPException(404, f"no participant {participant!r} in study {state.study!r}")
     token = state.registry.issue(participant)
+    state.hub.revoke(participant)
     return ParticipantLink(participant=participant, token=token, link=f"/?token={token}")
 
 
@@ -128,19 +127,34 @@ def get_progress(state: AppState = Depends(require_experimenter)) -> StudyProgre
     return StudyProgress(study=state.study, protocol=state.protocol.name, participants=rows)
 
 
+EXPORT_TIMEOUT_S = 1800.0
+"""The longest an export may take before its process is stopped (a 504)."""
+
+
 @experimenter.get("/export")
-def get_export(state: AppState = Depends(require_experimenter)) -> Response:
-    """The study exported (``export_study``: Parquet tables and study.json) as one zip file."""
-    # A store of its own: a snapshot pins its session for every reader of that store object.
-    with tempfile.TemporaryDirectory() as folder:
-        with StudyStore.open(state.config.db) as store:
-            export_study(store, state.study, folder)
-        buffer = io.BytesIO()
-        with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
-            for path in sorted(Path(folder).iterdir()):
-                archive.write(path, path.name)
-    return Response(
-        buffer.getvalue(),
+def get_export(state: AppState = Depends(require_experimenter)) -> FileResponse:
+    """The study exported (``export_study``: Parquet tables and study.json) as one zip file.
+
+    Built in a process of its own (``store.export_process``), so the participants' ticks in this one go on at
+    their pace; one export at a time (a second request meanwhile is a 429). The zip is a temporary file, deleted
+    once sent."""
+    if not state.export_lock.acquire(blocking=False):
+        raise HTTPException(429, "an export is being built; ask again when it is done", {"Retry-After": "10"})
+    folder = Path(tempfile.mkdtemp(prefix="mindmeld-lfd-export-"))
+    try:
+        path = export_zip_in_process(state.config.db, state.study, folder / "export.zip", timeout=EXPORT_TIMEOUT_S)
+    except ExportFailed as error:
+        shutil.rmtree(folder, ignore_errors=True)
+        logger.error("%s", error)
+        raise HTTPException(504 if "took over" in str(error) else 500, str(error).splitlines()[0]) from None
+    except BaseException:
+        shutil.rmtree(folder, ignore_errors=True)
+        raise
+    finally:
+        state.export_lock.release()
+    return FileResponse(
+        path,
         media_type="application/zip",
-        headers={"Content-Disposition": f'attachment; filename="{state.study}-export.zip"'},
+        filename=f"{state.study}-export.zip",
+        background=BackgroundTask(shutil.rmtree, folder, ignore_errors=True),
     )

@@ -39,6 +39,12 @@ class BotResult:
     """The robot's feedback heard after each round (Reciprocal; None = silence)."""
     ticks: int = 0
     closes: list[tuple[int, str]] = field(default_factory=list)
+    gave_up: str | None = None
+    """Why the bot stopped before the protocol was complete (None: it completed, or ran out of --timeout)."""
+
+    def progress(self) -> tuple[int, int, int]:
+        """What a connection can move on: ticks answered, trials saved, forms answered."""
+        return self.ticks, self.trials_saved, self.surveys
 
 
 def socket_url(url: str, token: str) -> str:
@@ -202,34 +208,43 @@ async def run_bot(
     reconnect_for: float = 60.0,
     deadline: float | None = None,
 ) -> BotResult:
-    """Take part as ``participant`` until the protocol is complete (reconnecting for up to ``reconnect_for`` s)."""
+    """Take part as ``participant`` until the protocol is complete; reconnect while the connections make progress
+    (ticks answered, trials saved, forms answered), and give up after ``reconnect_for`` s of connections without
+    any (the server down, or closing the session again and again, say with 1013), saying why in ``gave_up``."""
     import websockets
 
     result = BotResult(participant)
     client = BotClient(teacher, result, respondent)
     target = socket_url(url, token)
-    down_since: float | None = None
+    stalled_since: float | None = None  # when the connections stopped making progress
     while not result.complete:
         if deadline is not None and time.monotonic() > deadline:
             break
+        before = result.progress()
         try:
             async with websockets.connect(target, max_size=1 << 22, open_timeout=10) as ws:
                 client.connected()
-                down_since = None
                 async for text in ws:
                     for reply in client.on_message(json.loads(text)):
                         await ws.send(reply)
             code, reason = ws.close_code, ws.close_reason
         except (TimeoutError, OSError, websockets.ConnectionClosed, websockets.InvalidHandshake) as error:
-            code, reason = getattr(getattr(error, "rcvd", None), "code", None), type(error).__name__
+            said = getattr(error, "rcvd", None)  # the server's close frame, if one came: its code and reason
+            code, reason = (said.code, said.reason or type(error).__name__) if said else (None, type(error).__name__)
         if code is not None:
             result.closes.append((code, reason or ""))
         if result.complete:
             break
         if code == 4401:
             raise ConfigError(f"the server refused the token of participant {participant!r}: {reason}")
-        down_since = down_since or time.monotonic()
-        if time.monotonic() - down_since > reconnect_for:
+        now = time.monotonic()
+        if result.progress() != before:
+            stalled_since = None
+        elif stalled_since is None:
+            stalled_since = now
+        if stalled_since is not None and now - stalled_since > reconnect_for:
+            last = f"the last close: {code} {reason!r}" if code is not None else f"the last error: {reason}"
+            result.gave_up = f"no progress in {now - stalled_since:.0f} s of reconnecting (--reconnect-for); {last}"
             break
         await asyncio.sleep(0.2)
     return result

@@ -8,7 +8,9 @@ instruments of the item set it asks (``item_set``: the server's ``--questionnair
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 import shutil
 import threading
 from dataclasses import dataclass
@@ -21,6 +23,55 @@ from mindmeld_lfd.study.mindmeld_study import StudyConfig
 from mindmeld_lfd.tasks.calibration import CalibrationTaskSet
 
 PROTOCOLS = (calibration.PROTOCOL, person_study.PROTOCOL, reciprocal_person.PROTOCOL)
+OLD_PRACTICE_SECONDS = 60.0
+"""The free practice drive's length of a study stored before ``practice_seconds`` was part of its config."""
+
+
+class NotReady(ConfigError):
+    """The study cannot run this participant yet (MIND MELD is fitted on a calibration group not yet run): the
+    one refusal whose text the participant's page shows (1013, try again later)."""
+
+
+def check_drives(config: StudyConfig, practice_seconds: float) -> None:
+    """Build the learner configs the full study drives with (its rounds', the free practice drive's) before
+    anyone is served, so that their own checks run now; named by the options that set them."""
+    for option, seconds in (("--time-limit", config.time_limit), ("--practice-seconds", practice_seconds)):
+        if seconds is not None and not (isinstance(seconds, int | float) and math.isfinite(seconds) and seconds > 0):
+            raise ConfigError(f"{option} {seconds!r}: give a finite number of seconds > 0")
+    dataclasses.replace(config.learner_config(), time_limit=practice_seconds)
+
+
+def add_study_checked(store: StudyStore, record: StudyRecord, defaults: dict | None = None) -> None:
+    """``store.add_study(record)``, but a study of that name stored with other settings is refused in one line
+    naming each setting that differs, stored and given. ``defaults``: what a key missing from an older stored
+    config meant; a study stored before the key was kept, and started again with that value, keeps its config."""
+    if record.name not in store.studies():
+        store.add_study(record)
+        return
+    stored = store.study(record.name)
+    defaults = defaults or {}
+    old = {**defaults, **stored.config}
+    differs = [
+        f"{key} (stored {_short(old.get(key))}, given {_short(record.config.get(key))})"
+        for key in sorted(set(old) | set(record.config))
+        if old.get(key) != record.config.get(key)
+    ]
+    differs += [
+        f"{field} (stored {_short(getattr(stored, field))}, given {_short(getattr(record, field))})"
+        for field in ("kind", "seed")
+        if getattr(stored, field) != getattr(record, field)
+    ]
+    if differs:
+        raise ConfigError(
+            f"study {record.name!r} in {store.url} was started with other settings (differs in: "
+            f"{', '.join(differs)}); start it with the settings it has, or give another --study or --db"
+        )
+    store.add_study(dataclasses.replace(record, config=stored.config))
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 @dataclass(frozen=True)
@@ -64,7 +115,7 @@ class CalibrationProtocol:
 
     def __init__(self, store: StudyStore, study: str, task_set: CalibrationTaskSet, seed: int):
         self.store, self.study, self.task_set, self.seed = store, study, task_set, seed
-        calibration.ensure_study(store, task_set, study, seed)
+        add_study_checked(store, calibration.study_record(task_set, study, seed))
 
     def add(self, names: list[str], group: str | None) -> None:
         if group not in (None, "calibration"):
@@ -119,8 +170,12 @@ class StudyProtocol:
         self.options = options
         self.config = inputs.study_config
         self._given = inputs.model
-        store.add_study(
-            StudyRecord(study, "mindmeld", person_study.study_config_for_store(self.config, task_set), seed)
+        stored = {
+            **person_study.study_config_for_store(self.config, task_set),
+            "practice_seconds": options.practice_seconds,
+        }
+        add_study_checked(
+            store, StudyRecord(study, "mindmeld", stored, seed), {"practice_seconds": OLD_PRACTICE_SECONDS}
         )
         scene = get_scene(self.config.scene)
         self.ctx = person_study.PersonStudy(
@@ -187,7 +242,7 @@ class StudyProtocol:
             return MindMeld.load(directory)
         done = self._complete_calibration_group()
         if len(done) < 2:
-            raise ConfigError(
+            raise NotReady(
                 f"MIND MELD is fitted on the calibration group, which has {len(done)} complete participant(s); "
                 "run at least 2 calibration participants first, or start the server with --meld-model DIR"
             )
@@ -219,6 +274,8 @@ class ReciprocalProtocol:
         *,
         inputs: ProtocolInputs,
     ):
+        record = reciprocal_person.study_record(task_set, study, seed, options.rounds, options.dimensions)
+        add_study_checked(store, record)  # a restart with other settings: one line naming them
         self.study_ = reciprocal_person.ReciprocalStudy(
             store, study, task_set, inputs.model, inputs.coach, seed, options.rounds, options.dimensions, item_set
         )
@@ -270,6 +327,7 @@ def load_inputs(name: str, study: str, task_seed: int, seed: int, options: Study
     options = options or StudyOptions()
     if name == person_study.PROTOCOL:
         config = options.study_config(study, seed, task_seed)
+        check_drives(config, options.practice_seconds)
         model = None if options.meld_model is None else MindMeld.load(options.meld_model)
         return ProtocolInputs(study_config=config, model=model)
     from mindmeld_lfd.reciprocal.coach import Coach

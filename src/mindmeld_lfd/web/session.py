@@ -14,6 +14,7 @@ trial in progress unrecorded; the participant's next connection resumes there.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -21,7 +22,7 @@ from dataclasses import dataclass
 
 from pydantic import BaseModel
 
-from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.errors import ConfigError, RecordError, SchemaVersionError, StoreError
 from mindmeld_lfd.study import surveys
 from mindmeld_lfd.study.person_study import Declined, Person
 from mindmeld_lfd.teachers.interface import Episode, Observation, Teacher
@@ -42,6 +43,7 @@ from mindmeld_lfd.web.messages import (
     TrialMessage,
     WheelMessage,
 )
+from mindmeld_lfd.web.protocols import NotReady
 
 log = logging.getLogger("mindmeld_lfd.web")
 
@@ -63,9 +65,9 @@ class Pacing:
     def __post_init__(self) -> None:
         if not (self.time_scale > 0 and self.time_scale <= 10_000):
             raise ConfigError(f"--time-scale must be in (0, 10000], got {self.time_scale!r}")
-        if not self.countdown >= 0:
-            raise ConfigError(f"countdown must be >= 0 s, got {self.countdown!r}")
-        if not self.stall_timeout > 0:
+        if not (self.countdown >= 0 and math.isfinite(self.countdown)):
+            raise ConfigError(f"--countdown must be a finite number of seconds >= 0, got {self.countdown!r}")
+        if not (self.stall_timeout > 0 and math.isfinite(self.stall_timeout)):
             raise ConfigError(f"stall timeout must be > 0 s, got {self.stall_timeout!r}")
 
     @property
@@ -98,10 +100,11 @@ class Channel:
         self.closed: str | None = None
         self.late_ticks = 0
         self.ticks = 0
-        self.form: str | None = None
-        """The form shown now: an instrument, ``consent``, or None."""
+        self.form: tuple[type[BaseModel], str] | None = None
+        """The form shown now: the message type that answers it and its name (an instrument, ``consent``), or
+        None."""
         self._reply = None
-        self._last: tuple[str, BaseModel] | None = None
+        self._last: tuple[tuple[type[BaseModel], str], BaseModel] | None = None
         """The last form answered and its answers (a repeat of them is ignored: a double click)."""
 
     # -- called from the socket (event-loop thread)
@@ -121,14 +124,16 @@ class Channel:
     def on_form(self, message: AnswersMessage | ConsentMessage) -> str | None:
         """Take the answers to the form shown; return why they break the protocol, or None.
 
+        A form is answered by its own message type: the consent form by a consent message, a questionnaire by
+        an answers message naming it (an answers message "for consent" is a client out of step, not a consent).
         The same answers again to the form answered last (a double click, sent before the page took the form
         away) are ignored: they were taken once, and are stored once."""
-        shown = "consent" if isinstance(message, ConsentMessage) else message.instrument
+        key = form_key(message)
         with self._cond:
-            if self.form is None or shown != self.form:
-                if self._last == (shown, message):
+            if key != self.form:
+                if self._last == (key, message):
                     return None
-                return f"answers to {shown!r}, but the form shown is {self.form!r}"
+                return f"{_sent(key)}, but the form shown is {_shown(self.form)}"
             self._reply = message
             self._cond.notify_all()
         return None
@@ -154,18 +159,20 @@ class Channel:
         with self._cond:
             self._started = False
 
-    def ask(self, form: str, message: BaseModel):
-        """Show a form and wait for its answers (no time limit: a person may take minutes)."""
+    def ask(self, reply_type: type[AnswersMessage] | type[ConsentMessage], form: str, message: BaseModel):
+        """Show a form and wait for its answers, a ``reply_type`` message (no time limit: a person may take
+        minutes)."""
+        key = (reply_type, form)
         with self._cond:
             self._check()
-            self.form, self._reply = form, None
+            self.form, self._reply = key, None
         self.send(message)
         with self._cond:
             while self._reply is None:
                 self._check()
                 self._cond.wait(1.0)
             reply, self.form, self._reply = self._reply, None, None
-            self._last = (form, reply)
+            self._last = (key, reply)
         return reply
 
     def wait_start(self) -> None:
@@ -204,6 +211,25 @@ class Channel:
                     self.send(Close(1008, self.closed))
                     self._check()
                 self._cond.wait(max(1e-4, (deadline if answered else stall) - now))
+
+
+def form_key(message: AnswersMessage | ConsentMessage) -> tuple[type[BaseModel], str]:
+    """The form a client message answers: (its message type, the form's name)."""
+    if isinstance(message, ConsentMessage):
+        return ConsentMessage, "consent"
+    return AnswersMessage, message.instrument
+
+
+def _sent(key: tuple[type[BaseModel], str]) -> str:
+    """What a client's form message is, as a close reason says it."""
+    return "a consent answer" if key[0] is ConsentMessage else f"answers to {key[1]!r}"
+
+
+def _shown(key: tuple[type[BaseModel], str] | None) -> str:
+    """The form shown, as a close reason names it."""
+    if key is None:
+        return "none"
+    return "the consent form" if key[0] is ConsentMessage else repr(key[1])
 
 
 class WebTeacher(Teacher):
@@ -274,11 +300,11 @@ class WebRespondent(surveys.Respondent):
         self.channel = channel
 
     def consent(self, text: str) -> bool:
-        return self.channel.ask("consent", ConsentFormMessage(text=text)).agree
+        return self.channel.ask(ConsentMessage, "consent", ConsentFormMessage(text=text)).agree
 
     def answer(self, questionnaire: surveys.Questionnaire, problem: str | None = None):
         message = SurveyMessage(questionnaire=questionnaire.to_dict(), problem=problem)
-        return self.channel.ask(questionnaire.instrument, message).answers
+        return self.channel.ask(AnswersMessage, questionnaire.instrument, message).answers
 
     def saved(self, questionnaire: surveys.Questionnaire) -> None:
         self.channel.send(SurveySavedMessage(instrument=questionnaire.instrument))
@@ -329,12 +355,62 @@ class ParticipantSession:
         except Declined:
             self.channel.send(NoticeMessage(step="declined", text="Thank you. You did not consent; nothing more."))
             self.channel.send(Close(1000, "the participant did not consent"))
-        except ConfigError as error:  # the study cannot go on yet (say MIND MELD has no calibration group)
-            log.warning("session of %s stopped: %s", self.participant, error)
-            self.channel.send(NoticeMessage(step="waiting", text=str(error)))
-            self.channel.send(Close(1013, str(error)[:120]))
-        except Exception as error:  # a bug of ours or a store failure: the participant is told, the log has it
-            log.exception("session of %s failed", self.participant)
-            self.channel.send(Close(1011, f"server error: {type(error).__name__}"[:120]))
+        except Exception as error:  # each kind is told apart in _stopped
+            self._stopped(error)
         finally:
             self.channel.close("the protocol ended")
+
+    def _stopped(self, error: Exception) -> None:
+        """Close the session the protocol stopped with ``error``: a reason the participant may read (no field of
+        ours, no traceback), a log line for the experimenter; a traceback only for an error of ours."""
+        who = f"session of {self.participant} stopped"
+        if _database_busy(error):
+            log.warning("%s: the study database %s is locked by another process (a write waited for it in vain); "
+                        "the participant's page retries", who, self.state.config.db)  # fmt: skip
+            self._close(1013, BUSY)
+        elif isinstance(error, NotReady):  # the study cannot go on yet (MIND MELD has no calibration group)
+            log.warning("%s: %s", who, error)
+            self.channel.send(NoticeMessage(step="waiting", text=str(error)))
+            self._close(1013, str(error))
+        elif isinstance(error, StoreError) and not isinstance(error, RecordError | SchemaVersionError):
+            # the participant's record is not as this session left it: another process (a second server on the
+            # same database) runs or ran them; nothing of this session is marked complete
+            log.warning("%s: the store refused it (another server on %s?): %s", who, self.state.config.db, error)
+            self._close(1013, ELSEWHERE)
+        elif isinstance(error, ConfigError):  # a setting the server's start checks let through
+            log.warning("%s: %s", who, error)
+            self._close(1013, STOPPED)
+        else:  # a bug of ours or a store failure: the participant is told, the log has it
+            log.error("session of %s failed", self.participant, exc_info=error)
+            self._close(1011, f"server error: {type(error).__name__}")
+
+    def _close(self, code: int, reason: str) -> None:
+        self.channel.send(Close(code, reason[:120]))
+
+
+BUSY = "the study's database is busy; try again in a moment"
+ELSEWHERE = "this participant's session is running elsewhere (another server?); try again later"
+STOPPED = "the study cannot go on now; the experimenter's server log says why"
+
+
+def _database_busy(error: BaseException | None) -> bool:
+    """Whether ``error`` (or an error it was raised from) is SQLite's "database is locked" (another process held
+    the write lock longer than the store's busy timeout) or PostgreSQL's lock timeout. Other database errors (a
+    missing table, a full disk) are not."""
+    import sqlite3
+
+    from sqlalchemy.exc import OperationalError
+
+    for _ in range(10):  # a chain of causes, bounded
+        if error is None:
+            return False
+        if isinstance(error, OperationalError):
+            error = error.orig
+        if isinstance(error, sqlite3.Error):
+            name = getattr(error, "sqlite_errorname", "")
+            if name.startswith(("SQLITE_BUSY", "SQLITE_LOCKED")) or (not name and "database is locked" in str(error)):
+                return True
+        elif (getattr(error, "sqlstate", None) or getattr(error, "pgcode", None)) == "55P03":  # lock_not_available
+            return True
+        error = error.__cause__ or error.__context__
+    return False

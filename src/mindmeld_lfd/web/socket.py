@@ -3,7 +3,8 @@
 Close codes (with a reason): 1000 protocol complete; 1003 a binary message; 1007 a message that is no
 valid :data:`~mindmeld_lfd.web.messages.ClientMessage`; 1008 a protocol violation (too many messages,
 a wheel for a tick not shown, answers to a form not shown, no answer in lock-step); 1009 a message over the size limit; 1011 a
-server error; 1013 not yet (no MIND MELD model, or an earlier connection of the participant still finishing:
+server error; 1013 not yet (no MIND MELD model, an earlier connection of the participant still finishing, the
+database locked by another program, or the participant running elsewhere -- another server on the database:
 try again); 4401 an unknown or revoked participant token; 4409 replaced by a newer connection.
 """
 
@@ -29,7 +30,7 @@ from mindmeld_lfd.web.messages import (
     client_message,
 )
 from mindmeld_lfd.web.session import Close, ParticipantSession
-from mindmeld_lfd.web.state import REPLACED, AppState, Turn
+from mindmeld_lfd.web.state import REPLACED, REVOKED, AppState, Turn
 
 router = APIRouter()
 
@@ -164,6 +165,10 @@ async def _participant_socket(websocket: WebSocket) -> None:
     turn = await state.hub.acquire(participant, on_wait=waiting)
     if isinstance(turn, Close):
         await websocket.close(turn.code, turn.reason[:120])
+        return
+    if state.registry.participant(token) != participant:  # the link was replaced while this one waited its turn
+        state.hub.release(turn)
+        await websocket.close(REVOKED.code, REVOKED.reason[:120])
         return
     try:
         await _run_session(websocket, state, turn)

@@ -66,6 +66,7 @@ class ServerConfig:
 
 
 REPLACED = Close(4409, "replaced by a newer connection of this participant")
+REVOKED = Close(4401, "this link was replaced by a new one; ask the experimenter for the new link")
 
 
 @dataclass(eq=False)
@@ -110,16 +111,18 @@ class Hub:
         self.sessions: dict[str, ParticipantSession] = {}
         self._latest: dict[str, int] = {}
         self._holders: dict[str, Turn] = {}
+        self._revoked: dict[str, int] = {}
+        """participant -> the first turn number after their link was last replaced (older turns came on it)."""
         self._numbers = itertools.count(1)
 
-    def _stop(self, turn: Turn) -> None:
+    def _stop(self, turn: Turn, close: Close = REPLACED) -> None:
         """Ask the session of an older turn to stop (under the lock); one whose thread has ended has closed its
         socket already (every way out of ``ParticipantSession._run`` does)."""
         if turn.session is None or turn.stopped or not turn.busy():
             return
         turn.stopped = True
-        turn.session.channel.send(REPLACED)
-        turn.session.channel.close("replaced by a newer connection")
+        turn.session.channel.send(close)
+        turn.session.channel.close("replaced by a newer connection" if close is REPLACED else "link revoked")
         if self.sessions.get(turn.participant) is turn.session:
             del self.sessions[turn.participant]
 
@@ -138,7 +141,7 @@ class Hub:
         while True:
             with self._lock:
                 if self._latest[participant] != number:
-                    return REPLACED
+                    return REVOKED if number < self._revoked.get(participant, 0) else REPLACED
                 holder = self._holders.get(participant)
                 if holder is None or not holder.busy():
                     turn = Turn(participant, number)
@@ -151,6 +154,21 @@ class Hub:
                 tell = math.inf
                 await on_wait()
             await asyncio.sleep(self.POLL)
+
+    def revoke(self, participant: str) -> bool:
+        """``participant``'s link was replaced (a new one issued): every connection of theirs open now came with an
+        older token, so the running session is stopped (its socket closed with 4401, the trial in progress not
+        saved) and a connection waiting for its turn is refused with 4401. Returns whether a session was stopped.
+        Call it after the registry knows the new token, so that a connection it lets in meanwhile has that one."""
+        with self._lock:
+            number = next(self._numbers)
+            self._latest[participant] = number  # every turn before this one is over
+            self._revoked[participant] = number
+            holder = self._holders.get(participant)
+            stopped = holder is not None and holder.session is not None and not holder.stopped and holder.busy()
+            if holder is not None:
+                self._stop(holder, REVOKED)
+            return stopped
 
     def start(self, turn: Turn, session: ParticipantSession) -> bool:
         """Start ``session`` on ``turn``; False (nothing started) if a newer connection has taken the turn."""
@@ -188,8 +206,8 @@ class AppState:
     item_set: dict | None = None
     """The questionnaires' instruments (``--questionnaires``); None: the package's."""
     hub: Hub = field(default_factory=Hub)
-    enrolment: threading.Lock = field(default_factory=threading.Lock)
-    """Held while participants are named and added (two requests at once must not pick the same names)."""
+    export_lock: threading.Lock = field(default_factory=threading.Lock)
+    """Held while an export is built (one at a time: each takes a process and seconds of CPU)."""
 
     @property
     def study(self) -> str:
