@@ -20,6 +20,7 @@ FIELDS = {
     "epsilon_delay",
     "delay_quartile",
     "delay_direction",
+    "note",
 }
 
 
@@ -101,4 +102,4 @@ def test_simulate_reciprocal_study_bad_teacher_factory_is_a_usage_error(files, t
     factory = tmp_path / "factory.py"
     factory.write_text("x = 1\n")
     assert main([*argv, "--tasks", str(tmp_path), "--teacher-factory", f"{factory}:x"]) == 2
-    assert "no callable 'x'" in capsys.readouterr().err
+    assert "has no function 'x'" in capsys.readouterr().err

@@ -60,16 +60,25 @@ def test_train_semantic_writes_the_coach_and_coach_reads_it(tmp_path, capsys):
 
     data = tmp_path / "calibration.csv"
     styled_frame(tasks=4, steps=30).to_csv(data, index=False)
+    from mindmeld_lfd.meld.model_files import model_identity
+
     model = tmp_path / "model"
-    assert main(["train", str(data), "--out", str(model), "--epochs", "3", "--semantic", "--quiet"]) == 0
-    assert (model / "coach.json").exists()
+    (model).mkdir()
+    (model / "coach.json").write_text('{"kind": "a coach of an earlier model"}\n')
+    capsys.readouterr()
+    assert main(["train", str(data), "--out", str(model), "--epochs", "3", "--semantic"]) == 0
+    notice = [line for line in capsys.readouterr().err.splitlines() if line.startswith("fitting the coach")]
+    assert notice == ["fitting the coach (w*, the boundaries, the quartiles) on 8 participants..."]
+    coach = json.loads((model / "coach.json").read_text())  # replaced: this model's coach
+    assert coach["model"] == model_identity(model) and len(coach["perfect_embedding"]) == 2
     assert json.loads((model / "config.json").read_text())["config"]["semantic_weight"] == 10.0
     capsys.readouterr()
     assert main(["coach", str(model), str(data), "--json", "--participants", "p_over"]) == 0
     (row,) = json.loads(capsys.readouterr().out)
     assert row["participant"] == "p_over" and row["quartile"] in (1, 2, 3, 4)
-    assert (
-        main(["train", str(data), "--out", str(tmp_path / "paper"), "--epochs", "2", "--preset", "paper", "--quiet"])
-        == 0
-    )
-    assert json.loads((tmp_path / "paper" / "config.json").read_text())["config"]["style_coupling"] == "mlp"
+    # the paper preset (no semantic loss) trained into the same folder: the coach of the semantic model goes
+    assert main(["train", str(data), "--out", str(model), "--epochs", "2", "--preset", "paper", "--quiet"]) == 0
+    assert "removed" in capsys.readouterr().err and not (model / "coach.json").exists()
+    assert json.loads((model / "config.json").read_text())["config"]["style_coupling"] == "mlp"
+    assert main(["coach", str(model), str(data)]) == 2
+    assert "no coach.json" in capsys.readouterr().err

@@ -27,8 +27,8 @@ import numpy as np
 import pandas as pd
 import pingouin as pg
 
-from mindmeld_lfd.analysis.repeated import MIN_SUBJECTS, repeated_measures
-from mindmeld_lfd.analysis.results import result_frame, result_row
+from mindmeld_lfd.analysis.repeated import repeated_measures
+from mindmeld_lfd.analysis.results import MIN_SUBJECTS, result_frame, result_row
 from mindmeld_lfd.errors import AnalysisError
 
 CONDITIONS = ("cooperative", "adversarial", "none")

@@ -3,8 +3,11 @@
 :func:`write_reciprocal_report` writes ``report.md``, ``report.html``, ``summary.json``
 (``{"reciprocal_study": {"delta_epsilon": {condition: mean}, "anova_p", "boundary_spearman", "tests": [...],
 ...}}``) and ``figures/*.png``; ``mindmeld-lfd report DIR`` calls it for a study of kind ``reciprocal``.
-The dimensions reported are those the robot talked about (the study config's ``dimensions``); over/under
-(the paper's) is always among them.
+The dimensions reported are those the robot talked about (the study config's ``dimensions``) and over/under
+(the paper's) always: in a study coached on delay alone it is the dimension nobody spoke about, reported beside
+delay as a control and said to be so. The summary's headline ``delta_epsilon``, ``anova_p`` and
+``boundary_spearman`` are those of ``dimension``, the dimension the robot spoke about (over/under when it spoke
+about both); every dimension's are in the ``*_by_dimension`` fields.
 """
 
 from __future__ import annotations
@@ -70,8 +73,26 @@ def change_figure(changes: pd.DataFrame, path, ylabel: str, title: str) -> Path:
     return save_figure(figure, path)
 
 
+def spoken_dimensions(config: dict) -> tuple[str, ...]:
+    """The dimensions the robot spoke about (the study config's ``dimensions``), over/under first."""
+    return {"both": ("over_under", "delay"), "delay": ("delay",)}.get(config.get("dimensions"), ("over_under",))
+
+
 def _dimensions(config: dict) -> tuple[str, ...]:
-    return ("over_under", "delay") if config.get("dimensions") in ("both", "delay") else ("over_under",)
+    """The dimensions reported: those spoken about, and over/under (the paper's) in every study."""
+    return ("over_under", "delay") if "delay" in spoken_dimensions(config) else ("over_under",)
+
+
+def _spoken_text(spoken: tuple[str, ...], reported: tuple[str, ...]) -> str:
+    """What the report says the robot spoke about, and what it reports that it did not."""
+    text = f"the robot spoke about {' and '.join(spoken)}"
+    unspoken = [d for d in reported if d not in spoken]
+    if unspoken:
+        text += (
+            f" only ({' and '.join(unspoken)}, which it did not speak about, is tested beside it as a control: a "
+            "dimension nobody coached should not change)"
+        )
+    return text
 
 
 def _subjective_section(run, tables, item_set) -> dict | None:
@@ -122,7 +143,8 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     run = _Run(out, command)
-    dims = _dimensions(tables.config)
+    dims, spoken = _dimensions(tables.config), spoken_dimensions(tables.config)
+    headline = spoken[0]  # over/under when the robot spoke about both, as the paper's Table II
     software = software_record(tables.events)
     s = run.section("Reciprocal study")
     rounds = run.attempt(
@@ -136,7 +158,7 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
         s.text(
             f"Study {tables.name!r} (seed {tables.seed}): {rounds['participant'].nunique()} participants "
             f"({', '.join(f'{int(counts.get(c, 0))} {NAMES[c]}' for c in stats.CONDITIONS)}), "
-            f"{rounds['round'].max()} rounds, the robot spoke about {' and '.join(dims)}. Boundary Spearman "
+            f"{rounds['round'].max()} rounds, {_spoken_text(spoken, dims)}. Boundary Spearman "
             f"(|eps| vs |DTW|, {coach.get('calibration_participants', '?')} calibration participants): "
             + ", ".join(f"{d} {number(v, 3) or 'undefined (a constant style)'}" for d, v in spearman.items())
             + "."
@@ -223,9 +245,11 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
             "seed": tables.seed,
             **software,
             "dimensions": list(dims),
-            "delta_epsilon": by_dim.get("over_under", {}),
-            "anova_p": anova.get("over_under"),
-            "boundary_spearman": spearman.get("over_under"),
+            "spoken_about": list(spoken),
+            "dimension": headline,
+            "delta_epsilon": by_dim.get(headline, {}),
+            "anova_p": anova.get(headline),
+            "boundary_spearman": spearman.get(headline),
             "delta_epsilon_by_dimension": by_dim,
             "delta_epsilon_standardized_by_dimension": standardized,
             "anova_p_by_dimension": anova,

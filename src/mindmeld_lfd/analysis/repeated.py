@@ -18,12 +18,10 @@ import numpy as np
 import pandas as pd
 import pingouin as pg
 
-from mindmeld_lfd.analysis.results import holm, result_frame, result_row
+from mindmeld_lfd.analysis.results import MIN_SUBJECTS, holm, result_frame, result_row
 from mindmeld_lfd.errors import AnalysisError
 
 ALPHA = 0.05
-MIN_SUBJECTS = 4
-"""Fewest participants with every level: pingouin's Shapiro-Wilk check needs more than three values."""
 
 
 class TooFewParticipants(AnalysisError):

@@ -13,7 +13,6 @@ import math
 
 import numpy as np
 import pandas as pd
-from statsmodels.stats.multitest import multipletests
 
 from mindmeld_lfd.errors import AnalysisError
 
@@ -99,6 +98,12 @@ def not_run_reason(note) -> str | None:
     return f"{reason.strip()} ({before})" if before else reason.strip()
 
 
+MIN_SUBJECTS = 4
+"""Fewest participants with every level of a repeated-measures test (:mod:`~mindmeld_lfd.analysis.repeated`):
+pingouin's Shapiro-Wilk check needs more than three values. Here, with no statistics library imported, so that
+a command can check a study's size against it at once."""
+
+
 def result_frame(rows: list[dict]) -> pd.DataFrame:
     """The rows as a frame with :data:`RESULT_COLUMNS` in order (an empty frame keeps the columns)."""
     return pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
@@ -106,6 +111,8 @@ def result_frame(rows: list[dict]) -> pd.DataFrame:
 
 def holm(rows: list[dict]) -> list[dict]:
     """``rows`` with ``p_adjusted`` set by Holm's step-down correction over their ``p`` (NaN kept)."""
+    from statsmodels.stats.multitest import multipletests  # 2 s of imports: not for whoever only reads a constant
+
     p = np.array([row["p"] for row in rows], dtype=float)
     finite = np.isfinite(p)
     adjusted = np.full(p.shape, np.nan)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 from mindmeld_lfd.cli.parser import folder_argument, seed_argument
 
 
@@ -181,10 +183,20 @@ def _meld_train(args) -> int:
     if args.semantic:  # fitted before anything is written: a coach that cannot be fitted leaves no model behind
         from mindmeld_lfd.reciprocal.coach import Coach
 
+        if not args.quiet:
+            print(
+                f"fitting the coach (w*, the boundaries, the quartiles) on {len(dataset.participants)} participants...",
+                file=sys.stderr,
+                flush=True,
+            )
         coach = Coach(seed=args.seed).fit(model, dataset)
+        for note in coach.notes():
+            print(f"mindmeld-lfd: note: {note}", file=sys.stderr)
     model.save(args.out)
     if coach is not None:
-        coach.save(args.out)
+        coach.save(args.out)  # replaces the coach of a model trained into this folder before
+    else:
+        _remove_stale_coach(args.out)
     h = model.history_
     if h.validation == HELD_OUT_TASKS:
         scored = f"held-out L2 {min(h.validation_correction):.4g}"
@@ -205,6 +217,22 @@ def _meld_train(args) -> int:
         f"{' (with coach.json)' if args.semantic else ''}"
     )
     return 0
+
+
+def _remove_stale_coach(folder) -> None:
+    """A ``coach.json`` left in ``folder`` by an earlier ``train --semantic`` belongs to the model just replaced."""
+    from pathlib import Path
+
+    from mindmeld_lfd.reciprocal.coach import COACH_FILE
+
+    stale = Path(folder) / COACH_FILE
+    if stale.is_file():
+        stale.unlink()
+        print(
+            f"mindmeld-lfd: note: removed {stale}: it was the coach of the model this one replaces (train with "
+            f"--semantic to write this model's, or give `coach` --calibration DATA)",
+            file=sys.stderr,
+        )
 
 
 def _meld_embed(args) -> int:

@@ -16,8 +16,8 @@ def add_commands(sub) -> None:
     coach.add_argument(
         "--calibration",
         default=None,
-        help="the model's calibration (training) dataset, to fit w*, the boundaries and the quartiles when the "
-        "model folder has no coach.json",
+        help="the model's calibration (training) dataset, to fit w*, the boundaries and the quartiles instead of "
+        "using the model folder's coach.json",
     )
     coach.add_argument(
         "--condition", choices=("cooperative", "adversarial"), default="cooperative", help="robot (default cooperative)"
@@ -36,27 +36,12 @@ def add_commands(sub) -> None:
 
 def _coach(args) -> int:
     import json
-    from pathlib import Path
 
     from mindmeld_lfd.errors import DatasetError
-    from mindmeld_lfd.meld.model_files import check_model_directory
 
-    check_model_directory(args.model)  # before torch is imported: a wrong path answers at once
-
-    from mindmeld_lfd.meld import MindMeld
-    from mindmeld_lfd.reciprocal.coach import COACH_FILE, Coach
+    model, coach = _model_and_coach(args)
     from mindmeld_lfd.tasks.dataset import read_dataset
 
-    model = MindMeld.load(args.model)
-    if args.calibration is not None:
-        coach = Coach(seed=args.seed).fit(model, read_dataset(args.calibration))
-    elif (Path(args.model) / COACH_FILE).exists():
-        coach = Coach.load(args.model)
-    else:
-        raise DatasetError(
-            f"{args.model}: no {COACH_FILE}; give --calibration DATA (the model's training data) or train the "
-            f"model with `mindmeld-lfd train DATA --out MODEL --semantic`"
-        )
     dataset = read_dataset(args.data)
     people = dataset.participants
     if args.participants:
@@ -65,33 +50,21 @@ def _coach(args) -> int:
         if unknown:
             raise DatasetError(f"{args.data}: no participant {unknown[0]!r}; it has {', '.join(people[:10])}")
         people = wanted
-    rows = []
-    for person in people:
-        embedding = model.embed(dataset.subset(participants=[person]))
-        advice = coach.advise(embedding.w, condition=args.condition, dimensions=args.dimensions)
-        epsilon = coach.epsilon(embedding.w)
-        both = coach.advisor(args.condition, "both").advise(epsilon).dimensions
-        over, delay = both["over_under"], both["delay"]
-        rows.append(
-            {
-                "participant": person,
-                "epsilon_over_under": over.epsilon,
-                "quartile": over.quartile,
-                "direction": over.direction,
-                "message": advice.message,
-                "epsilon_delay": delay.epsilon,
-                "delay_quartile": delay.quartile,
-                "delay_direction": delay.direction,
-            }
-        )
+    rows = coach.advise_participants(model, dataset, people, args.condition, args.dimensions)
     if args.json:
         print(json.dumps(rows, indent=1))
         return 0
     for row in rows:
-        print(
-            f"{row['participant']:<14} eps_o/u {row['epsilon_over_under']:+.3f} (Q{row['quartile']}, {row['direction']})"
-            f"  eps_delay {row['epsilon_delay']:+.3f} ({row['delay_direction']})  {row['message']}"
+        over = (
+            "no measure"
+            if row["quartile"] is None
+            else f"{row['epsilon_over_under']:+.3f} (Q{row['quartile']}, {row['direction']})"
         )
+        delay = (
+            "no timing" if row["delay_quartile"] is None else f"{row['epsilon_delay']:+.3f} ({row['delay_direction']})"
+        )
+        note = f"  [{row['note']}]" if row["note"] else ""
+        print(f"{row['participant']:<14} eps_o/u {over}  eps_delay {delay}  {row['message']}{note}")
     return 0
 
 
@@ -147,7 +120,11 @@ def _add_study_options(parser, out: str, seed: str) -> None:
     the seed, the processes and the learning teachers."""
     parser.add_argument("--out", required=True, type=folder_argument, help=out)
     parser.add_argument("--model", required=True, help="model folder with coach.json (`train --semantic`)")
-    parser.add_argument("--calibration", default=None, help="the model's training data, when it has no coach.json")
+    parser.add_argument(
+        "--calibration",
+        default=None,
+        help="the model's training data, to fit the coach instead of using the model's coach.json",
+    )
     parser.add_argument("--tasks", required=True, help="task-set folder (mindmeld-lfd tasks build)")
     parser.add_argument("--rounds", type=int, default=4, help="rounds of calibration tasks (default 4)")
     parser.add_argument("--dimensions", choices=("over_under", "delay", "both"), default="over_under")
@@ -224,6 +201,9 @@ def _check_model_and_tasks(args) -> list:
 
 
 def _model_and_coach(args):
+    """The model of ``--model`` and its coach: the folder's ``coach.json``, or fitted on ``--calibration`` (which
+    then replaces it, said on stderr, as are the people the fit left out of a dimension)."""
+    import sys
     from pathlib import Path
 
     from mindmeld_lfd.errors import DatasetError
@@ -235,38 +215,35 @@ def _model_and_coach(args):
     from mindmeld_lfd.reciprocal.coach import COACH_FILE, Coach
     from mindmeld_lfd.tasks.dataset import read_dataset
 
+    saved = Path(args.model) / COACH_FILE
+    if args.calibration is None and not saved.exists():
+        raise DatasetError(
+            f"{args.model}: no {COACH_FILE}; give --calibration DATA (the model's training data) or train the "
+            f"model with `mindmeld-lfd train DATA --out MODEL --semantic`"
+        )
     model = MindMeld.load(args.model)
-    if args.calibration is None and not (Path(args.model) / COACH_FILE).exists():
-        raise DatasetError(f"{args.model}: no {COACH_FILE}; give --calibration DATA or train with --semantic")
-    coach = (
-        Coach(seed=args.seed).fit(model, read_dataset(args.calibration)) if args.calibration else Coach.load(args.model)
-    )
+    if args.calibration is None:
+        return model, Coach.load(args.model)
+    if saved.exists():
+        print(f"mindmeld-lfd: note: {saved} is not used: the coach is fitted on {args.calibration}", file=sys.stderr)
+    coach = Coach(seed=args.seed).fit(model, read_dataset(args.calibration))
+    for note in coach.notes():
+        print(f"mindmeld-lfd: note: {note}", file=sys.stderr)
     return model, coach
-
-
-def _load_factory(spec: str):
-    import importlib.util
-    from pathlib import Path
-
-    from mindmeld_lfd.errors import ConfigError
-
-    path, _, name = spec.rpartition(":")
-    if not path or not name or not Path(path).is_file():
-        raise ConfigError(f"--teacher-factory {spec!r}: give FILE.py:NAME with an existing file")
-    module_spec = importlib.util.spec_from_file_location("teacher_factory", path)
-    module = importlib.util.module_from_spec(module_spec)
-    module_spec.loader.exec_module(module)
-    factory = getattr(module, name, None)
-    if not callable(factory):
-        raise ConfigError(f"--teacher-factory {spec!r}: {path} has no callable {name!r}")
-    return factory
 
 
 def _simulate_study(args) -> int:
     import time
     from pathlib import Path
 
-    from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig, check_design
+    from mindmeld_lfd.study.reciprocal_study import (
+        ReciprocalStudyConfig,
+        check_design,
+        check_folder_config,
+        check_teacher_factory,
+        study_options,
+    )
+    from mindmeld_lfd.study.teachers import load_teacher_factory
 
     started = time.perf_counter()
     # the options are checked first, before torch and the analysis layer are imported: a mistake answers at once
@@ -278,10 +255,17 @@ def _simulate_study(args) -> int:
         seed=args.seed,
         learners=_learners(args),
     )
-    factory = _load_factory(args.teacher_factory) if args.teacher_factory else None
+    if args.teacher_factory:
+        load_teacher_factory(args.teacher_factory)  # a file that is missing or does not import answers at once
     tasks = _check_model_and_tasks(args)
+    if args.teacher_factory:  # made once for the first participant, before the model is loaded or a file written
+        check_teacher_factory(args.teacher_factory, config, tasks)
+    # a folder holding another study is refused before the model is loaded (the coach's part is checked after)
+    stored = study_options(config, args.model, args.tasks, args.teacher_factory)
+    check_folder_config(args.out, stored, "reciprocal study", ignore=("coach",))
 
     from mindmeld_lfd.analysis.reciprocal import delta_epsilon, rounds_frame
+    from mindmeld_lfd.analysis.reciprocal_report import spoken_dimensions
     from mindmeld_lfd.store import StudyStore
     from mindmeld_lfd.study.reciprocal_runner import STORE_FILE, STUDY, run_reciprocal_study
 
@@ -294,18 +278,19 @@ def _simulate_study(args) -> int:
         config,
         model_dir=args.model,
         tasks_dir=args.tasks,
-        teacher_factory=factory,
-        teacher_factory_spec=args.teacher_factory,
+        teacher_factory=args.teacher_factory,  # FILE.py:NAME, loaded again in each process that runs people
         jobs=args.jobs,
     )
     with StudyStore.open(Path(args.out) / STORE_FILE) as store, store.snapshot():
         rounds = rounds_frame(store.participants(STUDY), store.events(STUDY), store.embeddings(STUDY))
-    deltas = delta_epsilon(rounds).groupby("condition")["delta_epsilon"].mean()
-    line = ", ".join(f"{c} {v:+.3f}" for c, v in deltas.items())
+    parts = []
+    for dimension in spoken_dimensions({"dimensions": args.dimensions}):  # what the robot spoke about
+        deltas = delta_epsilon(rounds, dimension).groupby("condition")["delta_epsilon"].mean()
+        parts.append(f"{dimension.replace('_', '/')}: " + ", ".join(f"{c} {v:+.3f}" for c, v in deltas.items()))
     people = status["participants"]
     print(
         f"{people['complete']} of {people['total']} participants complete in {args.out}/{STORE_FILE} "
-        f"({time.perf_counter() - started:.1f} s); delta epsilon over/under: {line}"
+        f"({time.perf_counter() - started:.1f} s); delta epsilon {'; '.join(parts)}"
     )
     return 0
 
@@ -314,16 +299,17 @@ def _simulate_power(args) -> int:
     import time
 
     from mindmeld_lfd.errors import ConfigError
-    from mindmeld_lfd.study.reciprocal_power import check_power_inputs, run_power
-    from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig, check_design
+    from mindmeld_lfd.study.reciprocal_power import check_power_inputs, check_replication_seeds, power_config, run_power
+    from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig, check_design, check_folder_config
 
     started = time.perf_counter()
     try:
-        sizes = sorted({int(v) for v in args.participants.split(",")})
+        sizes = [int(v) for v in args.participants.split(",")]
     except ValueError:
         raise ConfigError(f"--participants {args.participants!r}: give study sizes like 27 or 27,54") from None
     # every option is checked before the model is loaded and anything is written: a mistake costs nothing
-    check_power_inputs(args.replications, sizes, args.alpha)
+    sizes = sorted(check_power_inputs(args.replications, sizes, args.alpha))
+    check_replication_seeds(args.seed, args.replications)
     check_design(max(sizes), args.rounds, "--participants", "--rounds")
     config = ReciprocalStudyConfig(
         participants=max(sizes),
@@ -334,6 +320,7 @@ def _simulate_power(args) -> int:
         measure_style=args.dtw,
     )
     tasks = _check_model_and_tasks(args)
+    check_folder_config(args.out, power_config(config, args.model, args.tasks), "power simulation")
     model, coach = _model_and_coach(args)
     command = (
         f"mindmeld-lfd simulate reciprocal-power --model {args.model} --tasks {args.tasks} --out {args.out} "

@@ -1,10 +1,12 @@
 """The two files of a saved MIND MELD model folder, and the check that a folder holds them.
 
 Free of torch, so that the command line answers a wrong ``--model`` path before it imports the model's layers.
+:func:`model_identity` is what ties a file written for one model (the coach's ``coach.json``) to that model.
 """
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 
 from mindmeld_lfd.errors import ModelError
@@ -22,3 +24,19 @@ def check_model_directory(directory) -> Path:
             f"{WEIGHTS_FILE}; write one with `mindmeld-lfd train`)"
         )
     return directory
+
+
+def model_identity(directory) -> dict[str, str]:
+    """The identity of the model saved in ``directory``: file name -> SHA-256 (hex) of :data:`CONFIG_FILE` and
+    :data:`WEIGHTS_FILE`, byte for byte. A retrained model has other weights, so another identity; a copied
+    folder keeps its identity."""
+    directory = check_model_directory(directory)
+    return {name: _sha256(directory / name) for name in (CONFIG_FILE, WEIGHTS_FILE)}
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as stream:
+        for block in iter(lambda: stream.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()

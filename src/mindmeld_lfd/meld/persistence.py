@@ -16,7 +16,7 @@ import torch
 
 from mindmeld_lfd.errors import MindMeldError, ModelError
 from mindmeld_lfd.meld.config import MindMeldConfig
-from mindmeld_lfd.meld.model_files import CONFIG_FILE, WEIGHTS_FILE, check_model_directory
+from mindmeld_lfd.meld.model_files import CONFIG_FILE, WEIGHTS_FILE, check_model_directory, model_identity
 from mindmeld_lfd.meld.network import MeldNetwork
 from mindmeld_lfd.meld.selection import CouplingSelection
 from mindmeld_lfd.meld.training import TrainingHistory
@@ -51,6 +51,8 @@ def save_model(model, directory) -> Path:
     }
     (directory / CONFIG_FILE).write_text(json.dumps(meta, indent=2) + "\n")
     torch.save(model.network_.state_dict(), directory / WEIGHTS_FILE)
+    # what a coach fitted on this model records, so that it is never used beside another model
+    model.identity_ = model_identity(directory)
     return directory
 
 
@@ -112,6 +114,7 @@ def load_model(cls, directory):
     for q in network.parameters():
         q.requires_grad_(False)
     model.network_ = network
+    model.identity_ = model_identity(directory)
     return model
 
 

@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from mindmeld_lfd.errors import ConfigError, ModelError
+from mindmeld_lfd.teachers.population import check_seed
 
 DIMENSIONS = ("over_under", "delay")
 """The two semantic dimensions: over/under-correction and delay/anticipation."""
@@ -43,7 +44,7 @@ class StyleBoundary:
     def __init__(self, C: float = 1.0, class_weight: str | None = "balanced", seed: int = 0):
         if not C > 0:
             raise ConfigError(f"StyleBoundary.C must be > 0, got {C!r}")
-        self.C, self.class_weight, self.seed = C, class_weight, seed
+        self.C, self.class_weight, self.seed = C, class_weight, check_seed(seed, "StyleBoundary seed")
 
     def fit(self, embeddings, positive, perfect_embedding) -> StyleBoundary:
         from sklearn.svm import LinearSVC

@@ -19,6 +19,12 @@ the way the robot wants since the last round -- ``|epsilon|`` fell (Cooperative)
 Adversarial). Over/under is the paper's dimension; ``delay`` ("react earlier / later")
 is the extension; ``dimensions`` picks ``over_under``, ``delay`` or ``both`` (both
 messages, over/under first).
+
+Every ``epsilon`` and quartile edge must be a finite number: NaN or infinity is a
+:class:`~mindmeld_lfd.errors.ModelError`, never a quartile. A dimension along which a
+person's own labels carry no information (labels that never move show no timing) is
+given as ``epsilon = None``: the robot says so (:data:`NO_INFORMATION_MESSAGES`)
+instead of placing the person in a quartile.
 """
 
 from __future__ import annotations
@@ -39,6 +45,26 @@ DIRECTIONS = {"over_under": ("over", "under"), "delay": ("late", "early")}
 """Per dimension: (the name of a positive epsilon, of a negative one)."""
 _ACTION_OF = {"over": "less", "under": "more", "late": "earlier", "early": "later"}
 """What a message about a direction tells the person to do."""
+NO_INFORMATION_MESSAGES = {
+    "over_under": "I cannot tell yet whether you turn the wheel too much or too little: please correct the car "
+    "when it goes the wrong way.",
+    "delay": "I cannot tell yet whether you react early or late: please move the wheel when the car should turn.",
+}
+"""What the robot says along a dimension on which the person's labels carry no information (``epsilon`` None)."""
+
+
+def check_finite(value, what: str) -> float:
+    """``value`` as a float, or a :class:`ModelError` naming ``what`` when it is not a finite number."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ModelError(f"{what} must be a finite number, got {value!r}") from None
+    if not np.isfinite(number):
+        raise ModelError(
+            f"{what} must be a finite number, got {number!r}; a NaN or infinite epsilon comes from a broken "
+            f"embedding or coach file: embed the person again, or refit the coach"
+        )
+    return number
 
 
 @cache
@@ -56,7 +82,12 @@ would do with 3); the coach checks it before anything is trained (``train --sema
 def quartile_edges(calibration_epsilon) -> np.ndarray:
     """The three inner edges (25th, 50th, 75th percentile) of the calibration participants' ``|epsilon|``."""
     values = np.abs(np.asarray(calibration_epsilon, float).reshape(-1))
-    values = values[np.isfinite(values)]
+    if not np.isfinite(values).all():
+        raise ModelError(
+            f"the calibration participants' epsilons hold {int(np.sum(~np.isfinite(values)))} value(s) that are "
+            f"not finite (NaN or inf); quartile edges need finite epsilons: leave those participants out or refit "
+            f"the coach"
+        )
     if len(values) < MIN_CALIBRATION_PARTICIPANTS:
         raise ModelError(
             f"quartiles need the epsilon of at least {MIN_CALIBRATION_PARTICIPANTS} calibration participants, "
@@ -67,7 +98,13 @@ def quartile_edges(calibration_epsilon) -> np.ndarray:
 
 def quartile_of(epsilon: float, edges) -> int:
     """1..4: the quartile of ``|epsilon|`` (an edge value belongs to the lower quartile)."""
-    return int(np.searchsorted(np.asarray(edges, float), abs(float(epsilon)), side="left")) + 1
+    value = check_finite(epsilon, "epsilon")
+    edges = np.asarray(edges, float).reshape(-1)
+    if edges.shape != (3,) or not np.isfinite(edges).all() or np.any(np.diff(edges) < 0):
+        raise ModelError(
+            f"quartile edges must be three finite, ascending numbers (the 25/50/75 % points), got {edges.tolist()}"
+        )
+    return int(np.searchsorted(edges, abs(value), side="left")) + 1
 
 
 def spoken_quartile(quartile: int, condition: str) -> int:
@@ -80,7 +117,7 @@ def spoken_quartile(quartile: int, condition: str) -> int:
 def direction_of(epsilon: float, dimension: str) -> str:
     """``over``/``under`` or ``late``/``early``: the side of the boundary ``epsilon`` is on (0 counts as negative)."""
     positive, negative = DIRECTIONS[dimension]
-    return positive if epsilon > 0 else negative
+    return positive if check_finite(epsilon, f"epsilon along {dimension!r}") > 0 else negative
 
 
 def message_for(dimension: str, quartile: int, direction: str, messages: dict | None = None) -> str:
@@ -96,9 +133,11 @@ class DimensionAdvice:
 
     dimension: str
     epsilon: float
-    quartile: int
+    """NaN when the person's labels carry no information along this dimension (then quartile and direction are
+    None and the message says so)."""
+    quartile: int | None
     """The person's true quartile of ``|epsilon|`` (1 = closest 25 % of the calibration participants)."""
-    direction: str
+    direction: str | None
     """The side the person is on: over/under, late/early."""
     message: str | None
     """What is said about this dimension (None in the None condition)."""
@@ -150,13 +189,22 @@ class QuartileAdvisor:
         missing = [d for d in DIMENSION_CHOICES[self.dimensions] if d not in calibration_epsilons]
         if missing:
             raise ModelError(f"QuartileAdvisor.fit: no calibration epsilons for {missing}; give dimension -> values")
-        self.edges_ = {d: quartile_edges(calibration_epsilons[d]) for d in DIMENSION_CHOICES[self.dimensions]}
+        edges = {}
+        for d in DIMENSION_CHOICES[self.dimensions]:
+            try:
+                edges[d] = quartile_edges(calibration_epsilons[d])
+            except ModelError as exc:
+                raise ModelError(f"QuartileAdvisor.fit, dimension {d!r}: {exc}") from None
+        self.edges_ = edges
         return self
 
     def advise(self, epsilon: dict, previous: dict | None = None) -> Advice:
         """Feedback for a person whose signed distances are ``epsilon`` (dimension -> float) this round.
 
         ``previous``: the same for the last round (None in round one: no "That is better but...").
+        ``epsilon[dimension] = None``: the person's labels carry no information along that dimension (labels that
+        never move show no timing); the robot says so (:data:`NO_INFORMATION_MESSAGES`) and places them in no
+        quartile. A NaN or infinite epsilon is a :class:`ModelError`.
         """
         if not hasattr(self, "edges_"):
             raise ModelError("this QuartileAdvisor is not fitted yet; call fit(calibration_epsilons)")
@@ -165,7 +213,13 @@ class QuartileAdvisor:
         for dimension, edges in self.edges_.items():
             if dimension not in epsilon:
                 raise ModelError(f"QuartileAdvisor.advise: no epsilon for {dimension!r}")
-            value = float(epsilon[dimension])
+            if epsilon[dimension] is None:
+                text = None if self.condition == "none" else NO_INFORMATION_MESSAGES[dimension]
+                parts[dimension] = DimensionAdvice(dimension, float("nan"), None, None, text, False)
+                if text is not None:
+                    texts.append(text)
+                continue
+            value = check_finite(epsilon[dimension], f"epsilon along {dimension!r}")
             quartile = quartile_of(value, edges)
             direction = direction_of(value, dimension)
             if self.condition == "none":
@@ -177,8 +231,10 @@ class QuartileAdvisor:
                 positive, negative = DIRECTIONS[dimension]
                 said_direction = negative if direction == positive else positive
             better = False
-            if previous is not None and dimension in previous and spoken != 1:
-                before = abs(float(previous[dimension]))
+            before = None if previous is None else previous.get(dimension)
+            if before is not None:
+                before = abs(check_finite(before, f"last round's epsilon along {dimension!r}"))
+            if before is not None and spoken != 1:
                 better = abs(value) < before if self.condition == "cooperative" else abs(value) > before
             text = message_for(dimension, spoken, said_direction, messages)
             if better:

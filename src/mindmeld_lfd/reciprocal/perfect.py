@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from mindmeld_lfd.errors import ConfigError, ModelError
+from mindmeld_lfd.teachers.population import check_seed
 
 
 def predicted_correction(prediction, z: torch.Tensor, w: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
@@ -46,7 +47,9 @@ class PerfectDemonstrator:
                 f"PerfectDemonstrator needs starts >= 1, steps >= 1, learning_rate > 0 and max_windows >= 1, got "
                 f"{starts!r}, {steps!r}, {learning_rate!r}, {max_windows!r}"
             )
-        self.starts, self.steps, self.learning_rate, self.seed = starts, steps, learning_rate, seed
+        # torch would take a larger seed, but the project's seeds are 0..2**32-1 everywhere (check_seed)
+        self.starts, self.steps, self.learning_rate = starts, steps, learning_rate
+        self.seed = check_seed(seed, "PerfectDemonstrator seed")
         self.max_windows = max_windows
 
     def fit(self, model, dataset) -> PerfectDemonstrator:

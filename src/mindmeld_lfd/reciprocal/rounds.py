@@ -18,7 +18,7 @@ from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.reciprocal.coach import Coach
 from mindmeld_lfd.reciprocal.feedback import quartile_of
 from mindmeld_lfd.tasks.dataset import from_frame
-from mindmeld_lfd.teachers.population import record_teacher
+from mindmeld_lfd.teachers.population import check_seed, record_teacher
 
 ROUND_COLUMNS = (
     "participant",
@@ -68,6 +68,7 @@ def run_rounds(
     """
     if rounds < 1:
         raise ConfigError(f"rounds must be >= 1, got {rounds}")
+    seed = check_seed(seed, "run_rounds seed")
     advisor = coach.advisor(condition, dimensions)
     edges = coach.advisor("none", "both").edges_  # the person's quartiles along both dimensions, spoken of or not
     rows, labels, previous = [], [], None
@@ -79,8 +80,11 @@ def run_rounds(
         amortized = model.embed_amortized(dataset)
         epsilon = coach.epsilon(embedding.w)
         amortized_epsilon = coach.epsilon(amortized.w)
-        advice = advisor.advise(epsilon, previous) if index < rounds else None
         dtw = _dtw(dataset) if measure_style else (np.nan, np.nan)
+        # a dimension the round's own labels show nothing about (labels that never move: no timing) is not advised
+        measured = {"over_under": dtw[0], "delay": dtw[1]}
+        spoken = {d: None if measure_style and not np.isfinite(measured[d]) else e for d, e in epsilon.items()}
+        advice = advisor.advise(spoken, previous) if index < rounds else None
         rows.append(
             {
                 "participant": participant,
@@ -104,7 +108,7 @@ def run_rounds(
         labels.append(frame.assign(round=index))
         if advice is not None and hasattr(teacher, "hear"):
             teacher.hear(advice.instructions)
-        previous = epsilon
+        previous = spoken
     return RoundsResult(pd.DataFrame(rows, columns=list(ROUND_COLUMNS)), pd.concat(labels, ignore_index=True))
 
 

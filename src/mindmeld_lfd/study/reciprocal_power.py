@@ -35,18 +35,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mindmeld_lfd.analysis.reciprocal import (
-    MEASURE,
-    delta_epsilon,
-    delta_epsilon_anova,
-    dtw_friedman,
-    epsilon_first_vs_last,
-    first_and_last,
-)
-from mindmeld_lfd.analysis.repeated import MIN_SUBJECTS
+from mindmeld_lfd.analysis.results import MIN_SUBJECTS  # not analysis.reciprocal (pingouin): the checks answer at once
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.provenance import software_versions, versions_line
 from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig, simulate_reciprocal_study
+from mindmeld_lfd.teachers.population import SEED_LIMIT
 
 PAPER_FINDINGS = {
     "anova": ("significant", 0),
@@ -91,6 +84,12 @@ def check_power_inputs(replications, participants, alpha: float = 0.05) -> list[
     if isinstance(replications, bool) or not (isinstance(replications, int) and replications >= 1):
         raise ConfigError(f"--replications must be an integer >= 1, got {replications!r}")
     sizes = [int(n) for n in participants]
+    twice = sorted({n for n in sizes if sizes.count(n) > 1})
+    if twice:
+        raise ConfigError(
+            f"--participants: {', '.join(map(str, twice))} given more than once ({','.join(map(str, sizes))}); give "
+            "each study size once, e.g. 27,54"
+        )
     if not sizes or any(n < 3 * MIN_SUBJECTS for n in sizes):
         raise ConfigError(
             f"--participants: each study size must be >= {3 * MIN_SUBJECTS} ({MIN_SUBJECTS} per condition, what the "
@@ -99,10 +98,23 @@ def check_power_inputs(replications, participants, alpha: float = 0.05) -> list[
     return sizes
 
 
+def check_replication_seeds(seed: int, replications: int) -> None:
+    """Refuse a ``--seed`` whose last replication's seed (``seed + replications - 1``) is past ``2**32 - 1``: numpy
+    draws from 32-bit words, so it would be a replication already run under a smaller seed."""
+    last = int(seed) + int(replications) - 1
+    if last >= SEED_LIMIT:
+        raise ConfigError(
+            f"--seed {seed} with --replications {replications}: replication r uses seed + r, and the last one "
+            f"({last}) is past {SEED_LIMIT - 1} (2**32-1); give --seed <= {SEED_LIMIT - int(replications)}"
+        )
+
+
 def replication_tests(rounds: pd.DataFrame, dimensions: str) -> list[dict]:
     """The paper's objective tests on one simulated study's rounds frame: one row per dimension and test of
     :data:`PAPER_FINDINGS` with its ``p`` and ``effect`` (the Friedman tests only when the rounds carry the DTW
     measures)."""
+    from mindmeld_lfd.analysis.reciprocal import MEASURE, delta_epsilon, delta_epsilon_anova, epsilon_first_vs_last
+
     rows = []
     for dimension in ("over_under", "delay") if dimensions == "both" else (dimensions,):
         means = delta_epsilon(rounds, dimension).groupby("condition")["delta_epsilon"].mean()
@@ -131,6 +143,8 @@ def replication_tests(rounds: pd.DataFrame, dimensions: str) -> list[dict]:
 
 def _friedman_rows(rounds: pd.DataFrame, dimension: str) -> list[dict]:
     """Friedman's test of the DTW magnitude round 1 vs the last per condition, effect = its mean change."""
+    from mindmeld_lfd.analysis.reciprocal import MEASURE, dtw_friedman, first_and_last
+
     tests = dtw_friedman(rounds, dimension)
     pairs = first_and_last(rounds, MEASURE[dimension])
     change = (pairs["last"].abs() - pairs["first"].abs()).groupby(pairs["condition"]).mean()
@@ -178,6 +192,7 @@ def simulate_power(
     from tqdm.auto import tqdm
 
     sizes = check_power_inputs(replications, participants)
+    check_replication_seeds(config.seed, replications)
     frame = pd.DataFrame(columns=list(REPLICATION_COLUMNS)) if done is None else done.copy()
     finished = set(zip(frame["participants"].astype(int), frame["replication"].astype(int), strict=True))
     todo = [(n, r) for n in sizes for r in range(replications) if (n, r) not in finished]
@@ -233,6 +248,13 @@ def power_table(frame: pd.DataFrame, alpha: float = 0.05) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def power_config(config: ReciprocalStudyConfig, model_dir="", tasks_dir="") -> dict:
+    """The power folder's ``config.json``: the people and teacher model, the model and tasks folders as given
+    (not the study sizes or the replication count, which a rerun may extend)."""
+    stored = {k: v for k, v in config.to_dict().items() if k != "participants"}
+    return {"protocol": "reciprocal-power", **stored, "model": str(model_dir), "tasks": str(tasks_dir)}
+
+
 def run_power(
     directory,
     model,
@@ -253,14 +275,14 @@ def run_power(
     from mindmeld_lfd.reciprocal.figures import plot_power
     from mindmeld_lfd.study.study_folder import write_or_check_config
 
-    sizes = sorted(set(check_power_inputs(replications, participants, alpha)))  # before anything is written
+    sizes = sorted(check_power_inputs(replications, participants, alpha))  # before anything is written
     if not isinstance(config, ReciprocalStudyConfig):
         raise ConfigError(f"the power simulation needs a ReciprocalStudyConfig, got {type(config).__name__}")
+    check_replication_seeds(config.seed, replications)
     directory = Path(directory)
     if directory.exists() and not directory.is_dir():
         raise ConfigError(f"--out {directory} is a file; give a folder (it is created if missing)")
-    stored = {k: v for k, v in config.to_dict().items() if k != "participants"}
-    stored = {"protocol": "reciprocal-power", **stored, "model": str(model_dir), "tasks": str(tasks_dir)}
+    stored = power_config(config, model_dir, tasks_dir)
     directory.mkdir(parents=True, exist_ok=True)
     write_or_check_config(directory, stored, what="power simulation")
     path = directory / "replications.csv"
@@ -286,6 +308,11 @@ def run_power(
     return table
 
 
+def _effect_text(effect: float) -> str:
+    """A mean effect for the table: signed, or a dash for a test without one (the ANOVA's)."""
+    return "\u2014" if not math.isfinite(effect) else f"{effect:+.3f}"
+
+
 def power_markdown(table: pd.DataFrame, alpha: float, command: str = "") -> str:
     """:func:`power_table` as a Markdown page (the command that made it on top)."""
     lines = ["# Power of the Reciprocal study's design (simulated)", ""]
@@ -304,6 +331,6 @@ def power_markdown(table: pd.DataFrame, alpha: float, command: str = "") -> str:
     for r in table.itertuples(index=False):
         lines.append(
             f"| {r.participants} | {r.dimension} | {r.test} | {r.paper} | {r.replications} | {r.as_paper:.0%} | "
-            f"{r.low:.0%}-{r.high:.0%} | {r.median_p:.3g} | {r.mean_effect:+.3f} |"
+            f"{r.low:.0%}-{r.high:.0%} | {r.median_p:.3g} | {_effect_text(r.mean_effect)} |"
         )
     return "\n".join(lines) + "\n"

@@ -29,7 +29,7 @@ from dataclasses import replace
 from datetime import UTC, datetime
 from pathlib import Path
 
-from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.errors import ConfigError, MindMeldError
 from mindmeld_lfd.reciprocal.rounds import ROUND_COLUMNS
 from mindmeld_lfd.store import (
     EmbeddingRecord,
@@ -40,15 +40,17 @@ from mindmeld_lfd.store import (
 )
 from mindmeld_lfd.study.calibration import trial_record
 from mindmeld_lfd.study.reciprocal_study import (
+    STUDY,
     ReciprocalStudyConfig,
     assign_conditions,
+    check_teacher_factory,
     participant_name,
     run_participant,
+    study_options,
     true_style,
 )
 from mindmeld_lfd.study.study_folder import write_or_check_config
 
-STUDY = "reciprocal-study"
 STORE_FILE = "study.db"
 ROUND_EVENT = "reciprocal_round"
 STORE_CONDITIONS = {"cooperative": "cooperative", "adversarial": "adversarial", "none": "no_feedback"}
@@ -61,11 +63,7 @@ embeddings (the ``embeddings`` table); a number is None where it is not known.""
 def study_config(config: ReciprocalStudyConfig, coach, model_dir, tasks_dir, teacher_factory: str | None) -> dict:
     """The study's config as stored (``DIR/config.json`` and the store's study config)."""
     return {
-        "protocol": STUDY,
-        **config.to_dict(),
-        "model": str(model_dir),
-        "tasks": str(tasks_dir),
-        "teacher_factory": teacher_factory,
+        **study_options(config, model_dir, tasks_dir, teacher_factory),
         "coach": {
             "perfect_embedding": [float(v) for v in coach.perfect_embedding_],
             "predicted_correction": float(coach.predicted_correction_),
@@ -153,8 +151,18 @@ def run_reciprocal_study(
     teacher_factory=None,
     teacher_factory_spec: str | None = None,
     jobs: int = 1,
+    progress: bool = True,
 ) -> dict:
-    """Run (or resume) the study into ``directory``; return the store's status summary at the end."""
+    """Run (or resume) the study into ``directory``; return the store's status summary at the end. ``progress``: a
+    bar of the participants finished on stderr.
+
+    ``teacher_factory``: a callable or its ``FILE.py:NAME``
+    (:data:`~mindmeld_lfd.study.reciprocal_study.FACTORY_SIGNATURE`); given as ``FILE.py:NAME`` it is loaded in
+    each process that runs people (``jobs > 1``) and is what the config stores when ``teacher_factory_spec`` is
+    not given. It is
+    called once, for the first participant, before anything is written (:func:`check_teacher_factory`)."""
+    from tqdm.auto import tqdm
+
     from mindmeld_lfd.store import status_summary
 
     # Everything is checked before the first file is written: a refused input leaves no folder behind, so the
@@ -169,6 +177,8 @@ def run_reciprocal_study(
     directory = Path(directory)
     if directory.exists() and not directory.is_dir():
         raise ConfigError(f"--out {directory} is a file; give a folder (it is created if missing)")
+    if teacher_factory_spec is None and isinstance(teacher_factory, str):
+        teacher_factory_spec = teacher_factory
     stored = study_config(config, coach, model_dir, tasks_dir, teacher_factory_spec)
     where = _not_plain_json(stored)
     if where is not None:
@@ -181,6 +191,8 @@ def run_reciprocal_study(
         )
         for i, c in enumerate(conditions)
     ]
+    if not builtin:
+        check_teacher_factory(teacher_factory, config, tasks)
     record = StudyRecord(STUDY, "reciprocal", json.loads(json.dumps(stored)), int(config.seed))
     directory.mkdir(parents=True, exist_ok=True)
     write_or_check_config(directory, stored, what="reciprocal study")
@@ -191,15 +203,38 @@ def run_reciprocal_study(
         complete = set(store.completed_participants(STUDY))
         todo = [i for i in range(config.participants) if participant_name(i) not in complete]
         args = [(i, model, coach, tasks, config, conditions[i], teacher_factory) for i in todo]
-        if jobs > 1 and len(args) > 1:
-            from joblib import Parallel, delayed
+        bar = tqdm(  # on stderr, as the MIND MELD study's and the power simulation's
+            total=config.participants, initial=config.participants - len(todo), desc="participants", unit="p",
+            disable=not progress,
+        )  # fmt: skip
+        try:
+            if jobs > 1 and len(args) > 1:
+                from joblib import Parallel, delayed
 
-            parallel = Parallel(n_jobs=min(jobs, len(args)), return_as="generator_unordered")
-            for result in parallel(delayed(run_participant)(*a) for a in args):
-                record_participant(store, STUDY, result, str(result.rounds["condition"].iloc[0]), tasks)
-        else:
-            for a in args:
-                record_participant(store, STUDY, run_participant(*a), a[5], tasks)
+                parallel = Parallel(n_jobs=min(jobs, len(args)), return_as="generator_unordered")
+                for result in parallel(delayed(run_participant)(*a) for a in args):
+                    record_participant(store, STUDY, result, str(result.rounds["condition"].iloc[0]), tasks)
+                    bar.update()
+            else:
+                for a in args:
+                    record_participant(store, STUDY, run_participant(*a), a[5], tasks)
+                    bar.update()
+        except MindMeldError as error:  # a user's mistake seen mid-study (the factory failed for a later person)
+            raise _kept(error, directory) from error
+        finally:
+            bar.close()
         return status_summary(store, STUDY)
     finally:
         store.close()
+
+
+def _kept(error: MindMeldError, directory: Path) -> MindMeldError:
+    """``error`` with what happens to the study folder said: the people finished so far are kept, resumable."""
+    message = (
+        f"{error}; the people finished so far are kept in {directory}: rerun with the same options to resume (after "
+        f"fixing the cause, e.g. the teacher factory's file), or delete {directory} to start over"
+    )
+    try:
+        return type(error)(message)
+    except Exception:
+        return ConfigError(message)

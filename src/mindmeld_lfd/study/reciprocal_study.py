@@ -19,9 +19,14 @@ import pandas as pd
 
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.reciprocal.feedback import CONDITIONS, DIMENSION_CHOICES
+from mindmeld_lfd.teachers.interface import Teacher
 from mindmeld_lfd.teachers.learning import LearnerDistribution, LearningTeacher
+from mindmeld_lfd.teachers.population import SEED_LIMIT, check_seed
 from mindmeld_lfd.teachers.style_model import PopulationDistribution
 from mindmeld_lfd.teachers.synthetic import Truth
+
+STUDY = "reciprocal-study"
+"""The study's name in the store and its config's ``protocol``."""
 
 
 @dataclass(frozen=True)
@@ -49,6 +54,7 @@ class ReciprocalStudyConfig:
             raise ConfigError(f"learners must be a LearnerDistribution, got {type(self.learners).__name__}")
         if self.dimensions not in DIMENSION_CHOICES:
             raise ConfigError(f"dimensions must be one of {', '.join(DIMENSION_CHOICES)}, got {self.dimensions!r}")
+        check_seed(self.seed, "ReciprocalStudyConfig.seed")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -71,9 +77,49 @@ def check_design(participants, rounds, participants_name: str = "participants", 
             raise ConfigError(f"{name} must be >= {least} ({why}), got {value}")
 
 
+def study_options(config: ReciprocalStudyConfig, model_dir, tasks_dir, teacher_factory: str | None) -> dict:
+    """The study's stored config less the coach's summary: what the options alone decide (the model folder as
+    given), so that a folder holding another study is refused before the model and its coach are loaded."""
+    return {
+        "protocol": STUDY,
+        **config.to_dict(),
+        "model": str(model_dir),
+        "tasks": str(tasks_dir),
+        "teacher_factory": teacher_factory,
+    }
+
+
+def check_folder_config(directory, wanted: dict, what: str, ignore=()) -> None:
+    """Refuse, writing nothing, a folder whose ``config.json`` differs from ``wanted`` in any key but ``ignore``
+    (the same message as :func:`~mindmeld_lfd.study.study_folder.write_or_check_config`, which checks the whole
+    config when the run begins); a folder without one passes."""
+    import json
+    from pathlib import Path
+
+    from mindmeld_lfd.study.study_folder import CONFIG_FILE
+
+    path = Path(directory) / CONFIG_FILE
+    if not path.is_file():
+        return
+    try:
+        stored = json.loads(path.read_text(encoding="utf-8"))
+    except ValueError as exc:
+        raise ConfigError(f"{path} is not valid JSON ({exc}); remove it or choose another --out folder") from None
+    if not isinstance(stored, dict):
+        raise ConfigError(f"{path} is not a {what}'s config (a JSON object); remove it or choose another --out folder")
+    wanted = json.loads(json.dumps(wanted))
+    keys = (set(stored) | set(wanted)) - set(ignore)
+    differ = sorted(k for k in keys if stored.get(k) != wanted.get(k))
+    if differ:
+        raise ConfigError(
+            f"{directory} holds a {what} with another config (differs in: {', '.join(differ)}); rerun with the "
+            "same options to resume it, or choose another --out folder"
+        )
+
+
 def assign_conditions(participants: int, seed: int) -> list[str]:
     """Balanced random assignment: each condition ``participants / 3`` times (the rest drawn), shuffled by ``seed``."""
-    rng = np.random.default_rng([int(seed) & 0xFFFFFFFF, 31])
+    rng = np.random.default_rng([check_seed(seed, "the study seed"), 31])
     base = [c for c in CONDITIONS for _ in range(participants // len(CONDITIONS))]
     base += list(rng.choice(CONDITIONS, size=participants - len(base), replace=False))
     return list(rng.permutation(base))
@@ -81,7 +127,7 @@ def assign_conditions(participants: int, seed: int) -> list[str]:
 
 def study_teacher(index: int, config: ReciprocalStudyConfig, truth: Truth) -> LearningTeacher:
     """Study participant ``index``: style, learner and noise seed from the study seed and the index alone."""
-    seed = int(config.seed) & 0xFFFFFFFF
+    seed = config.seed  # 0..2**32-1: ReciprocalStudyConfig checks it
     style = config.population.draw(np.random.default_rng([seed, 41, index]))
     learner = config.learners.draw(np.random.default_rng([seed, 43, index]))
     noise = int(np.random.default_rng([seed, 47, index]).integers(2**31))
@@ -90,7 +136,7 @@ def study_teacher(index: int, config: ReciprocalStudyConfig, truth: Truth) -> Le
 
 def true_style(index: int, config: ReciprocalStudyConfig) -> dict:
     """Built-in participant ``index``'s ground truth as plain JSON: the style of round one and how it learns."""
-    seed = int(config.seed) & 0xFFFFFFFF
+    seed = config.seed
     style = config.population.draw(np.random.default_rng([seed, 41, index]))
     learner = config.learners.draw(np.random.default_rng([seed, 43, index]))
     return {
@@ -111,7 +157,7 @@ def run_participant(index: int, model, coach, tasks, config: ReciprocalStudyConf
     from mindmeld_lfd.reciprocal.rounds import run_rounds  # torch: imported when a study runs, not to check a config
 
     truth = task_truth(tasks)
-    teacher = factory(index, truth) if factory else study_teacher(index, config, truth)
+    teacher = participant_teacher(index, config, truth, factory)
     return run_rounds(
         teacher,
         participant_name(index),
@@ -121,9 +167,86 @@ def run_participant(index: int, model, coach, tasks, config: ReciprocalStudyConf
         condition,
         config.dimensions,
         config.rounds,
-        seed=config.seed * 100 + index,
+        seed=rounds_seed(config.seed, index),
         measure_style=config.measure_style,
     )
+
+
+FACTORY_SIGNATURE = "NAME(index, truth) -> Teacher"
+"""What ``--teacher-factory FILE.py:NAME`` must be for a reciprocal study: called with the participant's index
+(0-based) and its :class:`~mindmeld_lfd.teachers.synthetic.Truth`, it returns a
+:class:`~mindmeld_lfd.teachers.interface.Teacher`; one with ``hear(instructions)`` (as
+:class:`~mindmeld_lfd.teachers.learning.LearningTeacher`) takes the robot's advice between rounds, one without
+it labels every round the same way."""
+
+
+def factory_label(factory) -> str:
+    """How a message names a teacher factory: its ``FILE.py:NAME`` as given, or the function's file and name."""
+    if isinstance(factory, str):
+        return factory
+    code = getattr(factory, "__code__", None)
+    name = getattr(factory, "__qualname__", None) or type(factory).__name__
+    return f"{code.co_filename}:{name}" if code is not None else name
+
+
+def participant_teacher(index: int, config: ReciprocalStudyConfig, truth: Truth, factory=None) -> Teacher:
+    """Participant ``index``'s teacher: the built-in learning teacher (:func:`study_teacher`), or what ``factory``
+    (a callable, or its ``FILE.py:NAME``, loaded in the process that runs the person) returns for
+    ``(index, truth)``. A factory that raises or returns no :class:`Teacher` is a ConfigError naming the factory
+    and the participant (:data:`FACTORY_SIGNATURE`)."""
+    if factory is None:
+        return study_teacher(index, config, truth)
+    label, who = factory_label(factory), participant_name(index)
+    if isinstance(factory, str):
+        from mindmeld_lfd.study.teachers import load_teacher_factory
+
+        factory = load_teacher_factory(factory)
+    try:
+        teacher = factory(index, truth)
+    except Exception as exc:  # an error in the user's file, not ours
+        raise ConfigError(
+            f"--teacher-factory {label} raised {type(exc).__name__}: {exc} (making {who} as NAME({index}, truth); "
+            f"a reciprocal factory is {FACTORY_SIGNATURE})"
+        ) from exc
+    if not isinstance(teacher, Teacher):
+        raise ConfigError(
+            f"--teacher-factory {label} returned {type(teacher).__name__} for {who}, not a Teacher: a reciprocal "
+            f"factory is {FACTORY_SIGNATURE} (mindmeld_lfd.teachers.Teacher, e.g. a "
+            "mindmeld_lfd.teachers.learning.LearningTeacher, whose hear(instructions) takes the robot's advice)"
+        )
+    return teacher
+
+
+def check_teacher_factory(factory, config: ReciprocalStudyConfig, tasks) -> None:
+    """Make the first participant's teacher and have it label the first task, as the study will: a factory that
+    fails, returns no Teacher or a teacher whose labels are not wheel angles fails here, before anything is
+    written (nothing of this trial is kept)."""
+    from mindmeld_lfd.study.calibration import label_task
+
+    tasks = list(tasks)
+    teacher = participant_teacher(0, config, task_truth(tasks), factory)
+    if not tasks:
+        return
+    who = participant_name(0)
+    try:
+        label_task(teacher, tasks[0], seed=0, participant=who)
+    except ConfigError as error:
+        raise ConfigError(f"--teacher-factory {factory_label(factory)}: {error}") from error
+    except Exception as exc:  # the user's teacher failed, not our code
+        raise ConfigError(
+            f"--teacher-factory {factory_label(factory)}: the teacher it made for {who} raised "
+            f"{type(exc).__name__}: {exc} labelling {tasks[0].name}"
+        ) from exc
+
+
+def rounds_seed(seed: int, index: int) -> int:
+    """The seed :func:`~mindmeld_lfd.reciprocal.rounds.run_rounds` gets for participant ``index``: ``seed * 100 +
+    index`` taken modulo ``2**32`` (in range for run_rounds' seed check). Each round's episode seed is
+    ``run_rounds seed * 1000 + round``, which the synthetic teacher takes modulo ``2**32`` too, so the modulo here
+    changes no built-in person's labels for any seed. Known limitation: person 100 of seed 0 and person 0 of seed 1
+    get the same episode seeds (their styles, learners and noise seeds, drawn from the seed and the index, differ);
+    changing it would change every recorded study."""
+    return (int(seed) * 100 + int(index)) % SEED_LIMIT
 
 
 def participant_name(index: int) -> str:
@@ -137,7 +260,8 @@ def simulate_reciprocal_study(model, coach, tasks, config: ReciprocalStudyConfig
     the study store instead.
 
     ``tasks``: the calibration tasks of each round (objects with ``name``, ``scene``, ``rollout``).
-    ``teacher_factory(index, truth) -> teacher`` replaces the learning teachers (``--teacher-factory``).
+    ``teacher_factory`` (:data:`FACTORY_SIGNATURE`, a callable or its ``FILE.py:NAME``) replaces the learning
+    teachers (``--teacher-factory``).
     """
     tasks = list(tasks)
     if not tasks:

@@ -33,6 +33,7 @@ import numpy as np
 
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.teachers.interface import Episode, Observation, Teacher
+from mindmeld_lfd.teachers.population import check_seed
 from mindmeld_lfd.teachers.style_model import TeacherStyle
 from mindmeld_lfd.teachers.synthetic import SyntheticTeacher, Truth
 
@@ -178,7 +179,7 @@ class LearningTeacher(Teacher):
     def __init__(self, style: TeacherStyle, learner: Learner = Learner(), seed: int = 0, truth: Truth | None = None):
         if not isinstance(learner, Learner):
             raise ConfigError(f"LearningTeacher needs a Learner, got {type(learner).__name__}")
-        self.learner, self.seed = learner, int(seed)
+        self.learner, self.seed = learner, check_seed(seed, "LearningTeacher.seed")
         self._teacher = SyntheticTeacher(style, seed=seed, truth=truth)
         self.styles_ = [style]
 
@@ -200,7 +201,7 @@ class LearningTeacher(Teacher):
         return other
 
     def _round_seed(self) -> int:
-        return int(np.random.default_rng([self.seed & 0xFFFFFFFF, 7, self.round_]).integers(2**31))
+        return int(np.random.default_rng([self.seed, 7, self.round_]).integers(2**31))
 
     def hear(self, instructions=()) -> TeacherStyle:
         """Take this round's advice (an iterable of :class:`Instruction`; empty = none); returns the new style."""
@@ -208,7 +209,7 @@ class LearningTeacher(Teacher):
         for instruction in instructions:
             if not isinstance(instruction, Instruction):
                 raise ConfigError(f"LearningTeacher.hear takes Instructions, got {type(instruction).__name__}")
-        rng = np.random.default_rng([self.seed & 0xFFFFFFFF, 5, self.round_])
+        rng = np.random.default_rng([self.seed, 5, self.round_])
         new = respond(self.style, self.learner, instructions, rng)
         self.styles_.append(new)
         self._teacher = SyntheticTeacher(new, seed=self._round_seed(), truth=self._teacher.truth)
