@@ -11,8 +11,10 @@ from mindmeld_lfd.study.costs import SECTIONS, CostMeter, cost_summary, cost_tab
 
 
 def _busy(seconds: float) -> None:
-    end = time.process_time() + seconds
-    while time.process_time() < end:
+    """Burn ``seconds`` of this thread's CPU (the process's CPU clock also counts other threads, which would let
+    it pass ``seconds`` in less wall time than that)."""
+    end = time.thread_time() + seconds
+    while time.thread_time() < end:
         pass
 
 
