@@ -239,7 +239,6 @@ def _simulate_study(args) -> int:
     from mindmeld_lfd.study.reciprocal_study import (
         ReciprocalStudyConfig,
         check_design,
-        check_folder_config,
         check_teacher_factory,
         study_options,
     )
@@ -262,7 +261,9 @@ def _simulate_study(args) -> int:
         check_teacher_factory(args.teacher_factory, config, tasks)
     # a folder holding another study is refused before the model is loaded (the coach's part is checked after)
     stored = study_options(config, args.model, args.tasks, args.teacher_factory)
-    check_folder_config(args.out, stored, "reciprocal study", ignore=("coach",))
+    from mindmeld_lfd.study.study_folder import check_config
+
+    check_config(args.out, stored, "reciprocal study", ignore=("coach",))  # before the model loads
 
     from mindmeld_lfd.analysis.reciprocal import delta_epsilon, rounds_frame
     from mindmeld_lfd.analysis.reciprocal_report import spoken_dimensions
@@ -300,7 +301,8 @@ def _simulate_power(args) -> int:
 
     from mindmeld_lfd.errors import ConfigError
     from mindmeld_lfd.study.reciprocal_power import check_power_inputs, check_replication_seeds, power_config, run_power
-    from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig, check_design, check_folder_config
+    from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig, check_design
+    from mindmeld_lfd.study.study_folder import check_config
 
     started = time.perf_counter()
     try:
@@ -320,7 +322,7 @@ def _simulate_power(args) -> int:
         measure_style=args.dtw,
     )
     tasks = _check_model_and_tasks(args)
-    check_folder_config(args.out, power_config(config, args.model, args.tasks), "power simulation")
+    check_config(args.out, power_config(config, args.model, args.tasks), "power simulation")
     model, coach = _model_and_coach(args)
     command = (
         f"mindmeld-lfd simulate reciprocal-power --model {args.model} --tasks {args.tasks} --out {args.out} "

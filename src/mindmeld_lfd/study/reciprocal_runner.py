@@ -49,7 +49,7 @@ from mindmeld_lfd.study.reciprocal_study import (
     study_options,
     true_style,
 )
-from mindmeld_lfd.study.study_folder import write_or_check_config
+from mindmeld_lfd.study.study_folder import kept_error, write_or_check_config
 
 STORE_FILE = "study.db"
 ROUND_EVENT = "reciprocal_round"
@@ -220,21 +220,9 @@ def run_reciprocal_study(
                     record_participant(store, STUDY, run_participant(*a), a[5], tasks)
                     bar.update()
         except MindMeldError as error:  # a user's mistake seen mid-study (the factory failed for a later person)
-            raise _kept(error, directory) from error
+            raise kept_error(error, directory, "the people finished so far are kept") from error
         finally:
             bar.close()
         return status_summary(store, STUDY)
     finally:
         store.close()
-
-
-def _kept(error: MindMeldError, directory: Path) -> MindMeldError:
-    """``error`` with what happens to the study folder said: the people finished so far are kept, resumable."""
-    message = (
-        f"{error}; the people finished so far are kept in {directory}: rerun with the same options to resume (after "
-        f"fixing the cause, e.g. the teacher factory's file), or delete {directory} to start over"
-    )
-    try:
-        return type(error)(message)
-    except Exception:
-        return ConfigError(message)

@@ -89,34 +89,6 @@ def study_options(config: ReciprocalStudyConfig, model_dir, tasks_dir, teacher_f
     }
 
 
-def check_folder_config(directory, wanted: dict, what: str, ignore=()) -> None:
-    """Refuse, writing nothing, a folder whose ``config.json`` differs from ``wanted`` in any key but ``ignore``
-    (the same message as :func:`~mindmeld_lfd.study.study_folder.write_or_check_config`, which checks the whole
-    config when the run begins); a folder without one passes."""
-    import json
-    from pathlib import Path
-
-    from mindmeld_lfd.study.study_folder import CONFIG_FILE
-
-    path = Path(directory) / CONFIG_FILE
-    if not path.is_file():
-        return
-    try:
-        stored = json.loads(path.read_text(encoding="utf-8"))
-    except ValueError as exc:
-        raise ConfigError(f"{path} is not valid JSON ({exc}); remove it or choose another --out folder") from None
-    if not isinstance(stored, dict):
-        raise ConfigError(f"{path} is not a {what}'s config (a JSON object); remove it or choose another --out folder")
-    wanted = json.loads(json.dumps(wanted))
-    keys = (set(stored) | set(wanted)) - set(ignore)
-    differ = sorted(k for k in keys if stored.get(k) != wanted.get(k))
-    if differ:
-        raise ConfigError(
-            f"{directory} holds a {what} with another config (differs in: {', '.join(differ)}); rerun with the "
-            "same options to resume it, or choose another --out folder"
-        )
-
-
 def assign_conditions(participants: int, seed: int) -> list[str]:
     """Balanced random assignment: each condition ``participants / 3`` times (the rest drawn), shuffled by ``seed``."""
     rng = np.random.default_rng([check_seed(seed, "the study seed"), 31])

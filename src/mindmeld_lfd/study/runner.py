@@ -40,7 +40,7 @@ from mindmeld_lfd.study.mindmeld_study import (
     run_test_participant,
     truth_for,
 )
-from mindmeld_lfd.study.study_folder import CONFIG_FILE, write_or_check_config
+from mindmeld_lfd.study.study_folder import CONFIG_FILE, kept_error, write_or_check_config
 
 TASKS_DIR = "tasks"
 MELD_DIR = "meld"
@@ -294,17 +294,5 @@ def run_study(
                 todo = [i for i, p in enumerate(config.participants(group)) if p not in complete]
                 _run_jobs(directory, config, group, todo, workers, bar, backend=backend, cache_dir=cache_dir)
     except MindMeldError as error:  # a user's mistake seen mid-study (a teacher's bad label): say what is kept
-        raise _kept(error, directory) from error
+        raise kept_error(error, directory, "the study so far is kept") from error
     return status_summary(store, config.study)
-
-
-def _kept(error: MindMeldError, directory: Path) -> MindMeldError:
-    """``error`` with what happens to the study folder said: resumable, or removed to start over."""
-    message = (
-        f"{error}; the study so far is kept in {directory}: rerun with the same options to resume it (after fixing "
-        f"the cause, e.g. the teacher factory's file), or delete {directory} to start over"
-    )
-    try:
-        return type(error)(message)
-    except Exception:
-        return ConfigError(message)

@@ -16,7 +16,7 @@ SOFTWARE_FILE = "software.json"
 
 
 def write_or_check_config(directory: Path, wanted: dict, what: str = "study", added: dict | None = None) -> None:
-    """Write ``wanted`` as ``directory/config.json``, or check that the one there equals it.
+    """Write ``wanted`` as ``directory/config.json``, or check that the one there equals it (:func:`check_config`).
 
     A rerun with the same options resumes the study; one with other options is refused with the
     keys that differ, so two configs never share a store. ``what`` names the study in the message.
@@ -24,23 +24,45 @@ def write_or_check_config(directory: Path, wanted: dict, what: str = "study", ad
     them ran with (a stored config lacking such a key equals that value, so an upgrade does not block a resume).
     """
     path = Path(directory) / CONFIG_FILE
-    wanted = json.loads(json.dumps(wanted))
-    resumed = path.is_file()
-    if resumed:
-        try:
-            stored = json.loads(path.read_text(encoding="utf-8"))
-        except ValueError as exc:
-            raise ConfigError(f"{path} is not valid JSON ({exc}); remove it or choose another --out folder") from None
-        stored = {**(added or {}), **stored}
-        if stored != wanted:
-            differ = sorted(k for k in set(stored) | set(wanted) if stored.get(k) != wanted.get(k))
-            raise ConfigError(
-                f"{directory} holds a {what} with another config (differs in: {', '.join(differ)}); rerun with the "
-                "same options to resume it, or choose another --out folder"
-            )
-    else:
-        path.write_text(json.dumps(wanted, indent=2) + "\n", encoding="utf-8")
+    resumed = check_config(directory, wanted, what, added)
+    if not resumed:
+        path.write_text(json.dumps(json.loads(json.dumps(wanted)), indent=2) + "\n", encoding="utf-8")
     record_software(directory, what, resumed=resumed)
+
+
+def check_config(directory, wanted: dict, what: str = "study", added: dict | None = None, ignore=()) -> bool:
+    """Refuse (writing nothing) a ``directory/config.json`` that differs from ``wanted`` in a key not in ``ignore``;
+    return whether there is one (a folder without one passes). ``added`` as in :func:`write_or_check_config`."""
+    path = Path(directory) / CONFIG_FILE
+    if not path.is_file():
+        return False
+    try:
+        stored = json.loads(path.read_text(encoding="utf-8"))
+    except ValueError as exc:
+        raise ConfigError(f"{path} is not valid JSON ({exc}); remove it or choose another --out folder") from None
+    if not isinstance(stored, dict):
+        raise ConfigError(f"{path} is not a {what}'s config (a JSON object); remove it or choose another --out folder")
+    stored, wanted = {**(added or {}), **stored}, json.loads(json.dumps(wanted))
+    differ = sorted(k for k in (set(stored) | set(wanted)) - set(ignore) if stored.get(k) != wanted.get(k))
+    if differ:
+        raise ConfigError(
+            f"{directory} holds a {what} with another config (differs in: {', '.join(differ)}); rerun with the "
+            "same options to resume it, or choose another --out folder"
+        )
+    return True
+
+
+def kept_error(error, directory, kept: str):
+    """``error`` (a :class:`~mindmeld_lfd.errors.MindMeldError` seen mid-study) with what happens to the folder
+    said: ``kept`` (what of the study is kept) stays in ``directory``, resumable, or it is deleted to start over."""
+    message = (
+        f"{error}; {kept} in {directory}: rerun with the same options to resume it (after fixing the cause, e.g. the "
+        f"teacher factory's file), or delete {directory} to start over"
+    )
+    try:
+        return type(error)(message)
+    except Exception:
+        return ConfigError(message)
 
 
 def record_software(directory: Path, what: str = "study", resumed: bool = False) -> None:
