@@ -1,6 +1,6 @@
 """Benchmark: the study app's reliability at issue 14's scale, each part bounded in count and time.
 
-Four measurements against a real server process (uvicorn) over loopback (``--parts``):
+Five measurements against a real server process (uvicorn) over loopback (``--parts``):
 
 - **malformed**: ``--malformed`` bad socket messages (every tenth a foreign, revoked or malformed
   token) and as many bad HTTP requests; server errors (5xx or close code 1011), rows written,
@@ -14,8 +14,11 @@ Four measurements against a real server process (uvicorn) over loopback (``--par
   tick number missing from a trial (dropped);
 - **capacity**: the load run with more and more bots (``--bots``, + ``--capacity-step``, ... up to
   ``--capacity-most``) until p99 passes 50 ms: the most held below it.
+- **export**: the load run on a database ``--export-prefill`` bots have filled, with ``GET /api/export``
+  asked back to back in its second half: tick lateness before and during the exports, in one run (its own
+  section of BENCHMARKS.md, ``web_export``).
 
-Run: ``.venv/bin/python -m bench.bench_web [--parts malformed,kill,load,capacity] [--kills 100]``;
+Run: ``.venv/bin/python -m bench.bench_web [--parts malformed,kill,load,capacity,export] [--kills 100]``;
 ``--print`` prints the section instead of writing BENCHMARKS.md; ``--json FILE`` keeps the figures.
 """
 
@@ -84,57 +87,134 @@ class Server:
             self.process.wait(timeout=30)
 
 
-def load(tasks: Path, task_set, bots: int, seconds: float, tmp: Path) -> dict:
+def _drive(server: Server, task_set, bots: int, seconds: float, first_teacher: int = 0) -> dict:
+    """``bots`` new participants at the server's pace for ``seconds``: each tick's arrival time and lateness
+    (against the trial's first tick + k x 100 ms), ticks received, tick numbers missing (dropped)."""
     import websockets
 
-    server = Server(tmp / "load.db", tasks, 1.0, countdown=0.5)
-    server.start()
-    try:
-        links = Experimenter(server.url, TOKEN).create_participants(bots)
-        teachers = bot_teachers(bots, 0, task_set)
-        lateness, dropped, ticks = [], 0, 0
+    links = Experimenter(server.url, TOKEN).create_participants(bots)
+    teachers = bot_teachers(bots + first_teacher, 0, task_set)[first_teacher:]
+    arrivals, lateness, dropped, ticks = [], [], 0, 0
 
-        async def one(link, teacher):
-            nonlocal dropped, ticks
-            client = BotClient(teacher, BotResult(link["participant"]))
-            end = time.monotonic() + seconds
-            async with websockets.connect(socket_url(server.url, link["token"])) as ws:
-                first, last_tick = None, -1
-                while time.monotonic() < end:
-                    try:
-                        text = await asyncio.wait_for(ws.recv(), timeout=max(0.01, end - time.monotonic()))
-                    except TimeoutError:
-                        break
-                    now = time.monotonic()
-                    message = json.loads(text)
-                    if message["type"] == "tick":
-                        k = message["tick"]
-                        if k == 0:
-                            first = now
-                        elif first is not None:
-                            lateness.append(now - (first + 0.1 * k))
-                        dropped += max(0, k - last_tick - 1)
-                        last_tick, ticks = k, ticks + 1
-                    elif message["type"] == "trial":
-                        first, last_tick = None, -1
-                    for reply in client.on_message(message):
-                        await ws.send(reply)
+    async def one(link, teacher):
+        nonlocal dropped, ticks
+        client = BotClient(teacher, BotResult(link["participant"]))
+        end = time.monotonic() + seconds
+        async with websockets.connect(socket_url(server.url, link["token"])) as ws:
+            first, last_tick = None, -1
+            while time.monotonic() < end:
+                try:
+                    text = await asyncio.wait_for(ws.recv(), timeout=max(0.01, end - time.monotonic()))
+                except TimeoutError:
+                    break
+                now = time.monotonic()
+                message = json.loads(text)
+                if message["type"] == "tick":
+                    k = message["tick"]
+                    if k == 0:
+                        first = now
+                    elif first is not None:
+                        arrivals.append(now)
+                        lateness.append(now - (first + 0.1 * k))
+                    dropped += max(0, k - last_tick - 1)
+                    last_tick, ticks = k, ticks + 1
+                elif message["type"] == "trial":
+                    first, last_tick = None, -1
+                for reply in client.on_message(message):
+                    await ws.send(reply)
 
-        async def all_bots():
-            await asyncio.gather(*(one(link, teacher) for link, teacher in zip(links, teachers)))
+    async def all_bots():
+        await asyncio.gather(*(one(link, teacher) for link, teacher in zip(links, teachers)))
 
-        asyncio.run(all_bots())
-    finally:
-        server.stop()
-    late_ms = np.asarray(lateness) * 1000
+    asyncio.run(all_bots())
+    return {"arrivals": np.asarray(arrivals), "lateness_ms": np.asarray(lateness) * 1000, "ticks": ticks,
+            "dropped": dropped}  # fmt: skip
+
+
+def _percentiles(late_ms: np.ndarray) -> dict:
     return {
-        "bots": bots,
-        "seconds": seconds,
-        "ticks": ticks,
-        "dropped": dropped,
+        "ticks_timed": int(late_ms.size),
         "p50_ms": float(np.percentile(late_ms, 50)),
         "p99_ms": float(np.percentile(late_ms, 99)),
         "max_ms": float(late_ms.max()),
+    }
+
+
+def load(tasks: Path, task_set, bots: int, seconds: float, tmp: Path) -> dict:
+    server = Server(tmp / "load.db", tasks, 1.0, countdown=0.5)
+    server.start()
+    try:
+        run = _drive(server, task_set, bots, seconds)
+    finally:
+        server.stop()
+    stats = _percentiles(run["lateness_ms"])
+    return {"bots": bots, "seconds": seconds, "ticks": run["ticks"], "dropped": run["dropped"],
+            **{k: v for k, v in stats.items() if k != "ticks_timed"}}  # fmt: skip
+
+
+def export_load(tasks: Path, task_set, bots: int, seconds: float, tmp: Path, prefill: int) -> dict:
+    """The load run while the experimenter exports: ``prefill`` participants first complete the calibration
+    protocol (bots at time scale 1000 on a server of their own), then ``bots`` new ones run at real time on the
+    same database for ``seconds``; for the second half of it ``GET /api/export`` is asked back to back. Tick
+    lateness is split by arrival: before the first export was asked (quiet) and while exports were being built."""
+    db = tmp / "export.db"
+    filler = Server(db, tasks, 1000.0)
+    filler.start()
+    try:
+        links = Experimenter(filler.url, TOKEN).create_participants(prefill)
+        results = asyncio.run(run_bots(filler.url, links, bot_teachers(prefill, 0, task_set), reconnect_for=60.0))
+    finally:
+        filler.stop()
+    if not all(r.complete for r in results):
+        raise SystemExit(f"the prefill did not complete: {[r.gave_up for r in results if not r.complete]}")
+    server = Server(db, tasks, 1.0, countdown=0.5)
+    server.start()
+    exports: list[tuple[float, int]] = []  # (seconds to build and download, bytes)
+    window: dict[str, float] = {}
+    refused = 0
+
+    def export_loop(start_at: float, stop_at: float) -> None:
+        nonlocal refused
+        time.sleep(max(0.0, start_at - time.monotonic()))
+        window["start"] = time.monotonic()
+        headers = {"Authorization": f"Bearer {TOKEN}"}
+        with httpx.Client(base_url=server.url, headers=headers, timeout=300, trust_env=False) as client:
+            while time.monotonic() < stop_at:
+                asked = time.monotonic()
+                response = client.get("/api/export")
+                if response.status_code == 429:
+                    refused += 1
+                    time.sleep(0.5)
+                    continue
+                response.raise_for_status()
+                exports.append((time.monotonic() - asked, len(response.content)))
+        window["end"] = time.monotonic()
+
+    try:
+        began = time.monotonic()
+        thread = threading.Thread(target=export_loop, args=(began + seconds / 2, began + seconds), daemon=True)
+        thread.start()
+        run = _drive(server, task_set, bots, seconds, first_teacher=prefill)
+        thread.join(timeout=330)
+    finally:
+        server.stop()
+    if "start" not in window or not exports:
+        raise SystemExit("no export finished during the load run; give it more --seconds")
+    quiet = run["arrivals"] < window["start"]
+    during = (run["arrivals"] >= window["start"]) & (run["arrivals"] <= window["end"])
+    trials = sqlite3.connect(db).execute("SELECT COUNT(*) FROM trials").fetchone()[0]
+    return {
+        "bots": bots,
+        "seconds": seconds,
+        "prefill_participants": prefill,
+        "trials_in_database": int(trials),
+        "dropped": run["dropped"],
+        "exports": len(exports),
+        "refused_429": refused,
+        "export_s_median": float(np.median([e[0] for e in exports])),
+        "export_mb": round(exports[-1][1] / 1e6, 2),
+        "quiet": _percentiles(run["lateness_ms"][quiet]),
+        "exporting": _percentiles(run["lateness_ms"][during]),
     }
 
 
@@ -319,7 +399,7 @@ def capacity(tasks: Path, task_set, seconds: float, tmp: Path, start: int = 16, 
     return {"runs": runs, "most_at_p99_50ms": max(held) if held else 0}
 
 
-PARTS = ("load", "kill", "malformed", "capacity")
+PARTS = ("load", "kill", "malformed", "capacity", "export")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -331,6 +411,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--malformed", type=int, default=1000)
     parser.add_argument("--capacity-step", type=int, default=16)
     parser.add_argument("--capacity-most", type=int, default=128)
+    parser.add_argument("--export-prefill", type=int, default=16,
+                        help="export part: participants who complete the protocol before the load run")  # fmt: skip
     parser.add_argument("--parts", default=",".join(PARTS), help=f"which of {','.join(PARTS)} to run")
     parser.add_argument("--json", default=None, help="also write the figures to this JSON file")
     parser.add_argument("--print", action="store_true", help="print the section instead of writing BENCHMARKS.md")
@@ -352,6 +434,8 @@ def main(argv: list[str] | None = None) -> int:
                 figures[part] = kills(tmp / "tasks", task_set, args.kills, tmp, budget=args.kill_budget)
             elif part == "malformed":
                 figures[part] = malformed(tmp / "tasks", args.malformed, tmp)
+            elif part == "export":
+                figures[part] = export_load(tmp / "tasks", task_set, args.bots, args.seconds, tmp, args.export_prefill)
             else:
                 figures[part] = capacity(tmp / "tasks", task_set, args.seconds, tmp, args.bots, args.capacity_step,
                                          args.capacity_most)  # fmt: skip
@@ -394,15 +478,33 @@ Lateness is measured at the bot (all bots in one process beside the server, on a
 with other jobs): when tick k of a trial arrives, compared with tick 0's arrival + k x 100 ms.
 """
     )
-    if args.print:
+    command = COMMAND + " " + " ".join(argv or sys.argv[1:])
+    if rows:
         print(body)
-    else:
-        record("web", "Study app reliability", COMMAND + " " + " ".join(argv or sys.argv[1:]), body)
-        print(body)
+        if not args.print:
+            record("web", "Study app reliability", command, body)
+    if "export" in figures:
+        ex = figures["export"]
+        qu, du = ex["quiet"], ex["exporting"]
+        export_body = f"""| | ticks timed | tick lateness p50 | p99 | max |
+|---|---|---|---|---|
+| quiet (before the first export was asked) | {qu["ticks_timed"]} | {qu["p50_ms"]:.1f} ms | {qu["p99_ms"]:.1f} ms | {qu["max_ms"]:.1f} ms |
+| exporting (`GET /api/export` back to back) | {du["ticks_timed"]} | {du["p50_ms"]:.1f} ms | {du["p99_ms"]:.1f} ms | {du["max_ms"]:.1f} ms |
+
+{ex["bots"]} bots at real time (10 Hz) for {ex["seconds"]:g} s on a database that {ex["prefill_participants"]} bots had
+filled first ({ex["trials_in_database"]} trials at the end); in the second half {ex["exports"]} exports were built and downloaded
+({ex["export_mb"]} MB each, {ex["export_s_median"]:.1f} s median; {ex["refused_429"]} asked while one was being built: 429).
+{ex["dropped"]} ticks dropped. Load average {ex["load_average"][0]} at the end. The export is built in a process of its
+own (`store/export_process.py`), so the server's event loop keeps the ticks' pace; both rows come from one run.
+"""  # noqa: E501
+        print(export_body)
+        if not args.print:
+            record("web_export", "Study app: ticks while the experimenter exports", command, export_body)
     bad = [
         "kill" in figures and (figures["kill"]["lost"] or figures["kill"]["duplicated"]),
         "malformed" in figures and figures["malformed"]["server_errors"],
         "load" in figures and figures["load"]["dropped"],
+        "export" in figures and figures["export"]["dropped"],
     ]
     return 1 if any(bad) else 0
 
