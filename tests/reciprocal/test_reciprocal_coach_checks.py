@@ -16,7 +16,7 @@ from mindmeld_lfd.meld import MindMeld
 from mindmeld_lfd.meld.model_files import model_identity
 from mindmeld_lfd.reciprocal.boundaries import StyleBoundary
 from mindmeld_lfd.reciprocal.coach import COACH_FILE, Coach, calibration_embeddings
-from mindmeld_lfd.reciprocal.feedback import NO_INFORMATION_MESSAGES, QuartileAdvisor, direction_of, quartile_of
+from mindmeld_lfd.reciprocal.feedback import QuartileAdvisor, direction_of, load_messages, quartile_of
 from mindmeld_lfd.reciprocal.perfect import PerfectDemonstrator
 from mindmeld_lfd.reciprocal.rounds import run_rounds
 from mindmeld_lfd.tasks.dataset import from_frame
@@ -78,6 +78,88 @@ def test_a_coach_file_written_before_the_identity_was_kept_is_used_with_a_warnin
     assert err.startswith("mindmeld-lfd: warning:") and str(old / COACH_FILE) in err and "--semantic" in err
     assert coach.model_identity_ is None and coach.left_out_ == {"over_under": {}, "delay": {}}
     assert coach.epsilon([0.3, -0.4]) == Coach.load(root / "model").epsilon([0.3, -0.4])
+
+
+def test_a_model_refitted_in_memory_has_no_identity_until_it_is_saved(folders, styled_dataset):
+    root = folders
+    model = MindMeld.load(root / "model")
+    assert model.identity_ == model_identity(root / "model")
+    # a short fit: other weights than the folder's
+    model.config = model.config.replace(max_epochs=1, min_epochs=1, patience=1, style_coupling=model.coupling_)
+    model.fit(styled_dataset)
+    assert model.identity_ is None
+    coach = Coach(starts=1, steps=5).fit(model, styled_dataset)
+    assert coach.model_identity_ is None and coach.to_dict()["model"] is None
+    # as `train --semantic` does: the coach is fitted, then the model and the coach are written into one folder
+    model.save(root / "refitted")
+    coach.save(root / "refitted")
+    assert Coach.load(root / "refitted").model_identity_ == model.identity_ == model_identity(root / "refitted")
+    assert model.identity_ != model_identity(root / "model")
+
+
+def _serve_reciprocal(coach, model, db) -> list[str]:
+    return ["serve", "--protocol", "reciprocal-study", "--port", "0", "--db", str(db), "--coach", str(coach),
+            "--meld-model", str(model)]  # fmt: skip
+
+
+def test_serve_refuses_a_coach_of_another_model_than_the_one_it_serves(folders, tmp_path, monkeypatch, capsys):
+    """The coach file is checked against --meld-model, not the model folder it lies in: one line naming both files,
+    status 2, no database written (the refusal comes before the task set is built or a store opened)."""
+    import mindmeld_lfd.tasks.calibration as calibration
+
+    def not_reached(*args, **kwargs):
+        raise AssertionError("the coach was not refused before the task set is built")
+
+    monkeypatch.setattr(calibration, "build_task_set", not_reached)  # minutes of label oracle otherwise
+    monkeypatch.setenv("MINDMELD_LFD_CACHE", str(tmp_path / "cache"))  # where a traceback would go
+    root = folders
+    db = tmp_path / "new" / "study.db"
+    capsys.readouterr()
+    assert main(_serve_reciprocal(root / "model" / COACH_FILE, root / "other", db)) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("mindmeld-lfd: error: ") and err.count("\n") == 1
+    assert str(root / "model" / COACH_FILE) in err and str(root / "other" / "weights.pt") in err
+    assert "coach of another model" in err and str(root / "other" / COACH_FILE) in err  # the coach to give
+    assert not db.parent.exists()
+
+    # a coach file that does not say which model it is of, and of another embedding space: the one error line only
+    old = json.loads((root / "model" / COACH_FILE).read_text())
+    del old["model"]
+    wide = {**old, "perfect_embedding": [*old["perfect_embedding"], 0.0]}
+    wide["normals"] = {d: [*normal, 0.0] for d, normal in old["normals"].items()}
+    (tmp_path / "wide.json").write_text(json.dumps(wide))
+    assert main(_serve_reciprocal(tmp_path / "wide.json", root / "model", db)) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("mindmeld-lfd: error: ") and err.count("\n") == 1 and "3-dimensional" in err
+    assert not db.parent.exists()
+
+
+def test_a_coach_file_that_does_not_say_its_model_is_served_with_one_warning_line(folders, tmp_path, capsys):
+    from mindmeld_lfd.web.protocols import StudyOptions, load_inputs
+
+    root = folders
+    old = json.loads((root / "model" / COACH_FILE).read_text())
+    del old["model"]
+    (tmp_path / "old.json").write_text(json.dumps(old))
+    capsys.readouterr()
+    options = StudyOptions(meld_model=str(root / "model"), coach=str(tmp_path / "old.json"))
+    inputs = load_inputs("reciprocal-study", "reciprocal-study", 0, 0, options)
+    err = capsys.readouterr().err
+    assert err.startswith("mindmeld-lfd: warning: ") and err.count("\n") == 1
+    assert str(tmp_path / "old.json") in err and str(root / "model") in err
+    assert inputs.coach.model_identity_ is None and inputs.model.identity_ == model_identity(root / "model")
+
+
+def test_coach_says_the_data_files_words_for_a_person_whose_labels_show_no_timing(folders, tmp_path, capsys):
+    still_frame().to_csv(tmp_path / "still.csv", index=False)
+    capsys.readouterr()
+    argv = ["coach", str(folders / "model"), str(tmp_path / "still.csv"), "--participants", "p_still", "--json"]
+    assert main([*argv, "--dimensions", "both"]) == 0
+    (row,) = json.loads(capsys.readouterr().out)
+    said = load_messages()["no_information"]["delay"]
+    assert row["delay_quartile"] is None and row["message"].endswith(" " + said)
+    assert main([*argv, "--dimensions", "delay"]) == 0
+    assert json.loads(capsys.readouterr().out)[0]["message"] == said
 
 
 def test_calibration_embeddings_take_a_training_embedding_only_when_name_and_data_match(styled_model):
@@ -168,7 +250,7 @@ def test_a_person_whose_labels_show_no_timing_gets_no_timing_advice(styled_model
     fields = {"participant", "epsilon_over_under", "quartile", "direction", "message", "epsilon_delay"}
     assert set(still) == set(over) == fields | {"delay_quartile", "delay_direction", "note"}
     assert (still["epsilon_delay"], still["delay_quartile"], still["delay_direction"]) == (None, None, None)
-    assert "no delay" in still["note"] and still["message"].endswith(NO_INFORMATION_MESSAGES["delay"])
+    assert "no delay" in still["note"] and still["message"].endswith(load_messages()["no_information"]["delay"])
     assert "early" not in still["message"].replace("early or late", "")  # no timing advice, only that none is known
     assert still["quartile"] in (1, 2, 3, 4) and still["direction"] in ("over", "under")
     assert over["note"] is None and over["delay_direction"] == "late" and over["direction"] == "over"
@@ -176,7 +258,7 @@ def test_a_person_whose_labels_show_no_timing_gets_no_timing_advice(styled_model
         data.subset(participants=["p_over"])).w)["delay"], abs=1e-12)  # fmt: skip
     json.dumps(rows, allow_nan=False)  # valid JSON: no NaN anywhere
     over_under_only = still_coach.advise_participants(styled_model, data, ["p_still"])[0]
-    assert NO_INFORMATION_MESSAGES["delay"] not in over_under_only["message"]  # only what was asked about
+    assert load_messages()["no_information"]["delay"] not in over_under_only["message"]  # only what was asked about
 
 
 def test_seeds_outside_0_to_2_32_are_refused(styled_model, styled_dataset):

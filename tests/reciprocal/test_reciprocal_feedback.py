@@ -33,6 +33,24 @@ def test_message_table_has_the_papers_wording():
     assert table["4"]["under"] == "You are under-correcting a lot. Please turn the wheel a lot more."
     assert messages["better_but"] == "That is better but..."
     assert set(messages["delay"]["4"]) == {"late", "early"}
+    assert messages["no_information"] == {
+        "over_under": "I cannot tell yet whether you turn the wheel too much or too little: please correct the car "
+        "when it goes the wrong way.",
+        "delay": "I cannot tell yet whether you react early or late: please move the wheel when the car should turn.",
+    }
+
+
+def test_a_dimension_without_information_is_told_in_the_message_tables_words():
+    said = load_messages()["no_information"]
+    both = QuartileAdvisor("cooperative", "both").fit(CALIBRATION)
+    advice = both.advise({"over_under": None, "delay": 0.35})
+    assert advice.message.startswith(said["over_under"] + " ")
+    assert advice.dimensions["over_under"].message == said["over_under"]
+    assert QuartileAdvisor("adversarial", "delay").fit(CALIBRATION).advise({"delay": None}).message == said["delay"]
+    assert QuartileAdvisor("none", "delay").fit(CALIBRATION).advise({"delay": None}).message is None
+    table = {**load_messages(), "no_information": {"over_under": "?", "delay": "?!"}}  # a table given is used
+    mine = QuartileAdvisor("cooperative", "both", messages=table).fit(CALIBRATION)
+    assert mine.advise({"over_under": None, "delay": None}).message == "? ?!"
 
 
 @pytest.mark.parametrize(

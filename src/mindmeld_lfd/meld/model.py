@@ -81,7 +81,12 @@ def _describe(value, limit: int = 60) -> str:
 
 
 class MindMeld:
-    """MIND MELD (Alg. 1): ``MindMeld(config).fit(dataset)``, ``.embed(person)``, ``.correct(labels, w)``."""
+    """MIND MELD (Alg. 1): ``MindMeld(config).fit(dataset)``, ``.embed(person)``, ``.correct(labels, w)``.
+
+    ``identity_``: the identity of the files the model was last saved to or loaded from
+    (:func:`~mindmeld_lfd.meld.model_files.model_identity`, what a coach fitted on it records); None from
+    :meth:`fit` until it is saved.
+    """
 
     def __init__(self, config: MindMeldConfig | None = None):
         self.config = config or MindMeldConfig()
@@ -151,6 +156,8 @@ class MindMeld:
         ):
             if hasattr(self, attr):
                 delattr(self, attr)
+        # the files of a loaded or saved model (model_files.model_identity) are not this fit's: None until saved
+        self.identity_ = None
         self._check_dataset(dataset, need_truth=True, what="training")
         if len(dataset.table) == 0:
             raise DatasetError(f"{dataset.source}: no rows to train on")

@@ -250,9 +250,7 @@ class Coach:
         """
         from mindmeld_lfd.meld.model_files import model_identity
 
-        path = Path(path)
-        if path.is_dir():
-            path = path / COACH_FILE
+        path = coach_file(path)
         beside = _model_folder_of(path)
         if beside is not None:
             identity = model_identity(beside)
@@ -272,12 +270,18 @@ class Coach:
 
         It is checked against ``model`` (a model folder, or a loaded :class:`~mindmeld_lfd.meld.MindMeld`), by
         default the model folder the file lies in: a coach fitted on another model is a :class:`ModelError`
-        naming both. A coach file without the model's identity (written by mindmeld-lfd before it was kept) is
-        accepted with a warning on stderr.
+        naming both. A coach file that does not say which model it was fitted on is accepted with a warning on
+        stderr (:meth:`check_model`).
         """
-        path = Path(path)
-        if path.is_dir():
-            path = path / COACH_FILE
+        coach = cls.read(path)
+        coach.check_model(path, _model_folder_of(coach_file(path)) if model is None else model)
+        return coach
+
+    @classmethod
+    def read(cls, path) -> Coach:
+        """The coach written in ``path`` (a model folder's ``coach.json`` or a coach file), not checked against a
+        model: :meth:`load` reads and checks it."""
+        path = coach_file(path)
         if not path.exists():
             raise ConfigError(
                 f"{path}: no coach file; train with `mindmeld-lfd train --semantic` or give --calibration DATA"
@@ -286,25 +290,36 @@ class Coach:
             data = json.loads(path.read_text(encoding="utf-8"))
         except json.JSONDecodeError as exc:
             raise ConfigError(f"{path}: not valid JSON ({exc})") from None
-        coach = cls.from_dict(data, str(path))
-        coach.check_model(path, _model_folder_of(path) if model is None else model)
-        return coach
+        return cls.from_dict(data, str(path))
 
     def check_model(self, path, model) -> None:
         """A :class:`ModelError` unless this coach (read from ``path``) was fitted on ``model`` (a model folder or
-        a loaded MindMeld; None: nothing to check)."""
+        a loaded MindMeld; None: nothing to check).
+
+        A coach that does not say which model it was fitted on (written by an earlier mindmeld-lfd, or fitted on a
+        model not saved yet and written outside a model folder) cannot be checked: it is accepted with one warning
+        line on stderr.
+        """
         from mindmeld_lfd.meld.model_files import WEIGHTS_FILE, model_identity
 
         if model is None:
             return
+        path = coach_file(path)
         if isinstance(model, str | Path):
             folder, identity = Path(model), model_identity(model)
             what = str(folder / WEIGHTS_FILE)
-            remedy = (
-                f"retrain with `mindmeld-lfd train DATA --out {folder} --semantic`, or remove {path} and fit the "
-                f"coach from the model's training data (`mindmeld-lfd coach {folder} DATA --calibration "
-                f"TRAINING_DATA`)"
-            )
+            beside = _model_folder_of(path)
+            if beside is not None and beside.resolve() == folder.resolve():
+                remedy = (
+                    f"retrain with `mindmeld-lfd train DATA --out {folder} --semantic`, or remove {path} and fit "
+                    f"the coach from the model's training data (`mindmeld-lfd coach {folder} DATA --calibration "
+                    f"TRAINING_DATA`)"
+                )
+            else:  # a coach file kept elsewhere than the model folder
+                remedy = (
+                    f"give the coach of this model ({folder / COACH_FILE}, written by `mindmeld-lfd train DATA "
+                    f"--out {folder} --semantic`)"
+                )
         else:
             identity = getattr(model, "identity_", None)
             if identity is None:
@@ -315,8 +330,8 @@ class Coach:
         if known is None:
             print(
                 f"mindmeld-lfd: warning: {path} does not say which model it was fitted on (written by an earlier "
-                f"mindmeld-lfd); it is used as the coach of {folder}: make sure it is that model's (train with "
-                f"--semantic again to write one that says)",
+                f"mindmeld-lfd, or fitted before the model was saved); it is used as the coach of {folder}: make "
+                f"sure it is that model's (train with --semantic again to write one that says)",
                 file=sys.stderr,
             )
             return
@@ -326,6 +341,12 @@ class Coach:
                 f"differs from the one the coach was fitted on: retrained, or the coach file copied from elsewhere); "
                 f"{remedy}"
             )
+
+
+def coach_file(path) -> Path:
+    """The coach file ``path`` names: ``path`` itself, or :data:`COACH_FILE` in it when it is a folder."""
+    path = Path(path)
+    return path / COACH_FILE if path.is_dir() else path
 
 
 def _model_folder_of(path: Path) -> Path | None:

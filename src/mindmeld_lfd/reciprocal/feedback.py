@@ -23,7 +23,7 @@ messages, over/under first).
 Every ``epsilon`` and quartile edge must be a finite number: NaN or infinity is a
 :class:`~mindmeld_lfd.errors.ModelError`, never a quartile. A dimension along which a
 person's own labels carry no information (labels that never move show no timing) is
-given as ``epsilon = None``: the robot says so (:data:`NO_INFORMATION_MESSAGES`)
+given as ``epsilon = None``: the robot says so (``no_information`` in ``messages.json``)
 instead of placing the person in a quartile.
 """
 
@@ -45,12 +45,6 @@ DIRECTIONS = {"over_under": ("over", "under"), "delay": ("late", "early")}
 """Per dimension: (the name of a positive epsilon, of a negative one)."""
 _ACTION_OF = {"over": "less", "under": "more", "late": "earlier", "early": "later"}
 """What a message about a direction tells the person to do."""
-NO_INFORMATION_MESSAGES = {
-    "over_under": "I cannot tell yet whether you turn the wheel too much or too little: please correct the car "
-    "when it goes the wrong way.",
-    "delay": "I cannot tell yet whether you react early or late: please move the wheel when the car should turn.",
-}
-"""What the robot says along a dimension on which the person's labels carry no information (``epsilon`` None)."""
 
 
 def check_finite(value, what: str) -> float:
@@ -203,8 +197,8 @@ class QuartileAdvisor:
 
         ``previous``: the same for the last round (None in round one: no "That is better but...").
         ``epsilon[dimension] = None``: the person's labels carry no information along that dimension (labels that
-        never move show no timing); the robot says so (:data:`NO_INFORMATION_MESSAGES`) and places them in no
-        quartile. A NaN or infinite epsilon is a :class:`ModelError`.
+        never move show no timing); the robot says so (the message table's ``no_information``) and places them in
+        no quartile. A NaN or infinite epsilon is a :class:`ModelError`.
         """
         if not hasattr(self, "edges_"):
             raise ModelError("this QuartileAdvisor is not fitted yet; call fit(calibration_epsilons)")
@@ -214,7 +208,7 @@ class QuartileAdvisor:
             if dimension not in epsilon:
                 raise ModelError(f"QuartileAdvisor.advise: no epsilon for {dimension!r}")
             if epsilon[dimension] is None:
-                text = None if self.condition == "none" else NO_INFORMATION_MESSAGES[dimension]
+                text = None if self.condition == "none" else messages["no_information"][dimension]
                 parts[dimension] = DimensionAdvice(dimension, float("nan"), None, None, text, False)
                 if text is not None:
                     texts.append(text)

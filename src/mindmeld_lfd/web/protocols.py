@@ -87,7 +87,8 @@ class StudyOptions:
     meld_model: str | None = None
     """A saved MIND MELD model (``mindmeld-lfd train --out``); default: fitted on the calibration group."""
     coach: str | None = None
-    """Reciprocal: the coach file (``mindmeld-lfd coach fit``-style ``Coach.save``), required."""
+    """Reciprocal: the coach file of ``meld_model`` (``Coach.save``; ``train --semantic`` writes it beside the model),
+    required; a coach fitted on another model is refused at start."""
     rounds: int = 4
     """Reciprocal: rounds of calibration tasks."""
     dimensions: str = "over_under"
@@ -336,7 +337,7 @@ def load_inputs(name: str, study: str, task_seed: int, seed: int, options: Study
         raise ConfigError("--protocol reciprocal-study needs --meld-model DIR and --coach FILE")
     if options.rounds < 2:
         raise ConfigError(f"--rounds must be >= 2 (feedback comes between rounds), got {options.rounds}")
-    model, coach = MindMeld.load(options.meld_model), Coach.load(options.coach)
+    model, coach = MindMeld.load(options.meld_model), Coach.read(options.coach)
     coach.advisor("cooperative", options.dimensions)  # an unfitted coach or unknown --dimensions fail here
     size, space = int(model.config.embedding_dim), int(coach.perfect_embedding_.size)
     if size != space:
@@ -344,6 +345,9 @@ def load_inputs(name: str, study: str, task_seed: int, seed: int, options: Study
             f"--coach {options.coach} was fitted in a {space}-dimensional embedding space, but --meld-model "
             f"{options.meld_model} has {size}-dimensional embeddings; give the coach fitted on this model"
         )
+    # against the model served, wherever the coach file lies; last, so that a coach file that does not say which
+    # model it is of warns only once nothing else refuses it
+    coach.check_model(options.coach, options.meld_model)
     return ProtocolInputs(model=model, coach=coach)
 
 
