@@ -99,7 +99,7 @@ def test_two_sqlite_servers_never_enrol_one_name_twice(tmp_path, task_dir, two_s
     servers = two_servers(db, str(task_dir))
     results = asyncio.run(_enrol_at_once([s.url for s in servers]))
     _check_enrolments(db, results)
-    # a link works on the server that gave it (tokens are that server's memory until a restart)
+    # a link works on the server that gave it (and on the other: tests/web/test_web_links_across_servers.py)
     url, _, people = results[0]
     assert _hello(url, people[0]["token"])["participant"] == people[0]["participant"]
 

@@ -33,6 +33,7 @@ from mindmeld_lfd.store.records import (
     TickSeries,
     TrialRecord,
 )
+from mindmeld_lfd.store.sessions import ParticipantBusyError
 from mindmeld_lfd.store.store import StudyStore
 
 __all__ = [
@@ -43,6 +44,7 @@ __all__ = [
     "TRIAL_KINDS",
     "EmbeddingRecord",
     "EventRecord",
+    "ParticipantBusyError",
     "ParticipantRecord",
     "PolicyRecord",
     "StudyRecord",

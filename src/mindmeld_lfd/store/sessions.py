@@ -19,6 +19,12 @@ from mindmeld_lfd.store.engine import WRITE_OPTION
 from mindmeld_lfd.store.schema import Participant, Study
 
 
+class ParticipantBusyError(StoreError):
+    """Another process on the database (a second server, a study runner) runs the participant, or ran them since
+    this one read their record: begun or completed meanwhile, or the same trial, answer, embedding or policy
+    written first. Nothing of the refused write is stored."""
+
+
 @dataclass(eq=False)
 class WriteUnit:
     """A write transaction that the store's other writes and reads in the same thread join (:meth:`StoreSessions._unit`)."""
@@ -139,7 +145,10 @@ class StoreSessions:
 
     def _writable_participant(self, session: Session, study: str, participant: str) -> Participant:
         row = self._participant_row(session, study, participant)
+        if row.status == "complete":  # completed by another process meanwhile, or a caller writing once more
+            raise ParticipantBusyError(
+                f"participant {participant!r} of study {study!r} is complete: nothing more is written for them"
+            )
         if row.status != "in_progress":
-            what = "begin_participant first" if row.status == "pending" else "nothing more is written for them"
-            raise StoreError(f"participant {participant!r} of study {study!r} is {row.status}: {what}")
+            raise StoreError(f"participant {participant!r} of study {study!r} is {row.status}: begin_participant first")
         return row

@@ -44,6 +44,7 @@ from mindmeld_lfd.store.schema import (
     Trial,
     TrialTicks,
 )
+from mindmeld_lfd.store.sessions import ParticipantBusyError
 from mindmeld_lfd.store.ticks import decode_ticks, encode_ticks
 
 ENROL_ATTEMPTS = 8
@@ -226,15 +227,15 @@ class StudyStore(frames.StoreReads):
 
         A participant already in progress was cut off (or is running in another process): with ``reset``
         its trials, embeddings, policies and surveys are deleted and it starts again, in one transaction;
-        without, it is refused. A complete participant is refused.
+        without, it is refused (:class:`ParticipantBusyError`). A complete participant is refused (the same).
         """
         with self._write() as session:
             row = self._participant_row(session, study, participant)
             if row.status == "complete":
-                raise StoreError(f"participant {participant!r} of study {study!r} is complete; skip it")
+                raise ParticipantBusyError(f"participant {participant!r} of study {study!r} is complete; skip it")
             if row.status == "in_progress":
                 if not reset:
-                    raise StoreError(
+                    raise ParticipantBusyError(
                         f"participant {participant!r} of study {study!r} is already in progress (cut off, or running "
                         "elsewhere); begin_participant(..., reset=True) deletes its data and starts it again"
                     )
@@ -300,7 +301,7 @@ class StudyStore(frames.StoreReads):
                 )
             )
             if duplicate is not None:
-                raise StoreError(
+                raise ParticipantBusyError(
                     f"trial {key} of participant {trial.participant!r} in study {study!r} is already recorded "
                     f"(trial {duplicate}); a participant that was cut off restarts with "
                     "begin_participant(..., reset=True)"
@@ -320,7 +321,9 @@ class StudyStore(frames.StoreReads):
             try:
                 session.flush()  # the trial's id, for its ticks, inside the same transaction
             except IntegrityError:  # the same trial written meanwhile by another process (PostgreSQL)
-                raise StoreError(f"trial {key} of participant {trial.participant!r} is already recorded") from None
+                raise ParticipantBusyError(
+                    f"trial {key} of participant {trial.participant!r} is already recorded"
+                ) from None
             if trial.ticks is not None:
                 columns = trial.ticks.columns()
                 session.add(
@@ -423,7 +426,7 @@ class StudyStore(frames.StoreReads):
                 try:
                     session.flush()
                 except IntegrityError:
-                    raise StoreError(
+                    raise ParticipantBusyError(
                         f"participant {response.participant!r} of study {study!r} already answered "
                         f"{response.instrument!r} item {response.item!r}; nothing of this survey was written"
                     ) from None
@@ -458,6 +461,36 @@ class StudyStore(frames.StoreReads):
                 Event(participant_id=participant.id, time=record.time, kind=record.kind, payload=record.payload)
             )
 
+    # ------------------------------------------------------------ looking up events
+    def latest_event(self, study: str, participant: str, kind: str) -> EventRecord | None:
+        """The participant's last written event of ``kind``, or None: the highest id, the order the database took
+        the events in whatever the clocks of the processes that wrote them. One query on the participant's events."""
+        with self._read() as session:
+            row = self._participant_row(session, study, participant)
+            event = session.scalars(
+                select(Event)
+                .where(Event.participant_id == row.id, Event.kind == kind)
+                .order_by(Event.id.desc())
+                .limit(1)
+            ).first()
+        return None if event is None else EventRecord(participant, event.kind, event.time, event.payload)
+
+    def event_participants(self, study: str, kind: str, field: str, value: str) -> list[str]:
+        """The participants of ``study`` with an event of ``kind`` whose payload's ``field`` is the string ``value``,
+        in name order. One query (the database compares the payloads)."""
+        with self._read() as session:
+            study_row = self._study_row(session, study)
+            query = (
+                select(Participant.pseudonym)
+                .join(Event, Event.participant_id == Participant.id)
+                .where(
+                    Participant.study_id == study_row.id, Event.kind == kind, Event.payload[field].as_string() == value
+                )
+                .distinct()
+                .order_by(Participant.pseudonym)
+            )
+            return list(session.scalars(query))
+
     def _add_unique(self, study: str, participant: str, make, what: str, *, derived: bool = False) -> None:
         with self._write() as session:
             if derived:
@@ -472,6 +505,6 @@ class StudyStore(frames.StoreReads):
             try:
                 session.flush()
             except IntegrityError:
-                raise StoreError(
+                raise ParticipantBusyError(
                     f"the {what} of participant {participant!r} in study {study!r} is already stored"
                 ) from None

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pydantic import BaseModel
 
 from mindmeld_lfd.errors import ConfigError, RecordError, SchemaVersionError, StoreError
+from mindmeld_lfd.store import ParticipantBusyError
 from mindmeld_lfd.study import surveys
 from mindmeld_lfd.study.person_study import Declined, Person
 from mindmeld_lfd.teachers.interface import Episode, Observation, Teacher
@@ -372,11 +373,16 @@ class ParticipantSession:
             log.warning("%s: %s", who, error)
             self.channel.send(NoticeMessage(step="waiting", text=str(error)))
             self._close(1013, str(error))
-        elif isinstance(error, StoreError) and not isinstance(error, RecordError | SchemaVersionError):
+        elif isinstance(error, ParticipantBusyError):
             # the participant's record is not as this session left it: another process (a second server on the
             # same database) runs or ran them; nothing of this session is marked complete
             log.warning("%s: the store refused it (another server on %s?): %s", who, self.state.config.db, error)
             self._close(1013, ELSEWHERE)
+        elif isinstance(error, StoreError) and not isinstance(error, RecordError | SchemaVersionError):
+            # another refusal of the store (a stored record the protocol cannot replay, say): not the participant's
+            # doing; the log says which, the page retries
+            log.warning("%s: the store refused it: %s", who, error)
+            self._close(1013, STOPPED)
         elif isinstance(error, ConfigError):  # a setting the server's start checks let through
             log.warning("%s: %s", who, error)
             self._close(1013, STOPPED)

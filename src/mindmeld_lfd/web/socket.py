@@ -5,13 +5,15 @@ valid :data:`~mindmeld_lfd.web.messages.ClientMessage`; 1008 a protocol violatio
 a wheel for a tick not shown, answers to a form not shown, no answer in lock-step); 1009 a message over the size limit; 1011 a
 server error; 1013 not yet (no MIND MELD model, an earlier connection of the participant still finishing, the
 database locked by another program, or the participant running elsewhere -- another server on the database:
-try again); 4401 an unknown or revoked participant token; 4409 replaced by a newer connection.
+try again); 4401 an unknown or revoked participant token (also closing a session whose link was replaced, at once on
+this server, within :data:`LINK_CHECK` s on another one on the database); 4409 replaced by a newer connection.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import time
 
 from fastapi import APIRouter, WebSocket
@@ -33,6 +35,12 @@ from mindmeld_lfd.web.session import Close, ParticipantSession
 from mindmeld_lfd.web.state import REPLACED, REVOKED, AppState, Turn
 
 router = APIRouter()
+log = logging.getLogger("mindmeld_lfd.web")
+
+LINK_CHECK = 2.0
+"""Wall seconds between the checks that an open session's token is still its participant's link: a new link issued
+by another server on the database ends the session within about this long (4401), as one issued here does at once.
+One store query per open session per check, off the ticks' thread."""
 
 
 class RateLimit:
@@ -134,12 +142,13 @@ async def _participant_socket(websocket: WebSocket) -> None:
     state: AppState = websocket.app.state.study
     await websocket.accept()
     token = websocket.query_params.get("token")
-    participant = state.registry.participant(token)
+    loop = asyncio.get_running_loop()
+    participant = await loop.run_in_executor(None, state.registry.participant, token)
     if participant is None:
         await websocket.close(4401, "unknown or revoked participant token")
         return
 
-    done, total, status = await asyncio.get_running_loop().run_in_executor(None, state.protocol.progress, participant)
+    done, total, status = await loop.run_in_executor(None, state.protocol.progress, participant)
     pacing = state.pacing
     await websocket.send_text(
         HelloMessage(
@@ -166,17 +175,40 @@ async def _participant_socket(websocket: WebSocket) -> None:
     if isinstance(turn, Close):
         await websocket.close(turn.code, turn.reason[:120])
         return
-    if state.registry.participant(token) != participant:  # the link was replaced while this one waited its turn
+    # the link was replaced while this one waited its turn (here or on another server)
+    if await loop.run_in_executor(None, state.registry.participant, token) != participant:
         state.hub.release(turn)
         await websocket.close(REVOKED.code, REVOKED.reason[:120])
         return
     try:
-        await _run_session(websocket, state, turn)
+        await _run_session(websocket, state, turn, token)
     finally:
         state.hub.release(turn)
 
 
-async def _run_session(websocket: WebSocket, state: AppState, turn: Turn) -> None:
+async def _watch_link(state: AppState, turn: Turn, token: str) -> None:
+    """Every :data:`LINK_CHECK` s, ask the registry (the store) whether ``token`` is still the link of the turn's
+    participant; once it is not -- a new link was issued, maybe by another server on the database -- stop the
+    turn's session as a local revocation does (4401, the trial in progress not saved). A check the store fails is
+    logged (once) and tried again at the next one: the session's own writes meet such a store too."""
+    loop = asyncio.get_running_loop()
+    told = False
+    while True:
+        await asyncio.sleep(LINK_CHECK)
+        try:
+            participant = await loop.run_in_executor(None, state.registry.participant, token)
+        except Exception as error:
+            if not told:
+                log.warning("checking the link of %s failed (checked again every %g s): %s", turn.participant,
+                            LINK_CHECK, error)  # fmt: skip
+                told = True
+            continue
+        if participant != turn.participant:
+            state.hub.revoke_turn(turn)
+            return
+
+
+async def _run_session(websocket: WebSocket, state: AppState, turn: Turn, token: str) -> None:
     participant = turn.participant
     outbox: asyncio.Queue[BaseModel | Close] = asyncio.Queue()
     loop = asyncio.get_running_loop()
@@ -190,6 +222,7 @@ async def _run_session(websocket: WebSocket, state: AppState, turn: Turn) -> Non
         return
     writer = asyncio.create_task(_writer(websocket, outbox))
     reader = asyncio.create_task(_reader(websocket, session, outbox, RateLimit(state.config.messages_per_second())))
+    watcher = asyncio.create_task(_watch_link(state, turn, token))
     try:
         await asyncio.wait({writer, reader}, return_when=asyncio.FIRST_COMPLETED)
         if reader.done() and not reader.cancelled() and reader.exception() is None:
@@ -199,10 +232,10 @@ async def _run_session(websocket: WebSocket, state: AppState, turn: Turn) -> Non
                 await asyncio.wait({writer}, timeout=2.0)
     finally:
         session.channel.close("disconnected")
-        for task in (reader, writer):
+        for task in (reader, writer, watcher):
             task.cancel()
         # asyncio.wait, not gather: a cancellation of this handler (the server stopping) stays its own
-        await asyncio.wait({reader, writer})
+        await asyncio.wait({reader, writer, watcher})
     for task in (reader, writer):
         if not task.cancelled() and task.exception() is not None:
             raise task.exception()  # participant_socket tells a client gone from an error of ours

@@ -170,6 +170,13 @@ class Hub:
                 self._stop(holder, REVOKED)
             return stopped
 
+    def revoke_turn(self, turn: Turn) -> None:
+        """``turn`` came with a link that is no longer its participant's (found later: a new link issued by another
+        server on the database): its session is stopped as :meth:`revoke` stops one (4401), and only it -- a newer
+        connection of the participant may hold the new link."""
+        with self._lock:
+            self._stop(turn, REVOKED)
+
     def start(self, turn: Turn, session: ParticipantSession) -> bool:
         """Start ``session`` on ``turn``; False (nothing started) if a newer connection has taken the turn."""
         with self._lock:
