@@ -59,6 +59,12 @@ class RecordError(StoreError, ValueError):
     """A record for the study database has a bad field (names the record, the field, the value and what is right)."""
 
 
+class ParticipantBusyError(StoreError):
+    """Another process on the database (a second server, a study runner) runs the participant, or ran them since
+    this one read their record: begun or completed meanwhile, or the same trial, answer, embedding or policy
+    written first. Nothing of the refused write is stored."""
+
+
 class SchemaVersionError(StoreError):
     """The study database was written by a newer mindmeld-lfd whose schema this code does not know."""
 

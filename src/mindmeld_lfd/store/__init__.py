@@ -16,6 +16,7 @@ Typical use by a study runner::
 Schema, guarantees and PostgreSQL: ``docs/store.md``.
 """
 
+from mindmeld_lfd.errors import ParticipantBusyError
 from mindmeld_lfd.store.engine import current_revision, head_revision
 from mindmeld_lfd.store.export import export_study, status_summary
 from mindmeld_lfd.store.records import (
@@ -33,7 +34,6 @@ from mindmeld_lfd.store.records import (
     TickSeries,
     TrialRecord,
 )
-from mindmeld_lfd.store.sessions import ParticipantBusyError
 from mindmeld_lfd.store.store import StudyStore
 
 __all__ = [

@@ -14,15 +14,9 @@ from dataclasses import dataclass, field
 from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session
 
-from mindmeld_lfd.errors import StoreError
+from mindmeld_lfd.errors import ParticipantBusyError, StoreError
 from mindmeld_lfd.store.engine import WRITE_OPTION
 from mindmeld_lfd.store.schema import Participant, Study
-
-
-class ParticipantBusyError(StoreError):
-    """Another process on the database (a second server, a study runner) runs the participant, or ran them since
-    this one read their record: begun or completed meanwhile, or the same trial, answer, embedding or policy
-    written first. Nothing of the refused write is stored."""
 
 
 @dataclass(eq=False)

@@ -21,7 +21,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from mindmeld_lfd import __version__
-from mindmeld_lfd.errors import StoreError
+from mindmeld_lfd.errors import ParticipantBusyError, StoreError
 from mindmeld_lfd.provenance import software_versions, version_changes
 from mindmeld_lfd.store import frames
 from mindmeld_lfd.store.engine import check_writable, database_url, make_engine, migrate
@@ -44,7 +44,6 @@ from mindmeld_lfd.store.schema import (
     Trial,
     TrialTicks,
 )
-from mindmeld_lfd.store.sessions import ParticipantBusyError
 from mindmeld_lfd.store.ticks import decode_ticks, encode_ticks
 
 ENROL_ATTEMPTS = 8
