@@ -57,8 +57,12 @@ def write_study(
     surveys: bool = False,
     no_evaluations: tuple[str, ...] = (),
     half_surveys: tuple[str, ...] = (),
+    extra_surveys=None,
 ) -> StudyStore:
-    """Write the study into a new store at ``path`` and return the store (open)."""
+    """Write the study into a new store at ``path`` and return the store (open).
+
+    ``extra_surveys``: participant -> more :class:`SurveyResponse` rows (the study app's demographics, say), written
+    before the participant is complete; the random draws are those of the study without them."""
     rng = np.random.default_rng(seed)
     store = StudyStore.create(path)
     store.add_study(StudyRecord(STUDY, "mindmeld", {"seed": seed, "iterations": iterations}, seed=seed))
@@ -90,6 +94,8 @@ def write_study(
             )
         if surveys and person.group == "test":
             store.record_survey(STUDY, _survey_answers(rng, name, person.condition_order, half=name in half_surveys))
+        if extra_surveys and extra_surveys.get(name):
+            store.record_survey(STUDY, list(extra_surveys[name]))
         store.mark_complete(STUDY, name)
     return store
 

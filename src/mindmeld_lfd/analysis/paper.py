@@ -7,7 +7,8 @@ import math
 import pandas as pd
 
 from mindmeld_lfd.analysis.render import number
-from mindmeld_lfd.analysis.repeated import TooFewParticipants
+from mindmeld_lfd.analysis.repeated import NoVariation, TooFewParticipants
+from mindmeld_lfd.analysis.results import not_run_reason
 from mindmeld_lfd.analysis.survival import observed_to, probability_at
 
 Z95 = 1.959963984540054
@@ -29,6 +30,8 @@ def _pair_cell(frame: pd.DataFrame | None, a: str, b: str) -> str:
     if rows.empty:
         return "-"
     r = rows.iloc[0]
+    if (reason := not_run_reason(r["note"])) is not None:  # a pair with identical values: no test
+        return reason.split(" (", 1)[0]
     mean = (r["ci_low"] + r["ci_high"]) / 2
     se = (r["ci_high"] - r["ci_low"]) / (2 * Z95)
     return f"{number(mean, 3)} ({number(se, 2)}) p = {number(r['p_adjusted'], 3)}"
@@ -39,6 +42,8 @@ def not_run_cell(reason: Exception) -> str:
     was the reason, else a pointer to the report's "What could not run" list (which has the whole reason)."""
     if isinstance(reason, TooFewParticipants):
         return f"too few participants ({reason.have}; the test needs {reason.need})"
+    if isinstance(reason, NoVariation):
+        return "no variation between conditions: identical values"
     return "could not run (see What could not run)"
 
 

@@ -165,11 +165,15 @@ def split_instrument(name: str) -> tuple[str, str | None]:
 
 def scored_items(surveys: pd.DataFrame, item_set: Mapping | None = None) -> tuple[pd.DataFrame, list[str]]:
     """The answers to known items with ``scored`` (reversed where the key says) and the problems found
-    (unknown instruments or items, out-of-range or non-numeric responses: those answers are left out)."""
+    (unknown instruments or items, out-of-range or non-numeric responses: those answers are left out).
+    The study app's own forms (:data:`RESERVED_NAMES`: demographics) are no instrument and not a problem:
+    they are skipped here and summarised by :func:`demographics`."""
     known = _known(item_set)
     rows, problems = [], []
     for answer in surveys.itertuples(index=False):
         base, condition = split_instrument(answer.instrument)
+        if base in RESERVED_NAMES:  # the study app's own forms (demographics): not a scored instrument
+            continue
         spec = known.get(base)
         if spec is None:
             problems.append(f"unknown instrument {answer.instrument!r} (participant {answer.participant})")
@@ -190,6 +194,31 @@ def scored_items(surveys: pd.DataFrame, item_set: Mapping | None = None) -> tupl
         rows.append((answer.participant, base, condition, answer.item, float(value), float(scored)))
     frame = pd.DataFrame(rows, columns=["participant", "instrument", "condition", "item", "value", "scored"])
     return frame, problems
+
+
+DEMOGRAPHICS = RESERVED_NAMES[0]
+"""The study app's demographics form (``study/surveys.py``): items ``age`` (whole years, 18-99) and ``gender``
+(one of its choices, stored as text)."""
+
+
+def demographics(surveys: pd.DataFrame) -> dict:
+    """What the stored demographics answers say: ``{"n": participants who answered, "age": {"n", "mean", "sd",
+    "min", "max"}, "gender": {answer: count}}`` (``age`` None when nobody gave a numeric age; ``sd`` None for one).
+
+    Each participant counts once (their last answer to an item); the genders are whatever text was stored,
+    sorted by count, then name."""
+    if surveys.empty:
+        return {"n": 0, "age": None, "gender": {}}
+    rows = surveys[[split_instrument(name)[0] == DEMOGRAPHICS for name in surveys["instrument"]]]
+    rows = rows.drop_duplicates(["participant", "item"], keep="last")
+    ages = pd.to_numeric(rows.loc[rows["item"] == "age", "response"], errors="coerce").dropna().astype(float)
+    age = None
+    if len(ages):
+        age = {"n": int(len(ages)), "mean": float(ages.mean()), "sd": float(ages.std(ddof=1)) if len(ages) > 1 else None,
+               "min": float(ages.min()), "max": float(ages.max())}  # fmt: skip
+    genders = rows.loc[rows["item"] == "gender", "response"].astype(str).value_counts()
+    gender = dict(sorted(((str(g), int(n)) for g, n in genders.items()), key=lambda e: (-e[1], e[0])))
+    return {"n": int(rows["participant"].nunique()), "age": age, "gender": gender}
 
 
 def scale_scores(surveys: pd.DataFrame, item_set: Mapping | None = None) -> pd.DataFrame:
@@ -250,9 +279,11 @@ def scale_reliability(surveys: pd.DataFrame, item_set: Mapping | None = None) ->
                 )  # fmt: skip
                 continue
             alpha, ci = cronbach_alpha(wide)
+            items_note = f"{len(spec['items'])} items"  # the item count, not a df: its own text in the note
             rows.append(
-                result_row("Cronbach alpha", f"{base}/{scale}", alpha, len(spec["items"]), None, effect_size=alpha,
-                           effect_size_name="alpha", ci_low=ci[0], ci_high=ci[1], n=len(complete), note=note)
+                result_row("Cronbach alpha", f"{base}/{scale}", alpha, None, None, effect_size=alpha,
+                           effect_size_name="alpha", ci_low=ci[0], ci_high=ci[1], n=len(complete),
+                           note="; ".join(filter(None, [items_note, note])))
             )  # fmt: skip
     return result_frame(rows)
 

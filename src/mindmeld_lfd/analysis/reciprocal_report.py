@@ -110,9 +110,9 @@ def _subjective_section(run, tables, item_set) -> dict | None:
     _, problems = scored_items(tables.surveys, item_set)
     values, left_out = subjective_stats.subjective_values(tables.surveys, tables.participants, rounds, item_set)
     for problem in (problems + left_out)[:20]:
-        s.skip(problem)
+        run.skip(s, problem)  # a box and an entry of the "What could not run" list: one list
     if len(problems) + len(left_out) > 20:
-        s.skip(f"... and {len(problems) + len(left_out) - 20} more left out")
+        run.skip(s, f"... and {len(problems) + len(left_out) - 20} more left out")
     s.text(
         f"{tables.surveys['participant'].nunique()} participants answered questionnaires. Delta trust and delta "
         f"fluency: the score after round {rounds} minus after round 1 (Jian et al.'s trust, Hoffman's human-robot "
@@ -138,7 +138,8 @@ def _subjective_section(run, tables, item_set) -> dict | None:
 
 def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd report", item_set=None) -> dict:
     """Every test of the reciprocal study on ``tables`` (:class:`~mindmeld_lfd.analysis.study.StudyTables`)."""
-    from mindmeld_lfd.analysis.report import _Run
+    from mindmeld_lfd.analysis.questionnaires import demographics
+    from mindmeld_lfd.analysis.report import _Run, demographics_table
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -165,6 +166,7 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
         )
         if text := software_text(software["software"], software["software_changes"]):
             s.text(text)
+        demographics_table(s, demographics(tables.surveys), not tables.surveys.empty)
         for dim in dims:
             deltas[dim] = run.attempt(s, f"delta epsilon ({dim})", lambda d=dim: stats.delta_epsilon(rounds, d))
         s = run.section("Epsilon round 1 vs the last round, per condition (repeated-measures ANOVA)")
@@ -255,6 +257,7 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
             "anova_p_by_dimension": anova,
             "boundary_spearman_by_dimension": spearman,
             "subjective": subjective,
+            "demographics": demographics(tables.surveys),
             "tests": run.tests,
             "could_not_run": run.skipped,
         }

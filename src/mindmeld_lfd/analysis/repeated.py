@@ -22,6 +22,10 @@ from mindmeld_lfd.analysis.results import MIN_SUBJECTS, holm, result_frame, resu
 from mindmeld_lfd.errors import AnalysisError
 
 ALPHA = 0.05
+RELATIVE_TOLERANCE = 1e-9
+"""Differences within this fraction of the data's scale (its largest absolute value) are float rounding, not data:
+a paired difference that small is 0, and a comparison whose differences are all that small is not run."""
+NO_VARIATION = "no variation between {between}: identical values"
 
 
 class TooFewParticipants(AnalysisError):
@@ -31,6 +35,23 @@ class TooFewParticipants(AnalysisError):
         super().__init__(message)
         self.have = have
         self.need = need
+
+
+class NoVariation(AnalysisError):
+    """Every participant's values are the same under each level (up to float rounding): there is nothing to test."""
+
+
+def _tolerance(*arrays) -> float:
+    """The float-rounding tolerance of the data ``arrays``: :data:`RELATIVE_TOLERANCE` of their largest |value|."""
+    scale = max((float(np.nanmax(np.abs(a))) for a in arrays if np.size(a)), default=0.0)
+    return RELATIVE_TOLERANCE * scale
+
+
+def identical(wide: pd.DataFrame) -> bool:
+    """Whether every row of ``wide`` (subject x level) holds one value, up to float rounding."""
+    values = wide.to_numpy(dtype=float)
+    differences = values - values[:, :1]
+    return bool(np.all(np.abs(differences) <= _tolerance(values)))
 
 
 def complete_cases(data: pd.DataFrame, dv: str, within: str, subject: str, levels) -> tuple[pd.DataFrame, list]:
@@ -73,16 +94,29 @@ def _pair_rows(wide: pd.DataFrame, parametric: bool) -> list[dict]:
         x, y = wide[a].to_numpy(), wide[b].to_numpy()
         difference = x - y
         mean, se = float(difference.mean()), float(difference.std(ddof=1) / np.sqrt(len(difference)))
-        hedges = pg.compute_effsize(x, y, paired=True, eftype="hedges")
+        tolerance = _tolerance(x, y)
+        if np.all(np.abs(difference) <= tolerance):  # this pair's values are the same: no test, one reason
+            rows.append(
+                result_row(
+                    "paired t (post hoc)" if parametric else "Wilcoxon signed-rank (post hoc)",
+                    f"{a} vs {b}",
+                    n=len(wide),
+                    note=f"mean difference 0; could not run: {NO_VARIATION.format(between=f'{a} and {b}')}",
+                )
+            )
+            continue
+        noise = abs(mean) <= tolerance  # a mean difference of float rounding (-2.2e-16) is 0
+        mean = 0.0 if noise else mean
+        hedges = 0.0 if noise else pg.compute_effsize(x, y, paired=True, eftype="hedges")
         if parametric:
             t = pg.ttest(x, y, paired=True)
             rows.append(
                 result_row(
                     "paired t (post hoc)",
                     f"{a} vs {b}",
-                    t["T"].iloc[0],
+                    0.0 if noise else t["T"].iloc[0],  # t = mean / SE: 0 with the mean
                     t["dof"].iloc[0],
-                    t["p_val"].iloc[0],
+                    1.0 if noise else t["p_val"].iloc[0],
                     effect_size=hedges,
                     effect_size_name="hedges g",
                     ci_low=mean - 1.959963984540054 * se,
@@ -126,6 +160,12 @@ def repeated_measures(
             need=MIN_SUBJECTS,
         )
     excluded = f"; left out (not every level): {', '.join(map(str, dropped))}" if dropped else ""
+    if identical(wide):  # pingouin would print float noise (F = -6.7e-15, Mauchly chi2 = inf): no test, one reason
+        between = "conditions" if within == "condition" else f"{within}s"
+        raise NoVariation(
+            f"the repeated-measures comparison{label}: {NO_VARIATION.format(between=between)} (each of the "
+            f"{len(wide)} participants has the same {dv} under {', '.join(map(str, levels))}){excluded}"
+        )
     rows, normal, spherical = _assumption_rows(wide)
     long = wide.reset_index().melt(id_vars=subject, var_name=within, value_name=dv)
     anova = pg.rm_anova(long, dv=dv, within=within, subject=subject, correction=True, detailed=False).iloc[0]

@@ -27,6 +27,7 @@ from mindmeld_lfd.analysis.correlation import (
 )
 from mindmeld_lfd.analysis.paper import goal_probabilities, paper_rows, table_one
 from mindmeld_lfd.analysis.render import Section, number, test_records, to_html, to_markdown
+from mindmeld_lfd.analysis.repeated import NoVariation
 from mindmeld_lfd.analysis.results import (
     LFD_CONDITIONS,
     UPPER_BOUND,
@@ -62,6 +63,11 @@ class _Run:
         self.sections.append(Section(title))
         return self.sections[-1]
 
+    def skip(self, section: Section, message: str) -> None:
+        """A "could not run" box in ``section`` that is also an entry of :attr:`skipped` (the same text)."""
+        section.skip(message)
+        self.skipped.append(message)
+
     def attempt(self, section: Section, what: str, compute):
         """``compute()``, or a "could not run" note in ``section`` naming ``what`` and the reason."""
         try:
@@ -70,8 +76,7 @@ class _Run:
                 return compute()
         except _LIBRARY_REFUSALS as exc:
             message = f"{what}: {' '.join(str(exc).split()) or type(exc).__name__}"
-            section.skip(message)
-            self.skipped.append(message)
+            self.skip(section, message)
             self.failures[what] = exc
             return None
 
@@ -129,13 +134,11 @@ def _study_section(
     present = conditions_present(trials)
     missing = [c for c in LFD_CONDITIONS if c not in present]
     if missing:
-        run.skipped.append(f"condition {', '.join(missing)} has no evaluations")
-        s.skip(f"condition {', '.join(missing)} has no evaluations: every comparison with it is left out")
+        run.skip(s, f"condition {', '.join(missing)} has no evaluations: every comparison with it is left out")
     tested = p[p["group"] == "test"]["participant"] if len(p) else pd.Series(dtype=str)
     without = sorted(set(tested) - set(trials["participant"]))
     if without:
-        s.skip(f"test participant(s) {', '.join(without)} have no evaluations: left out of every LfD test")
-        run.skipped.append(f"participants without evaluations: {', '.join(without)}")
+        run.skip(s, f"test participant(s) {', '.join(without)} have no evaluations: left out of every LfD test")
     rows = [_condition_row(c, trials[trials["condition"] == c]) for c in present]
     if len(reference):
         rows.append(_condition_row(UPPER_BOUND_ROW, reference))
@@ -144,6 +147,27 @@ def _study_section(
     )
     if len(reference):
         s.text(UPPER_BOUND_TEXT)
+    demographics_table(s, questionnaires.demographics(tables.surveys), not tables.surveys.empty)
+
+
+def demographics_table(s: Section, found: dict, stored_surveys: bool = True) -> None:
+    """The Study section's demographics (the study app's form: age, gender), or a line saying there are none."""
+    if not found["n"]:
+        if not stored_surveys:
+            return  # a simulated study: no person, no form
+        s.text("Demographics: none stored (the study app asks each person's age and gender before the study).")
+        return
+    age = found["age"]
+    rows = [["participants who answered", found["n"]]]
+    if age is None:
+        rows.append(["age", "not answered"])
+    else:
+        sd = f" ({number(age['sd'], 3)})" if age["sd"] is not None else ""
+        rows += [[f"age, M (SD), n = {age['n']}", f"{number(age['mean'], 3)}{sd}"],
+                 ["age, range", f"{number(age['min'])}-{number(age['max'])}"]]  # fmt: skip
+    rows += [[f"gender: {gender}", count] for gender, count in found["gender"].items()]
+    s.text("Demographics (the study app's form):")
+    s.table(("demographics", "value"), rows)
 
 
 def _goal_sections(run: _Run, trials: pd.DataFrame, reference: pd.DataFrame) -> None:
@@ -176,7 +200,31 @@ def _goal_sections(run: _Run, trials: pd.DataFrame, reference: pd.DataFrame) -> 
     )
 
 
-def _distance_sections(run: _Run, trials: pd.DataFrame, participants: pd.DataFrame, reference: pd.DataFrame) -> None:
+ONE_ITERATION = "the study ran 1 iteration: every condition evaluates the shared initial policy, so they cannot differ"
+"""Why a 1-iteration MIND MELD study's final distances are identical across conditions."""
+
+
+def _why_no_variation(compute, iterations):
+    """``compute()``; a :class:`~mindmeld_lfd.analysis.repeated.NoVariation` of a 1-iteration study says why."""
+    try:
+        return compute()
+    except NoVariation as exc:
+        if iterations == 1:
+            exc.args = (f"{exc} ({ONE_ITERATION})",)
+        raise
+
+
+def _iterations(tables: StudyTables, trials: pd.DataFrame):
+    """The iterations per condition the study ran: its config's, else the last one evaluated (None: unknown)."""
+    configured = tables.config.get("iterations") if isinstance(tables.config, dict) else None
+    if isinstance(configured, int) and not isinstance(configured, bool):
+        return configured
+    return int(trials["iteration"].max()) if len(trials) else None
+
+
+def _distance_sections(
+    run: _Run, trials: pd.DataFrame, participants: pd.DataFrame, reference: pd.DataFrame, iterations=None
+) -> None:
     s = run.section("H3: final distance to the goal (Table I, Fig. 5)")
     summary = run.attempt(s, "distance summary", lambda: distance.distance_summary(trials))
     if summary is not None and len(summary):
@@ -189,7 +237,11 @@ def _distance_sections(run: _Run, trials: pd.DataFrame, participants: pd.DataFra
     run.record(
         s,
         "distance",
-        run.attempt(s, "repeated-measures ANOVA of final distance", lambda: distance.distance_anova(trials)),
+        run.attempt(
+            s,
+            "repeated-measures ANOVA of final distance",
+            lambda: _why_no_variation(lambda: distance.distance_anova(trials), iterations),
+        ),
     )
     per_iteration = distance.distance_per_iteration(trials)
     upper = distance.distance_per_iteration(reference) if len(reference) else None
@@ -202,7 +254,9 @@ def _distance_sections(run: _Run, trials: pd.DataFrame, participants: pd.DataFra
         s,
         "ordering",
         run.attempt(
-            s, "ordering effects (condition position)", lambda: distance.ordering_effects(trials, participants)
+            s,
+            "ordering effects (condition position)",
+            lambda: _why_no_variation(lambda: distance.ordering_effects(trials, participants), iterations),
         ),
     )
 
@@ -230,8 +284,7 @@ def _style_sections(run: _Run, tables: StudyTables, trials: pd.DataFrame):
     s = run.section("H2: embeddings and DTW measures")
     style = run.attempt(s, "DTW style measures", lambda: labels.style_measures(tables.ticks))
     if style is None:
-        s.skip("H2 embedding ~ DTW measure: needs the DTW measures")
-        run.skipped.append("H2: no DTW measures")
+        run.skip(s, "H2 embedding ~ DTW measure: needs the DTW measures")
     else:
         run.record(
             s,
@@ -247,8 +300,7 @@ def _style_sections(run: _Run, tables: StudyTables, trials: pd.DataFrame):
                        "size = over/under-correction.", lambda path: figures.embedding_figure(points, path))  # fmt: skip
     s = run.section("H4: DTW measures and MIND MELD's advantage over DAgger (Fig. 6)")
     if style is None:
-        s.skip("H4 DTW measure ~ advantage: needs the DTW measures")
-        run.skipped.append("H4: no DTW measures")
+        run.skip(s, "H4 DTW measure ~ advantage: needs the DTW measures")
     else:
         run.record(s, "h4", run.attempt(s, "H4 DTW measure ~ advantage", lambda: advantage_correlations(trials, style)))
         advantage = run.attempt(s, "MIND MELD's advantage", lambda: mindmeld_advantage(trials))
@@ -263,7 +315,7 @@ def _style_sections(run: _Run, tables: StudyTables, trials: pd.DataFrame):
         run.record(s, "true_style", run.attempt(s, "measures ~ true style",
                                                 lambda: true_style_correlations(tables.participants, style, tables.embeddings)))  # fmt: skip
     else:
-        s.skip("measures ~ true style: needs the DTW measures")
+        run.skip(s, "measures ~ true style: needs the DTW measures")
 
 
 def _survey_sections(run: _Run, tables: StudyTables, present: list[str], item_set=None) -> dict:
@@ -277,9 +329,9 @@ def _survey_sections(run: _Run, tables: StudyTables, present: list[str], item_se
         return {}
     _, problems = questionnaires.scored_items(tables.surveys, item_set)
     for problem in problems[:20]:
-        s.skip(problem)
+        run.skip(s, problem)
     if len(problems) > 20:
-        s.skip(f"... and {len(problems) - 20} more answers left out")
+        run.skip(s, f"... and {len(problems) - 20} more answers left out")
     run.record(
         s,
         "alpha",
@@ -291,9 +343,7 @@ def _survey_sections(run: _Run, tables: StudyTables, present: list[str], item_se
     subjective = questionnaires.subjective_comparisons(tables.surveys, present, item_set)
     for scale, result in subjective.items():
         if isinstance(result, Exception):
-            message = f"{scale} by condition: {' '.join(str(result).split())}"
-            s.skip(message)
-            run.skipped.append(message)
+            run.skip(s, f"{scale} by condition: {' '.join(str(result).split())}")
         else:
             s.text(f"{scale} by condition:")
             run.record(s, f"subjective_{scale}", result)
@@ -346,7 +396,7 @@ def write_report(tables: StudyTables, out_dir, *, command: str = "mindmeld-lfd r
     software = software_record(tables.events)
     _study_section(run, tables, trials, software, reference)
     _goal_sections(run, trials, reference)
-    _distance_sections(run, trials, tables.participants, reference)
+    _distance_sections(run, trials, tables.participants, reference, _iterations(tables, trials))
     _style_sections(run, tables, trials)
     subjective = _survey_sections(run, tables, present, item_set)
     s = run.section("Table I (differences between the agents)")
@@ -375,6 +425,7 @@ def write_report(tables: StudyTables, out_dir, *, command: str = "mindmeld-lfd r
             **software,
             "tests": run.tests,
             "conditions": _conditions(trials, reference),
+            "demographics": questionnaires.demographics(tables.surveys),
             "rollout_labels": _records(run.frames.get("rollout_labels")),
             "goal_probability": [
                 {key: entry[key] for key in ("k", "condition", "iteration", "probability", "observed_to")}

@@ -10,7 +10,9 @@ def add_commands(sub) -> None:
         "report", help="a study's tests, tables and figures (MIND MELD or Reciprocal; report.md, report.html)"
     )
     p.add_argument("dir", help="study folder holding study.db (the study store)")
-    p.add_argument("--out", required=True, help="folder for report.md, report.html, summary.json and figures/")
+    p.add_argument(
+        "--out", required=True, help="folder for report.md, report.html, summary.json, report_config.json and figures/"
+    )
     p.add_argument("--study", help="which study of the store (default: its only study, or its only MIND MELD study)")
     p.add_argument("--json", action="store_true", help="print the JSON summary instead of the report's path")
     p.add_argument(
@@ -28,6 +30,7 @@ def _report(args) -> int:
 
     from mindmeld_lfd.analysis.questionnaires import load_item_file
     from mindmeld_lfd.analysis.report import write_report
+    from mindmeld_lfd.analysis.report_config import REPORT_CONFIG, report_config, write_report_config
     from mindmeld_lfd.analysis.study import from_store, open_store_dir
     from mindmeld_lfd.errors import AnalysisError
 
@@ -40,11 +43,14 @@ def _report(args) -> int:
     command = f"mindmeld-lfd report {args.dir} --out {args.out}" + (f" --study {args.study}" if args.study else "")
     command += f" --questionnaires {args.questionnaires}" if args.questionnaires else ""
     summary = write_report(tables, out, command=command, item_set=item_set)
+    config = report_config(study_dir=args.dir, out=out, study=args.study, chosen=tables.name, kind=tables.kind,
+                           questionnaires=args.questionnaires, json_output=args.json, command=command)  # fmt: skip
+    write_report_config(out, config)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
         skipped = next(iter(summary.values()))["could_not_run"]  # mindmeld_study or reciprocal_study
-        print(f"wrote {out / 'report.md'} and {out / 'report.html'}", file=sys.stdout)
+        print(f"wrote {out / 'report.md'}, {out / 'report.html'} and {out / REPORT_CONFIG}", file=sys.stdout)
         if skipped:
             print(
                 f"{len(skipped)} part(s) of the analysis could not run; see the report's last section, *What could not run*",
