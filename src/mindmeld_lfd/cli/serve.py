@@ -51,7 +51,11 @@ def add_commands(sub) -> None:
         help="a lab's item file (the package's format); its instruments replace the package's of the same name",
     )
     r = p.add_argument_group("the Reciprocal study (--protocol reciprocal-study; with --meld-model)")
-    r.add_argument("--coach", default=None, help="the coach file of --meld-model (train --semantic), required")
+    r.add_argument(
+        "--coach",
+        default=None,
+        help="the coach file of --meld-model (default: its coach.json, which train --semantic writes there)",
+    )
     r.add_argument("--rounds", type=int, default=None, help="rounds of calibration tasks (default: 4)")
     r.add_argument(
         "--dimensions",

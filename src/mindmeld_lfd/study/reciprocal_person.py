@@ -12,9 +12,14 @@ the end. The feedback is shown and spoken by the client (``speechSynthesis``) an
 ``feedback`` event with the round's epsilon.
 
 Trials: kind ``calibration``, condition the person's (``cooperative``, ``adversarial``,
-``no_feedback``), iteration = round (0 for the practice tasks). **Resume**: the store is the
-journal; recorded trials are skipped, a round's feedback is recomputed from its stored labels (the
-inference is deterministic) and spoken only if its event is not yet logged.
+``no_feedback``), iteration = round (0 for the practice tasks). Each round, the last one included, is
+measured and stored as the simulated study does it (:func:`~mindmeld_lfd.reciprocal.rounds.measure_round`,
+:func:`~mindmeld_lfd.study.reciprocal_runner.round_events`, ``round_embeddings``): a ``reciprocal_round``
+event (epsilon, quartiles, the message, the DTW measures of the round's labels) and the ``round K`` and
+``round K amortized`` embeddings, which ``mindmeld-lfd report`` reads; the feedback comes from the same
+measurement. **Resume**: the store is the journal; recorded trials are skipped, a round is recomputed from
+its stored labels (the inference is deterministic) and its round event, embeddings and feedback (spoken then)
+are written only if not yet stored since the participant's last ``begin``.
 """
 
 from __future__ import annotations
@@ -27,14 +32,16 @@ import numpy as np
 import pandas as pd
 
 from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.reciprocal.rounds import ROUND_COLUMNS, measure_round
 from mindmeld_lfd.store import EventRecord, ParticipantRecord, StudyRecord, StudyStore
 from mindmeld_lfd.study import calibration, surveys
 from mindmeld_lfd.study.counterbalance import condition_orders
 from mindmeld_lfd.study.person_study import Person, begin_person
+from mindmeld_lfd.study.reciprocal_runner import ROUND_EVENT, STORE_CONDITIONS, round_embeddings, round_events
 from mindmeld_lfd.tasks.dataset import from_frame, task_rows
 
 PROTOCOL = "reciprocal-study"
-STORE_CONDITION = {"cooperative": "cooperative", "adversarial": "adversarial", "none": "no_feedback"}
+STORE_CONDITION = STORE_CONDITIONS
 """The coach's condition names -> the store's."""
 COACH_CONDITION = {v: k for k, v in STORE_CONDITION.items()}
 ROUND_SURVEYS = ("jian_trust", "fluency")
@@ -42,12 +49,15 @@ FINAL_SURVEYS = ("nasa_tlx", "godspeed")
 FEEDBACK_EVENT = "feedback"
 
 
-def study_record(task_set, study: str, seed: int, rounds: int, dimensions: str) -> StudyRecord:
+def study_record(task_set, study: str, seed: int, rounds: int, dimensions: str, files: dict | None = None):
+    """The study's record: the tasks, rounds and dimensions and ``files``, what the study app started it with (the
+    model's and the coach's identity: :func:`mindmeld_lfd.web.study_records.people_files`)."""
     config = {
         **calibration.study_record(task_set, study, seed).config,
         "protocol": PROTOCOL,
         "rounds": rounds,
         "dimensions": dimensions,
+        **(files or {}),
     }
     return StudyRecord(study, "reciprocal", config, seed)
 
@@ -66,7 +76,8 @@ def round_frame(participant: str, tasks, labels: dict[str, np.ndarray]) -> pd.Da
 
 
 class ReciprocalStudy:
-    """What every participant's run shares: the store, tasks, the MIND MELD model and the coach."""
+    """What every participant's run shares: the store, tasks, the MIND MELD model and the coach. The study is
+    in the store already (:func:`study_record`; the study app checks a restart's settings against it)."""
 
     def __init__(self, store, study, task_set, model, coach, seed=0, rounds=4, dimensions="over_under", item_set=None):
         if rounds < 2:
@@ -75,7 +86,6 @@ class ReciprocalStudy:
         self.seed, self.rounds, self.dimensions = seed, rounds, dimensions
         self.item_set = item_set
         """The questionnaires' instruments (a lab's item file); None: the package's."""
-        store.add_study(study_record(task_set, study, seed, rounds, dimensions))
 
     @property
     def round_tasks(self):
@@ -104,11 +114,9 @@ class ReciprocalStudy:
         advisor = self.coach.advisor(COACH_CONDITION[condition], self.dimensions)
         trials = store.trials(study, participant=participant)
         keys = set(zip(trials["condition"], trials["iteration"], trials["task"]))
-        events = store.events(study)
-        spoken = {
-            json.loads(p)["round"]
-            for p in events.loc[(events["participant"] == participant) & (events["kind"] == FEEDBACK_EVENT), "payload"]
-        }
+        spoken, measured = logged_rounds(store.events(study), participant, (FEEDBACK_EVENT, ROUND_EVENT))
+        embeddings = store.embeddings(study)
+        stored = set(embeddings.loc[embeddings["participant"] == participant, "source"])
         for task in self.task_set.practice_tasks:
             self._label(participant, condition, 0, task, person.teacher, keys, person)
         previous = None
@@ -119,21 +127,41 @@ class ReciprocalStudy:
             ticks = ticks[ticks["iteration"] == k]
             labels = {task: rows.sort_values("tick")["label"].to_numpy(float) for task, rows in ticks.groupby("task")}
             dataset = from_frame(round_frame(participant, self.round_tasks, labels), f"{participant} round {k}")
-            epsilon = self.coach.epsilon(self.model.embed(dataset).w)
-            if k < self.rounds:
-                advice = advisor.advise(epsilon, previous)
-                if k not in spoken:
-                    payload = {
-                        "round": k,
-                        "message": advice.message,
-                        "epsilon": {d: float(v) for d, v in epsilon.items()},
-                    }
-                    person.feedback(k, advice.message)
-                    store.record_event(study, EventRecord(participant, FEEDBACK_EVENT, datetime.now(UTC), payload))
+            # as the simulated study measures a round (the DTW measures too), so that the report reads both alike;
+            # the stored round and the feedback come from this one measurement
+            row, advice, advised = measure_round(
+                dataset, participant, COACH_CONDITION[condition], k, self.rounds, self.model, self.coach, advisor,
+                previous,
+            )  # fmt: skip
+            one = pd.DataFrame([row], columns=list(ROUND_COLUMNS))
+            for embedding in round_embeddings(participant, one):  # resumed: those stored are not written again
+                if embedding.source not in stored:
+                    store.record_embedding(study, embedding)
+                    stored.add(embedding.source)
+            if k not in measured:
+                store.record_event(study, round_events(participant, one)[0])
+            if advice is not None and k not in spoken:
+                payload = {
+                    "round": k,
+                    "message": advice.message,
+                    "epsilon": {d: float(row[f"epsilon_{d}"]) for d in ("over_under", "delay")},
+                }
+                person.feedback(k, advice.message)
+                store.record_event(study, EventRecord(participant, FEEDBACK_EVENT, datetime.now(UTC), payload))
             for base in ROUND_SURVEYS:
                 surveys.ask(store, study, participant, person.respondent, f"{base}:round{k}", self.item_set)
-            previous = epsilon
+            previous = advised
         for base in FINAL_SURVEYS:
             surveys.ask(store, study, participant, person.respondent, f"{base}:{condition}", self.item_set)
         store.mark_complete(study, participant)
         return "complete"
+
+
+def logged_rounds(events: pd.DataFrame, participant: str, kinds) -> list[set[int]]:
+    """Per event kind of ``kinds``: the rounds ``participant`` has an event of since its last ``begin`` (events
+    survive a reset; those before the last begin belong to a run that was redone)."""
+    mine = events[events["participant"] == participant].reset_index(drop=True)
+    begins = mine.index[mine["kind"] == "begin"]
+    if len(begins):
+        mine = mine.iloc[begins[-1] + 1 :]
+    return [{json.loads(p)["round"] for p in mine.loc[mine["kind"] == kind, "payload"]} for kind in kinds]

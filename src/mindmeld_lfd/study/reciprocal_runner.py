@@ -62,18 +62,20 @@ embeddings (the ``embeddings`` table); a number is None where it is not known.""
 
 def study_config(config: ReciprocalStudyConfig, coach, model_dir, tasks_dir, teacher_factory: str | None) -> dict:
     """The study's config as stored (``DIR/config.json`` and the store's study config)."""
+    return {**study_options(config, model_dir, tasks_dir, teacher_factory), "coach": coach_summary(coach)}
+
+
+def coach_summary(coach) -> dict:
+    """The coach as a study's config stores it (the report reads its boundary Spearman and calibration size)."""
     return {
-        **study_options(config, model_dir, tasks_dir, teacher_factory),
-        "coach": {
-            "perfect_embedding": [float(v) for v in coach.perfect_embedding_],
-            "predicted_correction": float(coach.predicted_correction_),
-            "normals": {d: [float(v) for v in b.normal_] for d, b in coach.axes_.boundaries.items()},
-            # diagnostics: None where Spearman is undefined (a constant style), which must not stop a study
-            "boundary_spearman": {d: _number(v) for d, v in coach.axes_.spearman.items()},
-            "boundary_signed_spearman": {d: _number(v) for d, v in coach.axes_.signed_spearman.items()},
-            "labels_from": coach.labels_from_,
-            "calibration_participants": len(next(iter(coach.calibration_epsilon_.values()))),
-        },
+        "perfect_embedding": [float(v) for v in coach.perfect_embedding_],
+        "predicted_correction": float(coach.predicted_correction_),
+        "normals": {d: [float(v) for v in b.normal_] for d, b in coach.axes_.boundaries.items()},
+        # diagnostics: None where Spearman is undefined (a constant style), which must not stop a study
+        "boundary_spearman": {d: _number(v) for d, v in coach.axes_.spearman.items()},
+        "boundary_signed_spearman": {d: _number(v) for d, v in coach.axes_.signed_spearman.items()},
+        "labels_from": coach.labels_from_,
+        "calibration_participants": len(next(iter(coach.calibration_epsilon_.values()))),
     }
 
 
@@ -120,6 +122,15 @@ def round_events(participant: str, rounds) -> list[EventRecord]:
     return events
 
 
+def round_embeddings(participant: str, rounds) -> list[EmbeddingRecord]:
+    """Two embeddings per row of a participant's rounds frame: ``round i`` (gradient) and ``round i amortized``."""
+    records = []
+    for row in rounds.itertuples(index=False):
+        records.append(EmbeddingRecord(participant, f"round {row.round}", tuple(row.w)))
+        records.append(EmbeddingRecord(participant, f"round {row.round} amortized", tuple(row.amortized_w)))
+    return records
+
+
 def record_participant(store: StudyStore, study: str, result, condition: str, tasks) -> None:
     """Write one finished participant: trials, embeddings and events, then mark it complete."""
     name = str(result.rounds["participant"].iloc[0])
@@ -131,9 +142,8 @@ def record_participant(store: StudyStore, study: str, result, condition: str, ta
         now = datetime.now(UTC)
         trial = trial_record(name, by_name[task_name], part["label_0"].to_numpy(float), now, now)
         store.record_trial(study, replace(trial, condition=STORE_CONDITIONS[condition], iteration=int(round_index)))
-    for row in result.rounds.itertuples(index=False):
-        store.record_embedding(study, EmbeddingRecord(name, f"round {row.round}", tuple(row.w)))
-        store.record_embedding(study, EmbeddingRecord(name, f"round {row.round} amortized", tuple(row.amortized_w)))
+    for embedding in round_embeddings(name, result.rounds):
+        store.record_embedding(study, embedding)
     for event in round_events(name, result.rounds):
         store.record_event(study, event)
     store.mark_complete(study, name)

@@ -37,6 +37,8 @@ def create_app(config: ServerConfig, task_set: CalibrationTaskSet | None = None)
     async def limit_body(request: Request, call_next):
         if request.method in ("POST", "PUT", "PATCH"):
             length = request.headers.get("content-length")
+            if length is None and "transfer-encoding" not in request.headers:
+                length = "0"  # no Content-Length and no Transfer-Encoding: HTTP/1.1 says no body (curl -X POST)
             if length is None:
                 return JSONResponse({"detail": "a request body needs a Content-Length header"}, status_code=411)
             if not length.isdigit() or int(length) > MAX_BODY_BYTES:

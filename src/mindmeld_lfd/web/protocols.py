@@ -21,6 +21,15 @@ from mindmeld_lfd.store import StudyRecord, StudyStore
 from mindmeld_lfd.study import calibration, person_study, reciprocal_person
 from mindmeld_lfd.study.mindmeld_study import StudyConfig
 from mindmeld_lfd.tasks.calibration import CalibrationTaskSet
+from mindmeld_lfd.web.study_records import (
+    NOT_RECORDED,
+    PEOPLE_FILES,
+    SIMULATED_ONLY,
+    add_study_checked,
+    model_identity,
+    people_files,
+    people_study_config,
+)
 
 PROTOCOLS = (calibration.PROTOCOL, person_study.PROTOCOL, reciprocal_person.PROTOCOL)
 OLD_PRACTICE_SECONDS = 60.0
@@ -41,39 +50,6 @@ def check_drives(config: StudyConfig, practice_seconds: float) -> None:
     dataclasses.replace(config.learner_config(), time_limit=practice_seconds)
 
 
-def add_study_checked(store: StudyStore, record: StudyRecord, defaults: dict | None = None) -> None:
-    """``store.add_study(record)``, but a study of that name stored with other settings is refused in one line
-    naming each setting that differs, stored and given. ``defaults``: what a key missing from an older stored
-    config meant; a study stored before the key was kept, and started again with that value, keeps its config."""
-    if record.name not in store.studies():
-        store.add_study(record)
-        return
-    stored = store.study(record.name)
-    defaults = defaults or {}
-    old = {**defaults, **stored.config}
-    differs = [
-        f"{key} (stored {_short(old.get(key))}, given {_short(record.config.get(key))})"
-        for key in sorted(set(old) | set(record.config))
-        if old.get(key) != record.config.get(key)
-    ]
-    differs += [
-        f"{field} (stored {_short(getattr(stored, field))}, given {_short(getattr(record, field))})"
-        for field in ("kind", "seed")
-        if getattr(stored, field) != getattr(record, field)
-    ]
-    if differs:
-        raise ConfigError(
-            f"study {record.name!r} in {store.url} was started with other settings (differs in: "
-            f"{', '.join(differs)}); start it with the settings it has, or give another --study or --db"
-        )
-    store.add_study(dataclasses.replace(record, config=stored.config))
-
-
-def _short(value) -> str:
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
-
-
 @dataclass(frozen=True)
 class StudyOptions:
     """The full study's settings (``serve --protocol mindmeld-study``): the simulated study's config fields."""
@@ -87,8 +63,9 @@ class StudyOptions:
     meld_model: str | None = None
     """A saved MIND MELD model (``mindmeld-lfd train --out``); default: fitted on the calibration group."""
     coach: str | None = None
-    """Reciprocal: the coach file of ``meld_model`` (``Coach.save``; ``train --semantic`` writes it beside the model),
-    required; a coach fitted on another model is refused at start."""
+    """Reciprocal: the coach file of ``meld_model`` (``Coach.save``); default: ``coach.json`` in ``meld_model``
+    (``train --semantic`` writes it there), refused at start when there is none; a coach fitted on another model is
+    refused at start."""
     rounds: int = 4
     """Reciprocal: rounds of calibration tasks."""
     dimensions: str = "over_under"
@@ -171,13 +148,9 @@ class StudyProtocol:
         self.options = options
         self.config = inputs.study_config
         self._given = inputs.model
-        stored = {
-            **person_study.study_config_for_store(self.config, task_set),
-            "practice_seconds": options.practice_seconds,
-        }
-        add_study_checked(
-            store, StudyRecord(study, "mindmeld", stored, seed), {"practice_seconds": OLD_PRACTICE_SECONDS}
-        )
+        stored = people_study_config(self.config, task_set, options, item_set)
+        defaults = {"practice_seconds": OLD_PRACTICE_SECONDS, "model_identity": NOT_RECORDED}
+        add_study_checked(store, StudyRecord(study, "mindmeld", stored, seed), defaults, PEOPLE_FILES + SIMULATED_ONLY)
         scene = get_scene(self.config.scene)
         self.ctx = person_study.PersonStudy(
             store, self.config, task_set, scene, LabelOracle(scene), self._model, Path(directory),
@@ -275,8 +248,13 @@ class ReciprocalProtocol:
         *,
         inputs: ProtocolInputs,
     ):
-        record = reciprocal_person.study_record(task_set, study, seed, options.rounds, options.dimensions)
-        add_study_checked(store, record)  # a restart with other settings: one line naming them
+        record = reciprocal_person.study_record(
+            task_set, study, seed, options.rounds, options.dimensions,
+            people_files(options, item_set, model_identity(options.meld_model), inputs.coach, inputs.coach_file),
+        )  # fmt: skip
+        # a restart with other settings: one line naming them; a study stored before the model and coach were
+        # recorded is not checked on them
+        add_study_checked(store, record, {"model_identity": NOT_RECORDED, "coach": NOT_RECORDED}, PEOPLE_FILES)
         self.study_ = reciprocal_person.ReciprocalStudy(
             store, study, task_set, inputs.model, inputs.coach, seed, options.rounds, options.dimensions, item_set
         )
@@ -311,6 +289,8 @@ class ProtocolInputs:
     """``--meld-model``, loaded."""
     coach: object | None = None
     """``--coach``, loaded (Reciprocal)."""
+    coach_file: str | None = None
+    """The coach's file: ``--coach``, or ``coach.json`` of ``--meld-model`` without it (Reciprocal)."""
 
 
 def load_inputs(name: str, study: str, task_seed: int, seed: int, options: StudyOptions | None) -> ProtocolInputs:
@@ -331,24 +311,33 @@ def load_inputs(name: str, study: str, task_seed: int, seed: int, options: Study
         check_drives(config, options.practice_seconds)
         model = None if options.meld_model is None else MindMeld.load(options.meld_model)
         return ProtocolInputs(study_config=config, model=model)
-    from mindmeld_lfd.reciprocal.coach import Coach
+    from mindmeld_lfd.reciprocal.coach import COACH_FILE, Coach
 
-    if options.meld_model is None or options.coach is None:
+    if options.meld_model is None:
         raise ConfigError("--protocol reciprocal-study needs --meld-model DIR and --coach FILE")
+    coach_file = options.coach
+    if coach_file is None:  # the coach train --semantic writes beside the model
+        beside = Path(options.meld_model) / COACH_FILE
+        if not beside.is_file():
+            raise ConfigError(
+                f"--protocol reciprocal-study needs --coach FILE: --meld-model {options.meld_model} has no "
+                f"{COACH_FILE} (mindmeld-lfd train --semantic writes it there)"
+            )
+        coach_file = str(beside)
     if options.rounds < 2:
         raise ConfigError(f"--rounds must be >= 2 (feedback comes between rounds), got {options.rounds}")
-    model, coach = MindMeld.load(options.meld_model), Coach.read(options.coach)
+    model, coach = MindMeld.load(options.meld_model), Coach.read(coach_file)
     coach.advisor("cooperative", options.dimensions)  # an unfitted coach or unknown --dimensions fail here
     size, space = int(model.config.embedding_dim), int(coach.perfect_embedding_.size)
     if size != space:
         raise ConfigError(
-            f"--coach {options.coach} was fitted in a {space}-dimensional embedding space, but --meld-model "
+            f"--coach {coach_file} was fitted in a {space}-dimensional embedding space, but --meld-model "
             f"{options.meld_model} has {size}-dimensional embeddings; give the coach fitted on this model"
         )
     # against the model served, wherever the coach file lies; last, so that a coach file that does not say which
     # model it is of warns only once nothing else refuses it
-    coach.check_model(options.coach, options.meld_model)
-    return ProtocolInputs(model=model, coach=coach)
+    coach.check_model(coach_file, options.meld_model)
+    return ProtocolInputs(model=model, coach=coach, coach_file=coach_file)
 
 
 def make_protocol(
