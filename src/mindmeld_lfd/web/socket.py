@@ -14,6 +14,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import random
 import time
 
 from fastapi import APIRouter, WebSocket
@@ -190,11 +191,15 @@ async def _watch_link(state: AppState, turn: Turn, token: str) -> None:
     """Every :data:`LINK_CHECK` s, ask the registry (the store) whether ``token`` is still the link of the turn's
     participant; once it is not -- a new link was issued, maybe by another server on the database -- stop the
     turn's session as a local revocation does (4401, the trial in progress not saved). A check the store fails is
-    logged (once) and tried again at the next one: the session's own writes meet such a store too."""
+    logged (once) and tried again at the next one: the session's own writes meet such a store too. The first check
+    comes after a random part of the period, so the sessions' checks (a few ms of the GIL each) do not fall on one
+    moment and delay a tick together."""
     loop = asyncio.get_running_loop()
     told = False
+    wait = random.uniform(0.0, LINK_CHECK)
     while True:
-        await asyncio.sleep(LINK_CHECK)
+        await asyncio.sleep(wait)
+        wait = LINK_CHECK
         try:
             participant = await loop.run_in_executor(None, state.registry.participant, token)
         except Exception as error:
