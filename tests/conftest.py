@@ -4,6 +4,7 @@
 of a folder's ``conftest.py`` (a fitted model, a task set with its oracle labels: seconds to minutes each) joins
 that folder's xdist group, so all its users run on one worker and the fixture is built once, as in a serial run;
 every other test file is a group of its own, so long files (the study app's servers, the demo) spread over both.
+The study app's folder is grouped by file although it has a session fixture: its task set takes seconds.
 
 It also holds the one fixture more than one folder uses: ``postgres_url``, the PostgreSQL database the store's
 PostgreSQL tests run on (``.ci/run`` starts one with ``.ci/postgres``; elsewhere those tests are skipped).
@@ -18,13 +19,20 @@ TESTS = Path(__file__).parent
 POSTGRES_URL = os.environ.get("MINDMELD_LFD_TEST_POSTGRES_URL")
 
 
+PER_FILE_FOLDERS = ("tests/web",)
+"""Folders whose session fixtures take seconds (the study app's task set, built once per worker): their files are
+groups of their own, so the long real-server files spread over both workers instead of queueing on one (that folder
+is about 40 % of the suite's time)."""
+
+
 def xdist_group(item) -> str:
-    """The folder of the first folder-level session fixture the test uses, else the test's file."""
+    """The folder of the first folder-level session fixture the test uses (not one of :data:`PER_FILE_FOLDERS`),
+    else the test's file."""
     info = getattr(item, "_fixtureinfo", None)  # pytest's record of a test's fixtures; not public API, so
     for definitions in info.name2fixturedefs.values() if info is not None else ():  # without it: files only
         fixture = definitions[-1]
         folder = getattr(fixture, "baseid", "")  # a conftest's folder; plugins' fixtures (tmp_path_factory): ""
-        if fixture.scope == "session" and folder:
+        if fixture.scope == "session" and folder and folder not in PER_FILE_FOLDERS:
             return folder
     return str(Path(item.path).relative_to(TESTS))
 

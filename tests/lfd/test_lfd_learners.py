@@ -92,6 +92,7 @@ def fit_gain_model() -> MindMeld:
         action_high=(540.0,),
         progress=False,
         seed=0,
+        min_window_passes=0,  # the 60 epochs above (the default stretches a set this small to 4 x 60 epochs)
     )
     return MindMeld(config).fit(from_frame(pd.concat(rows, ignore_index=True), "gain people"))
 

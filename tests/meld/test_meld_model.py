@@ -168,8 +168,14 @@ def test_population_report_writes_figure_and_tables(tiny_model, gain_dataset, tm
 
 
 @pytest.mark.parametrize("coupling", ["mlp", "affine", "affine_residual", "quadratic"])
-def test_every_style_coupling_learns_and_round_trips(coupling, gain_dataset, tmp_path):
-    model = MindMeld(TINY.replace(style_coupling=coupling)).fit(gain_dataset)
+def test_every_style_coupling_learns_and_round_trips(coupling, gain_dataset, tmp_path, request):
+    # the mlp fit and TINY's own (affine_residual) are the session's tiny models, fitted once for their other tests
+    shared = {"mlp": "mlp_model", TINY.style_coupling: "tiny_model"}
+    if coupling in shared:
+        model = request.getfixturevalue(shared[coupling])
+    else:
+        model = MindMeld(TINY.replace(style_coupling=coupling)).fit(gain_dataset)
+    assert model.coupling_ == coupling
     assert (
         model.history_.validation_correction[model.history_.best_epoch - 1]
         < 0.1 * (model.history_.validation_correction[0])

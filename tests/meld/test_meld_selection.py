@@ -39,11 +39,6 @@ def auto_model(gain_dataset):
     return MindMeld(TINY.replace(style_coupling="auto")).fit(gain_dataset)
 
 
-@pytest.fixture(scope="module")
-def mlp_model(gain_dataset):
-    return MindMeld(TINY.replace(style_coupling="mlp")).fit(gain_dataset)
-
-
 def test_auto_picks_the_coupling_that_fits_the_gain_data_better(auto_model, mlp_model, tiny_model):
     """On pure-gain people the MLP coupling ends at a held-out L2 several times below affine_residual's (the
     tiny_model fixture); the pilot sees it and picks mlp, and the result is the explicit mlp fit itself."""

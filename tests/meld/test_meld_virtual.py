@@ -46,7 +46,11 @@ def test_a_virtual_copy_is_embedded_where_a_person_of_its_gain_would_be():
     so its learned embedding lines up with the real people's along log gain. Exact duplicates (c = 1) would sit
     on their source and miss the line (R^2 about 0.1-0.4 when that was tried)."""
     gains = {"a": 0.8, "b": 1.0, "c": 1.25}
-    config = TINY.replace(virtual_people=3, virtual_shift=0.0, virtual_log_gain=0.5)
+    # 20 of TINY's 60 epochs: the line is there from about 15 epochs on (R^2 > 0.98, Spearman >= 0.979 at 15-60
+    # epochs), and the exact duplicates still miss it (R^2 about 0.3 at 20 epochs as at 60)
+    config = TINY.replace(
+        virtual_people=3, virtual_shift=0.0, virtual_log_gain=0.5, max_epochs=20, min_epochs=20, patience=20
+    )
     model = MindMeld(config).fit(from_frame(gain_frame(gains), "gain.csv"))
     draws = np.random.default_rng([config.seed, 1])  # the stream virtual_participants draws from, in its order
     expected = dict(gains)

@@ -273,7 +273,11 @@ def test_backend_ray_without_ray_is_one_line_and_status_2(tmp_path, capsys, monk
 @pytest.mark.slow
 def test_the_correction_gate_option_moves_the_corrections_back_toward_the_teacher(study, tmp_path, task_set):
     root, config, plain_store = study
-    gated_config = tiny_config(teacher_factory=config.teacher_factory, correction_gate=True)
+    # only iteration 1 is compared, so the gated study runs one iteration and leaves out oracle-DAgger (it runs
+    # after the three conditions); the calibration group, the model and each test person's pi_0 are the plain ones
+    gated_config = tiny_config(
+        teacher_factory=config.teacher_factory, correction_gate=True, iterations=1, oracle_dagger=False
+    )
     run_study(tmp_path / "gated", gated_config, workers=1, progress=False, tasks=task_set)
     gated_store = StudyStore.open(tmp_path / "gated" / "study.db")
     assert json.loads((tmp_path / "gated" / "config.json").read_text())["correction_gate"] is True

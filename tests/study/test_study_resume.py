@@ -16,9 +16,11 @@ from mindmeld_lfd.study.mindmeld_study import StudyConfig, expected_trials
 from mindmeld_lfd.tasks.io import write_task_set
 
 ARGS = [
-    "--participants", "2,2", "--iterations", "2", "--seed", "2", "--policy-epochs", "1",
+    "--participants", "2,2", "--iterations", "1", "--seed", "2", "--policy-epochs", "1",
     "--policy-min-updates", "10", "--meld-epochs", "2", "--time-limit", "3", "--no-progress",
 ]  # fmt: skip
+"""One iteration per condition: the kill still lands mid-participant (t001 is killed once its first evaluation is
+committed, its other conditions still to run; t002 has not begun), and the rerun has every condition of both to run."""
 
 
 def _command(out: Path) -> list[str]:
@@ -70,13 +72,15 @@ def test_sigkill_mid_study_then_rerun_completes_without_loss_or_duplicates(tmp_p
     before = store.trials(study)
     calibration_ids = sorted(before.loc[before["participant"].isin(["c001", "c002"]), "trial_id"])
     assert len(calibration_ids) == 2 * len(task_set.tasks)
+    # killed mid-participant: some of t001's evaluations are committed, the rest (of its 4 conditions) are not
+    assert 1 <= ((before["participant"] == "t001") & (before["kind"] == "evaluation")).sum() < 4
 
     # the rerun fans the remaining participants out over two loky workers
     rerun = subprocess.run([*command, "--workers", "2"], env=_env(), capture_output=True, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr[-2000:]
     assert "4 of 4 participants complete" in rerun.stdout
     after = store.trials(study)
-    config = StudyConfig(calibration_participants=2, test_participants=2, iterations=2, seed=2, time_limit=3.0)
+    config = StudyConfig(calibration_participants=2, test_participants=2, iterations=1, seed=2, time_limit=3.0)
     assert after["kind"].value_counts().to_dict() == expected_trials(config, len(task_set.tasks))
     assert not after.duplicated(["participant", "kind", "condition", "iteration", "task"]).any()
     # the complete participants were skipped (their trials are the same rows), the cut-off one redone

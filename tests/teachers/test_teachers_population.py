@@ -56,7 +56,8 @@ def test_recording_is_reproducible_and_valid(task_set):
 def test_default_population_styles_are_measured_with_rank_correlation_above_0_9(task_set):
     frame, styles = simulate_population_calibration(76, 0, task_set)
     practice = {t.name for t in task_set.practice_tasks}
-    dataset = from_frame(frame).subset(tasks=[t for t in from_frame(frame).tasks() if t not in practice])
+    recorded = from_frame(frame)  # validated once (a 76-person frame takes seconds)
+    dataset = recorded.subset(tasks=[t for t in recorded.tasks() if t not in practice])
     measured = measure_dataset(dataset).merge(styles, on="participant", suffixes=("", "_true"))
     assert len(measured) == 76
     assert spearmanr(measured["over_under"], measured["log_gain"])[0] >= 0.9
