@@ -156,7 +156,8 @@ def export_load(tasks: Path, task_set, bots: int, seconds: float, tmp: Path, pre
     """The load run while the experimenter exports: ``prefill`` participants first complete the calibration
     protocol (bots at time scale 1000 on a server of their own), then ``bots`` new ones run at real time on the
     same database for ``seconds``; for the second half of it ``GET /api/export`` is asked back to back. Tick
-    lateness is split by arrival: before the first export was asked (quiet) and while exports were being built."""
+    lateness is split by arrival: before the first export was asked (quiet) and while exports were being built; the
+    first sixth of the run (sessions starting) is in neither."""
     db = tmp / "export.db"
     filler = Server(db, tasks, 1000.0)
     filler.start()
@@ -200,7 +201,8 @@ def export_load(tasks: Path, task_set, bots: int, seconds: float, tmp: Path, pre
         server.stop()
     if "start" not in window or not exports:
         raise SystemExit("no export finished during the load run; give it more --seconds")
-    quiet = run["arrivals"] < window["start"]
+    settled = began + seconds / 6  # the bots' first seconds (connections, first trials) are left out of both rows
+    quiet = (run["arrivals"] >= settled) & (run["arrivals"] < window["start"])
     during = (run["arrivals"] >= window["start"]) & (run["arrivals"] <= window["end"])
     trials = sqlite3.connect(db).execute("SELECT COUNT(*) FROM trials").fetchone()[0]
     return {
@@ -488,7 +490,7 @@ with other jobs): when tick k of a trial arrives, compared with tick 0's arrival
         qu, du = ex["quiet"], ex["exporting"]
         export_body = f"""| | ticks timed | tick lateness p50 | p99 | max |
 |---|---|---|---|---|
-| quiet (before the first export was asked) | {qu["ticks_timed"]} | {qu["p50_ms"]:.1f} ms | {qu["p99_ms"]:.1f} ms | {qu["max_ms"]:.1f} ms |
+| quiet (from 1/6 of the run until the first export was asked) | {qu["ticks_timed"]} | {qu["p50_ms"]:.1f} ms | {qu["p99_ms"]:.1f} ms | {qu["max_ms"]:.1f} ms |
 | exporting (`GET /api/export` back to back) | {du["ticks_timed"]} | {du["p50_ms"]:.1f} ms | {du["p99_ms"]:.1f} ms | {du["max_ms"]:.1f} ms |
 
 {ex["bots"]} bots at real time (10 Hz) for {ex["seconds"]:g} s on a database that {ex["prefill_participants"]} bots had
