@@ -37,6 +37,19 @@ def model_and_coach(task_set, tmp_path_factory):
     return folder / "model", folder / "coach.json"
 
 
+def reciprocal_client(make_client, task_set, model_and_coach, count: int = 3):
+    """A client of the 2-round Reciprocal study app on the tiny model and coach with ``count`` participants created,
+    and what the simulated rounds of the same people need: (client, links, store, truth, model, coach, round tasks)."""
+    model_dir, coach_file = model_and_coach
+    options = StudyOptions(meld_model=str(model_dir), coach=str(coach_file), rounds=2)
+    client = make_client(protocol=STUDY, study=STUDY, study_options=options)
+    links = client.post("/api/participants", json={"count": count}, headers=AUTH).json()["participants"]
+    truth = Truth(recorded={t.name: t.rollout.optimal_label for t in task_set.tasks})
+    model, coach = MindMeld.load(model_dir), Coach.load(coach_file)
+    round_tasks = [t for t in task_set.tasks if not t.practice]
+    return client, links, client.app.state.study.store, truth, model, coach, round_tasks
+
+
 def test_conditions_are_assigned_in_balanced_blocks(tmp_path):
     store = StudyStore.create(tmp_path / "s.db")
     from mindmeld_lfd.store import StudyRecord
@@ -52,14 +65,7 @@ def test_conditions_are_assigned_in_balanced_blocks(tmp_path):
 
 @pytest.mark.slow
 def test_bots_take_the_reciprocal_study_and_hear_what_run_rounds_says(make_client, task_set, model_and_coach, tmp_path):
-    model_dir, coach_file = model_and_coach
-    options = StudyOptions(meld_model=str(model_dir), coach=str(coach_file), rounds=2)
-    client = make_client(protocol=STUDY, study=STUDY, study_options=options)
-    links = client.post("/api/participants", json={"count": 3}, headers=AUTH).json()["participants"]
-    store = client.app.state.study.store
-    truth = Truth(recorded={t.name: t.rollout.optimal_label for t in task_set.tasks})
-    model, coach = MindMeld.load(model_dir), Coach.load(coach_file)
-    round_tasks = [t for t in task_set.tasks if not t.practice]
+    client, links, store, truth, model, coach, round_tasks = reciprocal_client(make_client, task_set, model_and_coach)
     for i, link in enumerate(links):
         result, close = run_over_socket(client, link["token"], Population(3, seed=9).teacher(i, truth))
         assert close["code"] == 1000 and result.complete and result.trials_saved == 4 + 2 * 12

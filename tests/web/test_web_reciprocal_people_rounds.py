@@ -13,12 +13,10 @@ from urllib.parse import urlparse
 import httpx
 import numpy as np
 import pytest
-from test_web_reciprocal import model_and_coach  # noqa: F401 - the tiny model and coach (a fixture)
+from test_web_reciprocal import model_and_coach, reciprocal_client  # noqa: F401 - model_and_coach: a fixture
 from web_helpers import AUTH, EXPERIMENTER, run_over_socket, serve_in_process
 
-from mindmeld_lfd.meld import MindMeld
 from mindmeld_lfd.meld.model_files import model_identity
-from mindmeld_lfd.reciprocal.coach import Coach
 from mindmeld_lfd.reciprocal.rounds import run_rounds
 from mindmeld_lfd.store import StudyRecord, StudyStore
 from mindmeld_lfd.study import person_study, reciprocal_person
@@ -46,13 +44,7 @@ def test_people_rounds_are_stored_as_the_simulated_study_stores_them_and_report_
     from mindmeld_lfd.analysis.study import from_store
 
     model_dir, coach_file = model_and_coach
-    options = StudyOptions(meld_model=str(model_dir), coach=str(coach_file), rounds=2)
-    client = make_client(protocol=STUDY, study=STUDY, study_options=options)
-    links = client.post("/api/participants", json={"count": 3}, headers=AUTH).json()["participants"]
-    store = client.app.state.study.store
-    truth = Truth(recorded={t.name: t.rollout.optimal_label for t in task_set.tasks})
-    model, coach = MindMeld.load(model_dir), Coach.load(coach_file)
-    round_tasks = [t for t in task_set.tasks if not t.practice]
+    client, links, store, truth, model, coach, round_tasks = reciprocal_client(make_client, task_set, model_and_coach)
     for i, link in enumerate(links):
         name = link["participant"]
         result, close = run_over_socket(client, link["token"], Population(3, seed=9).teacher(i, truth))
