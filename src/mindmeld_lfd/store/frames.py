@@ -20,6 +20,7 @@ from mindmeld_lfd.store.records import (
     CONDITIONS,
     TICK_COLUMNS,
     TRIAL_KINDS,
+    EventRecord,
     ParticipantRecord,
     StudyRecord,
     TickSeries,
@@ -226,6 +227,36 @@ class StoreReads(StoreSessions):
         if not parts:
             return _frame([], columns, _TICK_TYPES)
         return _frame(pd.concat(parts, ignore_index=True), columns, _TICK_TYPES)
+
+    # ------------------------------------------------------------ looking up events
+    def latest_event(self, study: str, participant: str, kind: str) -> EventRecord | None:
+        """The participant's last written event of ``kind``, or None: the highest id, the order the database took
+        the events in whatever the clocks of the processes that wrote them. One query on the participant's events."""
+        with self._read() as session:
+            row = self._participant_row(session, study, participant)
+            event = session.scalars(
+                select(Event)
+                .where(Event.participant_id == row.id, Event.kind == kind)
+                .order_by(Event.id.desc())
+                .limit(1)
+            ).first()
+        return None if event is None else EventRecord(participant, event.kind, event.time, event.payload)
+
+    def event_participants(self, study: str, kind: str, field: str, value: str) -> list[str]:
+        """The participants of ``study`` with an event of ``kind`` whose payload's ``field`` is the string ``value``,
+        in name order. One query (the database compares the payloads)."""
+        with self._read() as session:
+            study_row = self._study_row(session, study)
+            query = (
+                select(Participant.pseudonym)
+                .join(Event, Event.participant_id == Participant.id)
+                .where(
+                    Participant.study_id == study_row.id, Event.kind == kind, Event.payload[field].as_string() == value
+                )
+                .distinct()
+                .order_by(Participant.pseudonym)
+            )
+            return list(session.scalars(query))
 
     def _participant_rows(self, study: str, table, order) -> list:
         with self._read() as session:

@@ -460,36 +460,6 @@ class StudyStore(frames.StoreReads):
                 Event(participant_id=participant.id, time=record.time, kind=record.kind, payload=record.payload)
             )
 
-    # ------------------------------------------------------------ looking up events
-    def latest_event(self, study: str, participant: str, kind: str) -> EventRecord | None:
-        """The participant's last written event of ``kind``, or None: the highest id, the order the database took
-        the events in whatever the clocks of the processes that wrote them. One query on the participant's events."""
-        with self._read() as session:
-            row = self._participant_row(session, study, participant)
-            event = session.scalars(
-                select(Event)
-                .where(Event.participant_id == row.id, Event.kind == kind)
-                .order_by(Event.id.desc())
-                .limit(1)
-            ).first()
-        return None if event is None else EventRecord(participant, event.kind, event.time, event.payload)
-
-    def event_participants(self, study: str, kind: str, field: str, value: str) -> list[str]:
-        """The participants of ``study`` with an event of ``kind`` whose payload's ``field`` is the string ``value``,
-        in name order. One query (the database compares the payloads)."""
-        with self._read() as session:
-            study_row = self._study_row(session, study)
-            query = (
-                select(Participant.pseudonym)
-                .join(Event, Event.participant_id == Participant.id)
-                .where(
-                    Participant.study_id == study_row.id, Event.kind == kind, Event.payload[field].as_string() == value
-                )
-                .distinct()
-                .order_by(Participant.pseudonym)
-            )
-            return list(session.scalars(query))
-
     def _add_unique(self, study: str, participant: str, make, what: str, *, derived: bool = False) -> None:
         with self._write() as session:
             if derived:
