@@ -145,7 +145,7 @@ def test_a_resumed_person_writes_no_round_twice_in_an_older_stored_study(task_se
 
 
 def test_people_mindmeld_study_config_holds_no_simulated_counts_and_records_its_files(
-    task_dir, model_and_coach, tmp_path, monkeypatch
+    task_dir, model_and_coach, tmp_path, monkeypatch, capsys
 ):
     model_dir, _ = model_and_coach
     items = tmp_path / "lab.json"
@@ -170,6 +170,15 @@ def test_people_mindmeld_study_config_holds_no_simulated_counts_and_records_its_
     assert serve_in_process(monkeypatch, *args, "--meld-model", model_dir, "--questionnaires", items)[0] == 0
     status, _ = serve_in_process(monkeypatch, *args)
     assert status == 2
+    # the questionnaires are compared by the items they ask (later people were asked other items and the stored
+    # config kept the first set): the same file elsewhere starts, the package's items are refused, named
+    moved = tmp_path / "elsewhere.json"
+    moved.write_bytes(items.read_bytes())
+    assert serve_in_process(monkeypatch, *args, "--meld-model", model_dir, "--questionnaires", moved)[0] == 0
+    capsys.readouterr()
+    assert serve_in_process(monkeypatch, *args, "--meld-model", model_dir)[0] == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "questionnaires (stored {'sha256'" in err and "model_identity" not in err
 
 
 def test_an_older_stored_mindmeld_study_still_starts(task_dir, task_set, model_and_coach, tmp_path, monkeypatch):

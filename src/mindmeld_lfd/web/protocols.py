@@ -149,7 +149,11 @@ class StudyProtocol:
         self.config = inputs.study_config
         self._given = inputs.model
         stored = people_study_config(self.config, task_set, options, item_set)
-        defaults = {"practice_seconds": OLD_PRACTICE_SECONDS, "model_identity": NOT_RECORDED}
+        defaults = {
+            "practice_seconds": OLD_PRACTICE_SECONDS,
+            "model_identity": NOT_RECORDED,
+            "questionnaires": NOT_RECORDED,
+        }
         add_study_checked(store, StudyRecord(study, "mindmeld", stored, seed), defaults, PEOPLE_FILES + SIMULATED_ONLY)
         scene = get_scene(self.config.scene)
         self.ctx = person_study.PersonStudy(
@@ -254,7 +258,8 @@ class ReciprocalProtocol:
         )  # fmt: skip
         # a restart with other settings: one line naming them; a study stored before the model and coach were
         # recorded is not checked on them
-        add_study_checked(store, record, {"model_identity": NOT_RECORDED, "coach": NOT_RECORDED}, PEOPLE_FILES)
+        older = {"model_identity": NOT_RECORDED, "coach": NOT_RECORDED, "questionnaires": NOT_RECORDED}
+        add_study_checked(store, record, older, PEOPLE_FILES)
         self.study_ = reciprocal_person.ReciprocalStudy(
             store, study, task_set, inputs.model, inputs.coach, seed, options.rounds, options.dimensions, item_set
         )

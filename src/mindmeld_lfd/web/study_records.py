@@ -49,9 +49,10 @@ def add_study_checked(
     store.add_study(dataclasses.replace(record, config=stored.config))
 
 
-PEOPLE_FILES = ("meld_model", "coach_file", "questionnaires")
-"""A people study's config keys that record the files it was started with (where they were, which items): recorded,
-not compared on a restart (a moved folder holds the same study; the model and coach are compared by identity)."""
+PEOPLE_FILES = ("meld_model", "coach_file")
+"""A people study's config keys that record where the files it was started with were: recorded, not compared on a
+restart (a moved folder holds the same study; the model and coach are compared by identity, the questionnaires by
+their item set's SHA-256, :func:`item_set_record`)."""
 SIMULATED_ONLY = ("calibration_participants", "test_participants", "oracle_dagger", "teacher_factory")
 """The simulated MIND MELD study's settings that mean nothing for people (how many synthetic people, whether
 oracle-DAgger runs, which synthetic teachers): a people study's config leaves them out (one stored before kept
