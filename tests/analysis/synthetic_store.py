@@ -14,6 +14,7 @@ import numpy as np
 
 from mindmeld_lfd.store import (
     EmbeddingRecord,
+    EventRecord,
     ParticipantRecord,
     StudyRecord,
     StudyStore,
@@ -58,11 +59,15 @@ def write_study(
     no_evaluations: tuple[str, ...] = (),
     half_surveys: tuple[str, ...] = (),
     extra_surveys=None,
+    bots: tuple[str, ...] = (),
+    people_study: bool = False,
 ) -> StudyStore:
     """Write the study into a new store at ``path`` and return the store (open).
 
     ``extra_surveys``: participant -> more :class:`SurveyResponse` rows (the study app's demographics, say), written
-    before the participant is complete; the random draws are those of the study without them."""
+    before the participant is complete; the random draws are those of the study without them. ``people_study``: each
+    participant gets a ``participant_link`` event, as the study app gives them; ``bots``: the participants stored as
+    synthetic teachers (``mindmeld-lfd bot``'s), the others as people."""
     rng = np.random.default_rng(seed)
     store = StudyStore.create(path)
     store.add_study(StudyRecord(STUDY, "mindmeld", {"seed": seed, "iterations": iterations}, seed=seed))
@@ -71,8 +76,11 @@ def write_study(
         group = "calibration" if i < n_calibration else "test"
         order = tuple(np.roll(np.array(conditions), i)) if group == "test" else ()
         style = {"gain": float(np.exp(rng.normal(0, 0.3))), "delay": float(rng.uniform(-0.2, 0.4))}
-        people.append(ParticipantRecord(f"p{i:02d}", group, order, style))
+        people.append(ParticipantRecord(f"p{i:02d}", group, order, style, synthetic=f"p{i:02d}" in bots))
     store.add_participants(STUDY, people)
+    if people_study:
+        for person in people:
+            store.record_event(STUDY, EventRecord(person.participant, "participant_link", START, {"token_sha256": "0"}))
     for person in people:
         name, style = person.participant, person.true_style
         store.begin_participant(STUDY, name)

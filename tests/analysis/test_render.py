@@ -60,3 +60,9 @@ def test_a_star_in_a_caption_does_not_end_its_italics(tmp_path):
     section = Section("Fig. 2")
     section.figure(tmp_path / "fig2.png", "negative = closer to w*, the opposite sign")
     assert "*negative = closer to w\\*, the opposite sign*" in to_markdown("t", [section])
+
+
+def test_an_infinite_statistic_is_printed_not_a_crash():
+    """An F with no variance within the groups is infinite: the report prints it (JSON: null)."""
+    assert [render.number(float(v)) for v in ("inf", "-inf", "nan")] == ["inf", "-inf", ""]
+    assert render.json_number(float("inf")) is None

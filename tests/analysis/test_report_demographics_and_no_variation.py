@@ -122,6 +122,7 @@ def test_report_config_is_saved_beside_the_report(people_report):
         "study": None,
         "questionnaires": str(lab),
         "json": False,
+        "participants": "all",
     }
     assert config["study"] == STUDY and config["kind"] == "mindmeld"
     assert config["questionnaires"]["sha256"] == hashlib.sha256(lab.read_bytes()).hexdigest()

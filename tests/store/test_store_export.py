@@ -8,7 +8,7 @@ import pytest
 from store_fixtures import CONFIG, STUDY, participant, study_record, trial
 
 from mindmeld_lfd.errors import StoreError
-from mindmeld_lfd.store import EmbeddingRecord, EventRecord, StudyStore, export_study, status_summary
+from mindmeld_lfd.store import EmbeddingRecord, EventRecord, StudyStore, export_study, head_revision, status_summary
 
 EXPORTED = [
     "all_trials",
@@ -83,7 +83,7 @@ def test_the_other_tables_and_the_study_json(store, tmp_path):
     pause = events[events["kind"] == "pause"]
     assert json.loads(pause["payload"].iloc[0]) == {"seconds": 12.5}
     info = json.loads(paths["study"].read_text())
-    assert info["config"] == CONFIG and info["seed"] == 7 and info["schema_revision"] == "0001_initial"
+    assert info["config"] == CONFIG and info["seed"] == 7 and info["schema_revision"] == head_revision()
     assert info["tables"]["trials"] == {"file": "trials.parquet", "rows": 12}
     assert info["tables"]["ticks"]["rows"] == len(ticks)
     assert not list((tmp_path / "export").glob("*.partial"))

@@ -12,6 +12,7 @@ from mindmeld_lfd.store import StudyStore, current_revision, head_revision
 from mindmeld_lfd.store.engine import MIGRATIONS
 from mindmeld_lfd.store.schema import Base
 
+HEAD = "0002_participant_synthetic"
 TABLES = [
     "alembic_version",
     "embeddings",
@@ -32,10 +33,10 @@ def _tables(path):
 
 
 def test_a_fresh_store_is_at_the_head_revision(tmp_path):
-    assert head_revision() == "0001_initial"
-    assert (MIGRATIONS / "versions" / "0001_initial.py").is_file() and (MIGRATIONS / "env.py").is_file()
+    assert head_revision() == HEAD
+    assert (MIGRATIONS / "versions" / f"{HEAD}.py").is_file() and (MIGRATIONS / "env.py").is_file()
     with StudyStore.create(tmp_path / "study.db") as store:
-        assert store.revision == current_revision(store.engine) == "0001_initial"
+        assert store.revision == current_revision(store.engine) == HEAD
     assert _tables(tmp_path / "study.db") == TABLES
 
 
@@ -70,7 +71,7 @@ def test_an_older_store_is_upgraded_when_opened(tmp_path):
         for table in reversed(TABLES):
             connection.execute(f"DROP TABLE {table}")
     with StudyStore.create(path) as store:
-        assert store.revision == "0001_initial"
+        assert store.revision == HEAD
     assert _tables(path) == TABLES
 
 
@@ -85,7 +86,7 @@ def test_a_store_from_a_newer_version_is_refused_and_left_alone(tmp_path):
             opener(path)
         message = str(raised.value)
         assert "schema revision '0002_from_the_future', newer than this mindmeld-lfd knows" in message
-        assert "head '0001_initial'" in message and "upgrade mindmeld-lfd" in message
+        assert f"head {HEAD!r}" in message and "upgrade mindmeld-lfd" in message
     assert isinstance(raised.value, StoreError)
     with sqlite3.connect(path) as connection:
         assert connection.execute("SELECT version_num FROM alembic_version").fetchone()[0] == "0002_from_the_future"
@@ -98,4 +99,4 @@ def test_an_empty_database_needs_create(tmp_path):
     with pytest.raises(StoreError, match="has no study schema yet; StudyStore.create"):
         StudyStore.open(path)
     with StudyStore.create(path) as store:
-        assert store.revision == "0001_initial"
+        assert store.revision == HEAD

@@ -16,13 +16,13 @@ from store_fixtures import STUDY, WRITER, participant, same_ticks, study_record,
 
 import mindmeld_lfd.store.store as store_module
 from mindmeld_lfd.errors import SchemaVersionError, StoreError
-from mindmeld_lfd.store import StudyStore
+from mindmeld_lfd.store import StudyStore, head_revision
 from mindmeld_lfd.store.schema import Base
 
 
 def test_round_trip_atomicity_and_duplicates(postgres_url, monkeypatch):
     with StudyStore.create(postgres_url) as store:
-        assert store.engine.dialect.name == "postgresql" and store.revision == "0001_initial"
+        assert store.engine.dialect.name == "postgresql" and store.revision == head_revision()
         store.add_study(study_record())
         store.add_participants(STUDY, [participant("p01")])
         store.begin_participant(STUDY, "p01")

@@ -374,6 +374,9 @@ def test_without_oracle_dagger_the_three_conditions_run_alone(study, tmp_path, t
     conditions = json.loads(capsys.readouterr().out)["conditions"]
     assert conditions["oracle"]["participants"] == 0 and conditions["oracle"]["goal_count_mean"] is None
     assert all(conditions[c]["participants"] == 2 for c in ("bc", "dagger", "mindmeld"))
+    assert main(["study", "summary", str(out)]) == 0  # the table has no row for a condition the study left out
+    table = capsys.readouterr().out.split("\n\n")[0].splitlines()  # the costs follow after a blank line
+    assert [line.split()[0] for line in table] == ["condition", "bc", "dagger", "mindmeld"]
 
 
 def test_the_warm_trainable_option_reaches_every_participants_policy():
@@ -426,3 +429,28 @@ def test_summary_of_a_store_holding_only_a_reciprocal_study_says_so(tmp_path, ca
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "'reciprocal-study'" in err and "is a reciprocal study" in err
     assert "mindmeld-lfd report" in err and (tmp_path / "study.db").read_bytes() == before
+
+
+def test_summary_of_a_study_with_people_shows_no_oracle_row_or_compute_costs(tmp_path, capsys):
+    """A study app's MIND MELD study (config without the simulated counts) listed an empty oracle-DAgger row and
+    "costs: no participant has a cost event yet": neither exists for people."""
+    from mindmeld_lfd.store import StudyRecord
+
+    with StudyStore.create(tmp_path / "study.db") as store:
+        store.add_study(StudyRecord("people", "mindmeld", {"practice_seconds": 60.0, "iterations": 2}, 0))
+    assert main(["study", "summary", str(tmp_path)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == ["condition", "bc", "dagger", "mindmeld"]
+    assert main(["study", "summary", str(tmp_path), "--json"]) == 0  # the JSON keeps every condition's key
+    assert json.loads(capsys.readouterr().out)["conditions"]["oracle"]["participants"] == 0
+
+
+def test_summary_of_a_calibration_protocol_study_says_so(tmp_path, capsys, task_set):
+    """It printed rows of bc / dagger / mindmeld with no people: the calibration protocol has no conditions."""
+    from mindmeld_lfd.study import calibration
+
+    with StudyStore.create(tmp_path / "study.db") as store:
+        store.add_study(calibration.study_record(task_set, "cal", 0))
+    assert main(["study", "summary", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "is a calibration-protocol study" in err and "mindmeld-lfd report" in err

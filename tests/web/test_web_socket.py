@@ -42,6 +42,7 @@ def test_a_synthetic_teacher_over_the_socket_records_what_the_simulation_records
         "connected": False,
         "task": None,
         "tick": None,
+        "synthetic": False,  # created on the experimenter API without the flag: a person's link
     }
 
 

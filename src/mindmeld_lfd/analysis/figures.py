@@ -1,5 +1,6 @@
 """The MIND MELD paper's figures from the analysis frames: Fig. 4 (four Kaplan-Meier panels), Fig. 5
-(distance per iteration), Fig. 6 (delay vs MIND MELD's advantage) and the embedding space (cf. Fig. 2)."""
+(distance per iteration), Fig. 6 (delay vs MIND MELD's advantage), the embedding space (cf. Fig. 2) and, for a
+calibration study, the people in the style plane (DTW delay vs over/under)."""
 
 from __future__ import annotations
 
@@ -111,6 +112,31 @@ def embedding_figure(points: pd.DataFrame, path) -> Path:
         ax.scatter(x, y, edgecolor="k")
     ax.set_xlabel("w_0")
     ax.set_ylabel("w_1" if "w_1" in points else "")
+    ax.grid(alpha=0.3)
+    figure.tight_layout()
+    return save_figure(figure, path)
+
+
+def style_plane_figure(styles: pd.DataFrame, path) -> Path:
+    """The people in the style plane: DTW delay (s, x) against over/under-correction (log gain, y), each point
+    named; the optimal teacher is the origin (gain 1, no delay). People with a NaN measure are not drawn."""
+    plt = pyplot()
+    figure, ax = plt.subplots(figsize=(6.5, 5))
+    shown = styles[np.isfinite(styles["delay"].to_numpy(float)) & np.isfinite(styles["over_under"].to_numpy(float))]
+    x, y = shown["delay"].to_numpy(float), shown["over_under"].to_numpy(float)
+    ax.axhline(0, color="grey", lw=0.8)
+    ax.axvline(0, color="grey", lw=0.8)
+    ax.scatter([0.0], [0.0], marker="*", s=180, color="k", label="optimal teacher (gain 1, delay 0)", zorder=3)
+    ax.scatter(x, y, color="tab:orange", edgecolor="k", s=50, label="a person", zorder=4)
+    for name, xi, yi in zip(shown["participant"], x, y, strict=True):
+        ax.annotate(str(name), (xi, yi), textcoords="offset points", xytext=(5, 4), fontsize=8)
+    reach_x = max(0.5, float(np.abs(x).max()) * 1.2) if len(x) else 0.5
+    reach_y = max(0.5, float(np.abs(y).max()) * 1.2) if len(y) else 0.5
+    ax.set_xlim(-reach_x, reach_x)
+    ax.set_ylim(-reach_y, reach_y)
+    ax.set_xlabel("delay (s, + = delayed, - = anticipatory)")
+    ax.set_ylabel("over/under (log gain, + = over-correcting)")
+    ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
     figure.tight_layout()
     return save_figure(figure, path)

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from mindmeld_lfd.analysis import participant_kinds
 from mindmeld_lfd.analysis import reciprocal as stats
 from mindmeld_lfd.analysis import reciprocal_subjective as subjective_stats
 from mindmeld_lfd.analysis.render import number, to_html, to_markdown
@@ -147,6 +148,7 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
     dims, spoken = _dimensions(tables.config), spoken_dimensions(tables.config)
     headline = spoken[0]  # over/under when the robot spoke about both, as the paper's Table II
     software = software_record(tables.events)
+    participant_kinds.warn_if_mixed(run, tables)  # first: above every section that pools them
     s = run.section("Reciprocal study")
     rounds = run.attempt(
         s, "the rounds of the study", lambda: stats.rounds_frame(tables.participants, tables.events, tables.embeddings)
@@ -164,6 +166,8 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
             + ", ".join(f"{d} {number(v, 3) or 'undefined (a constant style)'}" for d, v in spearman.items())
             + "."
         )
+        if text := participant_kinds.study_text(tables):  # a people study: how many people, how many bots
+            s.text(text)
         if text := software_text(software["software"], software["software_changes"]):
             s.text(text)
         demographics_table(s, demographics(tables.surveys), not tables.surveys.empty)
@@ -245,6 +249,7 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
         "reciprocal_study": {
             "study": tables.name,
             "seed": tables.seed,
+            "people_and_bots": participant_kinds.counts(tables),
             **software,
             "dimensions": list(dims),
             "spoken_about": list(spoken),

@@ -24,6 +24,8 @@ def number(value, digits: int = 6) -> str:
         return str(value)
     if math.isnan(value):
         return ""
+    if math.isinf(value):  # an F with no variance within the groups: printed, not a crash of the report
+        return "inf" if value > 0 else "-inf"
     if value == int(value) and abs(value) < 1e15:
         return str(int(value))
     return f"{value:.{digits}g}"
@@ -31,7 +33,7 @@ def number(value, digits: int = 6) -> str:
 
 @dataclasses.dataclass
 class Block:
-    kind: str  # "text", "table", "figure", "skip"
+    kind: str  # "text", "table", "figure", "skip", "warning"
     text: str = ""
     headers: tuple = ()
     rows: list = dataclasses.field(default_factory=list)
@@ -54,6 +56,10 @@ class Section:
 
     def skip(self, message: str) -> None:
         self.blocks.append(Block("skip", message))
+
+    def warning(self, message: str) -> None:
+        """A box the reader must not miss (people and bots pooled in one analysis)."""
+        self.blocks.append(Block("warning", message))
 
     def tests(self, frame: pd.DataFrame) -> None:
         """The result frame as a table in :data:`TEST_HEADERS` layout."""
@@ -96,6 +102,8 @@ def to_markdown(title: str, sections: list[Section]) -> str:
                 lines += [block.text, ""]
             elif block.kind == "skip":
                 lines += [f"> **Could not run:** {block.text}", ""]
+            elif block.kind == "warning":
+                lines += [f"> **Warning:** {block.text}", ""]
             elif block.kind == "figure":
                 caption = block.text.replace("*", "\\*")  # a "w*" in the caption must not end its italics
                 lines += [f"![{block.path.stem}](figures/{block.path.name})", "", f"*{caption}*", ""]
@@ -110,6 +118,7 @@ def to_markdown(title: str, sections: list[Section]) -> str:
 _STYLE = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
 table{border-collapse:collapse;margin:1em 0;font-size:.9em}td,th{border:1px solid #bbb;padding:.25em .5em}
 th{background:#eee}.skip{background:#fff3cd;border-left:4px solid #e0a800;padding:.5em 1em}
+.warning{background:#f8d7da;border:2px solid #c82333;padding:.75em 1em;font-weight:bold}
 figure{margin:1em 0}figcaption{font-style:italic;font-size:.9em}img{max-width:100%}"""
 
 
@@ -126,6 +135,8 @@ def to_html(title: str, sections: list[Section]) -> str:
                 parts.append(f"<p>{esc(block.text)}</p>")
             elif block.kind == "skip":
                 parts.append(f"<p class='skip'><b>Could not run:</b> {esc(block.text)}</p>")
+            elif block.kind == "warning":
+                parts.append(f"<p class='warning'>Warning: {esc(block.text)}</p>")
             elif block.kind == "figure":
                 data = base64.b64encode(block.path.read_bytes()).decode("ascii")
                 parts.append(

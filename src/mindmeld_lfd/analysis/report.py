@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mindmeld_lfd.analysis import counts, distance, figures, labels, questionnaires, survival
+from mindmeld_lfd.analysis import counts, distance, figures, labels, participant_kinds, questionnaires, survival
 from mindmeld_lfd.analysis.correlation import (
     STYLE_MEASURES,
     advantage_correlations,
@@ -129,6 +129,8 @@ def _study_section(
         f"Study {tables.name!r} (kind {tables.kind}, seed {tables.seed}): {len(p)} participants "
         f"({', '.join(f'{n} {g}' for g, n in sorted(groups.items())) or 'none'}), {len(trials)} evaluations."
     )
+    if text := participant_kinds.study_text(tables):  # a people study: how many people, how many bots
+        s.text(text)
     if text := software_text(software["software"], software["software_changes"]):
         s.text(text)
     present = conditions_present(trials)
@@ -386,6 +388,10 @@ def write_report(tables: StudyTables, out_dir, *, command: str = "mindmeld-lfd r
         from mindmeld_lfd.analysis.reciprocal_report import write_reciprocal_report
 
         return write_reciprocal_report(tables, out_dir, command=command, item_set=item_set)
+    from mindmeld_lfd.analysis import calibration_report  # a calibration study has none of the sections below
+
+    if calibration_report.is_calibration_study(tables):
+        return calibration_report.write_calibration_report(tables, out_dir, command=command, item_set=item_set)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     run = _Run(out, command)
@@ -394,6 +400,7 @@ def write_report(tables: StudyTables, out_dir, *, command: str = "mindmeld-lfd r
     trials = trials[trials["condition"].isin(LFD_CONDITIONS)] if len(trials) else trials
     present = conditions_present(trials)
     software = software_record(tables.events)
+    participant_kinds.warn_if_mixed(run, tables)  # first: above every section that pools them
     _study_section(run, tables, trials, software, reference)
     _goal_sections(run, trials, reference)
     _distance_sections(run, trials, tables.participants, reference, _iterations(tables, trials))
@@ -422,6 +429,7 @@ def write_report(tables: StudyTables, out_dir, *, command: str = "mindmeld-lfd r
         "mindmeld_study": {
             "study": tables.name,
             "seed": tables.seed,
+            "people_and_bots": participant_kinds.counts(tables),
             **software,
             "tests": run.tests,
             "conditions": _conditions(trials, reference),

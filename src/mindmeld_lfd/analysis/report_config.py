@@ -17,10 +17,10 @@ def _sha256(data: bytes) -> str:
 
 
 def report_config(*, study_dir, out, study: str | None, chosen: str, kind: str, questionnaires=None,
-                  json_output: bool = False, command: str = "") -> dict:  # fmt: skip
+                  json_output: bool = False, command: str = "", participants: str = "all") -> dict:  # fmt: skip
     """``report_config.json``'s content: every option of ``report`` (the study folder and its store file, ``--out``,
     ``--study`` and the study it chose, ``--questionnaires`` with the file's SHA-256, or the package's item file
-    and its SHA-256 when none was given, ``--json``), the command line and :func:`software_versions` of this
+    and its SHA-256 when none was given, ``--json``, ``--participants``), the command line and :func:`software_versions` of this
     process (the report's statistics ran under them; the participants' own are in ``summary.json``)."""
     from importlib import resources
 
@@ -45,6 +45,7 @@ def report_config(*, study_dir, out, study: str | None, chosen: str, kind: str, 
             "study": study,
             "questionnaires": None if questionnaires is None else str(questionnaires),
             "json": bool(json_output),
+            "participants": participants,
         },
         "study": chosen,
         "kind": kind,

@@ -30,6 +30,10 @@ class StudyTables:
     ticks: pd.DataFrame
     events: pd.DataFrame | None = None
     rollout_ticks: pd.DataFrame | None = None
+    participant_kinds: dict | None = None
+    """A people study's whole count of people and bots and which were analysed (``{"people", "bots",
+    "analysed"}``), set by :func:`~mindmeld_lfd.analysis.participant_kinds.select_participants`; None: all of them,
+    counted from these frames."""
 
 
 def choose_study(store, study: str | None) -> str:

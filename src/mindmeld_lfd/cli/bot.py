@@ -19,7 +19,11 @@ def _options(p) -> None:
     p.add_argument("--url", required=True, help="the server, e.g. http://127.0.0.1:8000")
     p.add_argument("--participants", type=int, default=1, help="how many bots (default: 1)")
     p.add_argument("--protocol", default=PROTOCOLS[0], choices=PROTOCOLS, help="what they take part in")
-    p.add_argument("--token", required=True, help="the experimenter token (bots create their own participants)")
+    p.add_argument(
+        "--token",
+        required=True,
+        help="the experimenter token (bots create their own participants, stored as synthetic)",
+    )
     p.add_argument("--seed", type=seed_argument, default=0, help="seed of the synthetic population (default: 0)")
     p.add_argument("--tasks", default=None, help="task-set folder (default: build it from the server's task seed)")
     p.add_argument(
@@ -74,11 +78,14 @@ def _bot(args) -> int:
             raise ConfigError(f"the task set does not match the server's (task seed {study['task_seed']})")
         if study["protocol"] != args.protocol:
             raise ConfigError(f"the server runs --protocol {study['protocol']}, not {args.protocol}")
+        # the participants are stored as synthetic teachers: a study that people take part in too tells them apart
         if args.protocol != "mindmeld-study":
-            groups = [experimenter.create_participants(args.participants)]
+            groups = [experimenter.create_participants(args.participants, synthetic=True)]
         else:
-            groups = [experimenter.create_participants(calibrators, "calibration")] if calibrators else []
-            groups.append(experimenter.create_participants(args.participants, "test"))
+            groups = (
+                [experimenter.create_participants(calibrators, "calibration", synthetic=True)] if calibrators else []
+            )
+            groups.append(experimenter.create_participants(args.participants, "test", synthetic=True))
     finally:
         experimenter.close()
     everyone = [link for links in groups for link in links]

@@ -21,6 +21,13 @@ def add_commands(sub) -> None:
         metavar="FILE",
         help="a lab's item file (as serve's) to score the answers with; default: the package's items",
     )
+    p.add_argument(
+        "--participants",
+        default="all",
+        choices=("all", "people", "bots"),
+        help="a study app's study with people and bots (mindmeld-lfd bot) in it: analyse only the people, only "
+        "the bots, or all of them (default: all; the report warns when it pools both)",
+    )
     p.set_defaults(handler=_report)
 
 
@@ -28,6 +35,7 @@ def _report(args) -> int:
     import json
     from pathlib import Path
 
+    from mindmeld_lfd.analysis.participant_kinds import select_participants
     from mindmeld_lfd.analysis.questionnaires import load_item_file
     from mindmeld_lfd.analysis.report import write_report
     from mindmeld_lfd.analysis.report_config import REPORT_CONFIG, report_config, write_report_config
@@ -40,11 +48,14 @@ def _report(args) -> int:
     item_set = None if args.questionnaires is None else load_item_file(args.questionnaires)
     with open_store_dir(args.dir) as store:
         tables = from_store(store, args.study)
+    tables = select_participants(tables, args.participants)  # the one place participants enter the analyses
     command = f"mindmeld-lfd report {args.dir} --out {args.out}" + (f" --study {args.study}" if args.study else "")
     command += f" --questionnaires {args.questionnaires}" if args.questionnaires else ""
+    command += f" --participants {args.participants}" if args.participants != "all" else ""
     summary = write_report(tables, out, command=command, item_set=item_set)
     config = report_config(study_dir=args.dir, out=out, study=args.study, chosen=tables.name, kind=tables.kind,
-                           questionnaires=args.questionnaires, json_output=args.json, command=command)  # fmt: skip
+                           questionnaires=args.questionnaires, json_output=args.json, command=command,
+                           participants=args.participants)  # fmt: skip
     write_report_config(out, config)
     if args.json:
         print(json.dumps(summary, indent=2))

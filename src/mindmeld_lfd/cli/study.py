@@ -1,4 +1,4 @@
-"""The MIND MELD study commands: ``simulate mindmeld-study`` runs it; ``study status|summary|export`` read it."""
+"""The MIND MELD study commands: ``simulate mindmeld-study`` runs it; ``study status|summary|export|dataset`` read it."""
 
 from __future__ import annotations
 
@@ -94,7 +94,9 @@ def _simulate_study_options(p: Parser) -> None:
 
 
 def add_commands(sub) -> None:
-    p = sub.add_parser("study", help="a MIND MELD study folder: status, summary per condition, Parquet export")
+    p = sub.add_parser(
+        "study", help="a MIND MELD study folder: status, summary per condition, Parquet export, dataset for train"
+    )
     study = p.add_subparsers(dest="study_command", metavar="STUDY_COMMAND", parser_class=Parser, required=True)
     status = study.add_parser("status", help="participants by status, trials by kind (JSON)")
     status.add_argument("dir", nargs="?", help="study folder holding study.db (or give --db)")
@@ -113,6 +115,19 @@ def add_commands(sub) -> None:
     export.add_argument("--out", required=True, help="folder for the Parquet files and study.json")
     export.add_argument("--study", help="which study of the store (default: its only MIND MELD study)")
     export.set_defaults(handler=_export)
+    dataset = study.add_parser(
+        "dataset", help="the calibration trials as an exchange-format dataset for `mindmeld-lfd train` (.parquet/.csv)"
+    )
+    dataset.add_argument("dir", nargs="?", help="study folder holding study.db (or give --db)")
+    dataset.add_argument("--db", help="the study store itself: a SQLite path or SQLAlchemy URL (the study app's --db)")
+    dataset.add_argument("--out", required=True, help="the dataset file to write (.parquet or .csv)")
+    dataset.add_argument("--study", help="which study of the store (default: its only MIND MELD study)")
+    dataset.add_argument(
+        "--all-participants",
+        action="store_true",
+        help="every participant with calibration trials (default: the complete calibration-group participants)",
+    )
+    dataset.set_defaults(handler=_dataset)
 
 
 def _participants(text: str) -> tuple[int, int]:
@@ -223,14 +238,17 @@ def _status(args) -> int:
 def _summary(args) -> int:
     from mindmeld_lfd.analysis.study import choose_study
     from mindmeld_lfd.errors import AnalysisError
+    from mindmeld_lfd.study.calibration import PROTOCOL as CALIBRATION
     from mindmeld_lfd.study.summary import condition_summary
 
     with _open(args) as store:
         name = choose_study(store, args.study)
         kind = store.study(name).kind
-        if kind != "mindmeld":  # its table would be empty rows of conditions the study never had
+        config = store.study(name).config
+        if kind != "mindmeld" or config.get("protocol") == CALIBRATION:  # empty rows of conditions never run
+            what = "calibration-protocol" if kind == "mindmeld" else kind
             raise AnalysisError(
-                f"study {name!r} of {store.url} is a {kind} study; `study summary` reads a MIND MELD study's "
+                f"study {name!r} of {store.url} is a {what} study; `study summary` reads a MIND MELD study's "
                 "conditions (`mindmeld-lfd report DIR` reads every kind)"
             )
         with store.snapshot():
@@ -239,8 +257,12 @@ def _summary(args) -> int:
     if args.json:
         print(json.dumps(summary, indent=2))
         return 0
+    # a study with people (the study app's) or without oracle-DAgger never has its row or compute costs to show
+    simulated = "calibration_participants" in config
     print(f"{'condition':<10} {'people':>6} {'goal count':>10} {'goal@last':>9} {'final dist m':>12}")
     for condition, row in summary["conditions"].items():
+        if not row["participants"] and condition == "oracle" and not (simulated and config.get("oracle_dagger")):
+            continue
         if not row["participants"]:
             print(f"{condition:<10} {0:>6} {'-':>10} {'-':>9} {'-':>12}")
             continue
@@ -250,8 +272,9 @@ def _summary(args) -> int:
         )
     from mindmeld_lfd.study.costs import cost_table
 
-    print()
-    print("\n".join(cost_table(summary["costs"])))
+    if simulated or summary["costs"].get("groups"):
+        print()
+        print("\n".join(cost_table(summary["costs"])))
     return 0
 
 
@@ -262,4 +285,29 @@ def _export(args) -> int:
     with _open(args) as store:
         paths = export_study(store, choose_study(store, args.study), args.out)
     print(f"wrote {len(paths)} files to {args.out}")
+    return 0
+
+
+def _dataset(args) -> int:
+    from pathlib import Path
+
+    from mindmeld_lfd.analysis.study import choose_study
+    from mindmeld_lfd.errors import ConfigError
+    from mindmeld_lfd.study.calibration_data import study_dataset
+    from mindmeld_lfd.tasks.dataset import write_dataset
+
+    out = Path(args.out)
+    if out.suffix.lower() not in (".parquet", ".csv"):  # before the store is read: nothing written
+        raise ConfigError(f"--out {out}: give a .parquet or .csv file (the exchange format `train` reads)")
+    with _open(args) as store:
+        name = choose_study(store, args.study)
+        dataset = study_dataset(store, name, everyone=args.all_participants)
+        practice = store.study(name).config.get("practice_tasks") or []
+    write_dataset(dataset, out)
+    table = dataset.table
+    print(
+        f"wrote {out}: {len(dataset.participants)} participants, {table['task'].nunique()} tasks, {len(table)} rows"
+        + (f" (practice tasks {', '.join(practice)} left out)" if practice else "")
+        + f"; train MIND MELD on it with `mindmeld-lfd train {out} --out MODEL`"
+    )
     return 0

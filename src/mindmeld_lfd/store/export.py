@@ -4,7 +4,7 @@
 
     trials.parquet        one row per evaluated policy per iteration (kind == "evaluation")
     all_trials.parquet    every trial of every kind
-    participants.parquet  one row per participant
+    participants.parquet  one row per participant (``synthetic``: a synthetic teacher, not a person)
     ticks.parquet         one row per tick of every trial
     embeddings.parquet, policies.parquet, events.parquet, surveys.parquet
     study.json            the study's config, seed, code version, schema revision and the files above

@@ -44,7 +44,16 @@ TRIAL_COLUMNS = (
     "started_at",
     "ended_at",
 )
-PARTICIPANT_COLUMNS = ("participant", "group", "condition_order", "true_style", "status", "started_at", "completed_at")
+PARTICIPANT_COLUMNS = (
+    "participant",
+    "group",
+    "condition_order",
+    "true_style",
+    "synthetic",
+    "status",
+    "started_at",
+    "completed_at",
+)
 TICK_KEY_COLUMNS = ("trial_id", "participant", "kind", "condition", "iteration", "task", "tick")
 _TRIAL_TYPES = {
     "trial_id": "int64",
@@ -83,7 +92,7 @@ def study_record(row: Study) -> StudyRecord:
 
 def participant_record(row: Participant) -> ParticipantRecord:
     """The record of a stored participant."""
-    return ParticipantRecord(row.pseudonym, row.group_name, tuple(row.condition_order), row.true_style)
+    return ParticipantRecord(row.pseudonym, row.group_name, tuple(row.condition_order), row.true_style, row.synthetic)
 
 
 class StoreReads(StoreSessions):
@@ -115,7 +124,8 @@ class StoreReads(StoreSessions):
             return sorted(session.scalars(query))
 
     def participants(self, study: str) -> pd.DataFrame:
-        """One row per participant: group, condition order (comma-separated), true style (JSON or None), status."""
+        """One row per participant: group, condition order (comma-separated), true style (JSON or None),
+        ``synthetic`` (a synthetic teacher -- simulated, or a bot in the study app -- not a person), status."""
         with self._read() as session:
             study_row = self._study_row(session, study)
             rows = [
@@ -124,6 +134,7 @@ class StoreReads(StoreSessions):
                     p.group_name,
                     ",".join(p.condition_order),
                     None if p.true_style is None else json.dumps(p.true_style, sort_keys=True),
+                    bool(p.synthetic),
                     p.status,
                     p.started_at,
                     p.completed_at,
@@ -132,7 +143,7 @@ class StoreReads(StoreSessions):
                     select(Participant).where(Participant.study_id == study_row.id).order_by(Participant.pseudonym)
                 )
             ]
-        return _frame(rows, PARTICIPANT_COLUMNS, {"started_at": "time", "completed_at": "time"})
+        return _frame(rows, PARTICIPANT_COLUMNS, {"synthetic": "bool", "started_at": "time", "completed_at": "time"})
 
     def _trial_query(self, session, study, participant, kind, condition):
         _check_filter("kind", kind, TRIAL_KINDS)

@@ -125,10 +125,13 @@ class ParticipantRecord:
     condition_order: tuple[str, ...] = ()
     true_style: Mapping | None = None
     """The synthetic teacher's ground-truth style parameters (None for a person)."""
+    synthetic: bool = False
+    """A synthetic teacher (a simulated participant, or a bot taking part in a study app's study), not a person."""
 
     def __post_init__(self) -> None:
         _check_name(self, "participant")
         _check_choice(self, "group", GROUPS)
+        _check_flag(self, "synthetic")
         order = tuple(self.condition_order)
         object.__setattr__(self, "condition_order", order)
         bad = [c for c in order if c not in CONDITIONS or c == "none"]

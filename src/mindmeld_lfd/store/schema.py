@@ -13,6 +13,7 @@ from datetime import UTC, datetime
 from sqlalchemy import (
     JSON,
     BigInteger,
+    Boolean,
     CheckConstraint,
     DateTime,
     Float,
@@ -24,6 +25,7 @@ from sqlalchemy import (
     Text,
     TypeDecorator,
     UniqueConstraint,
+    false,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
@@ -92,6 +94,8 @@ class Participant(Base):
     group_name: Mapped[str] = mapped_column(String(32))
     condition_order: Mapped[list] = mapped_column(JSON)
     true_style: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    synthetic: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
+    """A synthetic teacher (a simulated participant, a bot in the study app), not a person (revision 0002)."""
     status: Mapped[str] = mapped_column(String(16), default="pending")
     started_at: Mapped[datetime | None] = mapped_column(UTCDateTime, nullable=True)
     completed_at: Mapped[datetime | None] = mapped_column(UTCDateTime, nullable=True)

@@ -133,7 +133,8 @@ class StudyStore(frames.StoreReads):
         """Add participants to ``study`` in one transaction; return how many were new.
 
         A participant already stored with the same group, condition order and true style is left as it is
-        (a resumed runner adds its participants again); one stored differently is refused, and nothing is added.
+        (a resumed runner adds its participants again; its ``synthetic`` flag too, which a store written before the
+        flag may hold otherwise); one stored differently is refused, and nothing is added.
         """
         records = list(records)
         seen: set[str] = set()
@@ -160,6 +161,7 @@ class StudyStore(frames.StoreReads):
                         group_name=record.group,
                         condition_order=list(record.condition_order),
                         true_style=record.true_style,
+                        synthetic=record.synthetic,
                         status="pending",
                     )
                 )
@@ -177,7 +179,15 @@ class StudyStore(frames.StoreReads):
         session.flush()
         return added
 
-    def enrol(self, study: str, count: int, add: Callable[[list[str]], object], *, prefix: str = "p") -> list[str]:
+    def enrol(
+        self,
+        study: str,
+        count: int,
+        add: Callable[[list[str]], object],
+        *,
+        prefix: str = "p",
+        synthetic: bool = False,
+    ) -> list[str]:
         """Name ``count`` new participants of ``study`` and add them, atomically; return their pseudonyms.
 
         One write transaction reads the study's pseudonyms, takes the ``count`` lowest free ones (``p001``,
@@ -188,9 +198,14 @@ class StudyStore(frames.StoreReads):
         transaction's start, PostgreSQL's enrolments of one study wait for each other (an advisory lock), and a
         name another writer took meanwhile (a unique-key conflict, or ``add`` finding it already stored) rolls
         the attempt back and the names are taken again, at most :data:`ENROL_ATTEMPTS` times.
+
+        ``synthetic``: the new participants are synthetic teachers (``mindmeld-lfd bot``), not people; they are
+        marked so in the same transaction, so a bot is never stored, even for a moment, as a person.
         """
         if isinstance(count, bool) or not isinstance(count, int) or count < 1:
             raise StoreError(f"enrol needs a count of participants >= 1, got {count!r}")
+        if not isinstance(synthetic, bool):
+            raise StoreError(f"enrol's synthetic must be True or False, got {synthetic!r}")
         for _ in range(ENROL_ATTEMPTS):
             try:
                 with self._unit() as unit:
@@ -198,6 +213,8 @@ class StudyStore(frames.StoreReads):
                     add(names)
                     if sorted(unit.added) != sorted(names):
                         raise _NameTaken(names, unit.added)
+                    if synthetic:
+                        self._mark_synthetic(unit.session, study, names)
                 return names
             except (IntegrityError, _NameTaken):
                 continue
@@ -205,6 +222,13 @@ class StudyStore(frames.StoreReads):
             f"could not name {count} new participant(s) of study {study!r} in {ENROL_ATTEMPTS} attempts: other "
             "writers kept taking the same pseudonyms; try again"
         )
+
+    def _mark_synthetic(self, session: Session, study: str, names: list[str]) -> None:
+        study_row = self._study_row(session, study)
+        query = select(Participant).where(Participant.study_id == study_row.id, Participant.pseudonym.in_(names))
+        for row in session.scalars(query):
+            row.synthetic = True
+        session.flush()
 
     def _free_pseudonyms(self, session: Session, study: str, count: int, prefix: str) -> list[str]:
         study_row = self._study_row(session, study)

@@ -3,6 +3,8 @@ corrections of them written back (MIND MELD Alg. 1 lines 5-8, the labels H1 comp
 
 * :func:`calibration_dataset`: the calibration trials of some participants in the exchange format
   (practice tasks dropped), what MIND MELD trains on (the calibration group) and embeds (a test participant).
+* :func:`study_dataset`: the same from the store alone (the practice tasks named by the study's config), the file
+  ``mindmeld-lfd study dataset`` writes for ``mindmeld-lfd train``: how a lab trains MIND MELD on its own people.
 * :func:`record_training_embeddings`: the embeddings ``w^(p)`` MIND MELD learned for the calibration group, in
   the store (source ``training``) beside the test participants' inferred ones (source ``calibration``), so H2
   pools all participants as the paper did (r(116)).
@@ -58,6 +60,43 @@ def _exchange_frame(ticks: pd.DataFrame) -> pd.DataFrame:
 def calibration_dataset(store, study, task_set, participants=None, what="calibration group") -> CalibrationDataset:
     """:func:`calibration_frame` as a validated :class:`CalibrationDataset` (a clear error when it is empty)."""
     return _dataset(calibration_frame(store, study, task_set, participants), study, what)
+
+
+def stored_calibration_frame(ticks: pd.DataFrame, config: dict, participants=None) -> pd.DataFrame:
+    """:func:`calibration_frame` from tables already read (the store's calibration ``ticks`` and the study's
+    ``config``, whose ``practice_tasks`` are dropped): what ``study dataset`` writes and the calibration report
+    measures, with no task set at hand."""
+    practice = set((config or {}).get("practice_tasks") or ())
+    ticks = ticks[~ticks["task"].isin(practice)]
+    if participants is not None:
+        ticks = ticks[ticks["participant"].isin(list(participants))]
+    return _exchange_frame(ticks)
+
+
+def study_dataset(store: StudyStore, study: str, everyone: bool = False) -> CalibrationDataset:
+    """A MIND MELD study's stored calibration trials as the exchange-format dataset ``mindmeld-lfd train`` reads
+    (``study dataset``): the complete calibration-group participants, whom the study app fits MIND MELD on
+    (``everyone``: every participant with calibration trials), practice tasks dropped."""
+    record = store.study(study)
+    if record.kind != "mindmeld":
+        raise ConfigError(
+            f"study {study!r} is a {record.kind} study: its rounds repeat the calibration tasks, so they are not one "
+            "dataset; `study dataset` reads a MIND MELD study (the calibration protocol or the MIND MELD study)"
+        )
+    with store.snapshot():
+        people = store.participants(study)
+        ticks = store.ticks(study, kind="calibration")
+    if everyone:
+        chosen, what = sorted(set(ticks["participant"])), "participants"
+    else:
+        done = people[(people["group"] == "calibration") & (people["status"] == "complete")]
+        chosen, what = sorted(done["participant"]), "complete calibration-group participants"
+    if not chosen:
+        raise ConfigError(
+            f"study {study!r} has no {what} yet"
+            + ("" if everyone else " (--all-participants takes everyone with calibration trials)")
+        )
+    return _dataset(stored_calibration_frame(ticks, record.config, chosen), study, what)
 
 
 def _dataset(frame: pd.DataFrame, study: str, what: str) -> CalibrationDataset:

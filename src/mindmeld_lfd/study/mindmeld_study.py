@@ -169,7 +169,7 @@ def ensure_study(store: StudyStore, config: StudyConfig, task_set: CalibrationTa
         orders = condition_orders(n, config.seed) if group == "test" else [()] * n
         for i, (name, order) in enumerate(zip(config.participants(group), orders, strict=True)):
             style = true_style(group, n, config.seed, i) if builtin else None
-            records.append(ParticipantRecord(name, group, tuple(order), style))
+            records.append(ParticipantRecord(name, group, tuple(order), style, synthetic=True))
     store.add_participants(config.study, records)
 
 

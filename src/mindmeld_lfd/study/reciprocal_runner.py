@@ -197,7 +197,11 @@ def run_reciprocal_study(
     builtin = teacher_factory is None
     people = [  # draws every built-in person, so one who cannot be drawn is refused here, not mid-study
         ParticipantRecord(
-            participant_name(i), "test", (STORE_CONDITIONS[c],), true_style(i, config) if builtin else None
+            participant_name(i),
+            "test",
+            (STORE_CONDITIONS[c],),
+            true_style(i, config) if builtin else None,
+            synthetic=True,
         )
         for i, c in enumerate(conditions)
     ]

@@ -81,8 +81,11 @@ def create_participants(body: CreateParticipants, state: AppState = Depends(requ
     """New pseudonymous participants (``p001``, ...) and the link of each, its token shown only here.
 
     The names are taken and the participants added in one write transaction (``StudyStore.enrol``), so two
-    requests at once -- to this server or to another one on the same database -- never get the same name."""
-    names = state.store.enrol(state.study, body.count, lambda names: state.protocol.add(names, body.group))
+    requests at once -- to this server or to another one on the same database -- never get the same name.
+    ``"synthetic": true`` (``mindmeld-lfd bot``) marks them as synthetic teachers, in the same transaction."""
+    names = state.store.enrol(
+        state.study, body.count, lambda names: state.protocol.add(names, body.group), synthetic=body.synthetic
+    )
     links = []
     for name in names:
         token = state.registry.issue(name)
@@ -105,7 +108,7 @@ def new_link(
 
 @experimenter.get("/participants", response_model=StudyProgress)
 def get_progress(state: AppState = Depends(require_experimenter)) -> StudyProgress:
-    """Every participant's status, trials done, and (when connected) the task and tick shown now."""
+    """Every participant's status, trials done, whether a bot, and (when connected) the task and tick shown now."""
     people = state.store.participants(state.study)
     totals = state.protocol.totals()
     live = state.hub.live()
@@ -116,6 +119,7 @@ def get_progress(state: AppState = Depends(require_experimenter)) -> StudyProgre
             ParticipantProgress(
                 participant=row.participant,
                 group=row.group,
+                synthetic=bool(row.synthetic),
                 status=row.status,
                 done=totals[row.participant][0],
                 total=totals[row.participant][1],

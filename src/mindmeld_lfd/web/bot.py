@@ -59,7 +59,8 @@ def socket_url(url: str, token: str) -> str:
 
 
 class Experimenter:
-    """The experimenter API of a running server, with its token."""
+    """The experimenter API of a running server, with its token: the bots' client (the participants it creates are
+    stored as synthetic teachers)."""
 
     def __init__(self, url: str, token: str, timeout: float = 30.0):
         socket_url(url, "")  # the scheme is checked before anything is sent
@@ -103,8 +104,12 @@ class Experimenter:
     def progress(self) -> dict:
         return self._request("GET", "/api/participants", expect=("participants",))
 
-    def create_participants(self, count: int, group: str | None = None) -> list[dict]:
+    def create_participants(self, count: int, group: str | None = None, *, synthetic: bool = True) -> list[dict]:
+        """``count`` new participants (``group``: the MIND MELD study's), stored as synthetic teachers: this is the
+        bots' client, so the participants it makes are bots unless ``synthetic=False``."""
         body = {"count": count} if group is None else {"count": count, "group": group}
+        if synthetic:  # a server without the flag refuses it (422): better than storing bots as people
+            body["synthetic"] = True
         return self._request("POST", "/api/participants", expect=("participants",), json=body)["participants"]
 
     def new_link(self, participant: str) -> dict:

@@ -180,6 +180,9 @@ class CreateParticipants(Strict):
     count: int = Field(ge=1, le=200)
     group: Literal["calibration", "test"] | None = None
     """The MIND MELD study's group (default: ``test``; the calibration protocol has only ``calibration``)."""
+    synthetic: bool = False
+    """Synthetic teachers (``mindmeld-lfd bot``), not people: stored so, so that their data is never taken for
+    people's (the export's ``synthetic`` column, ``report --participants``)."""
 
 
 class ParticipantLink(BaseModel):
@@ -197,6 +200,8 @@ class ParticipantLinks(BaseModel):
 class ParticipantProgress(BaseModel):
     participant: str
     group: str
+    synthetic: bool
+    """A bot (``mindmeld-lfd bot``), not a person."""
     status: str
     done: int
     total: int

@@ -1,0 +1,127 @@
+"""People and bots in one study: how many of each, a warning when a report pools them, and ``--participants``.
+
+A study run with the study app (``mindmeld-lfd serve``) can have people and bots (``mindmeld-lfd bot``, synthetic
+teachers over the same socket) in it: a lab tries its study out with bots, then runs people in the same study. The
+store marks each participant (``synthetic``, ``docs/store.md``); the reports say how many of each there are, warn
+at the top when they pool both, and :func:`select_participants` restricts every analysis to one kind. It is the
+one place where participants enter a report: every frame of :class:`~mindmeld_lfd.analysis.study.StudyTables`
+(evaluations, participants, embeddings, surveys, ticks, events) keeps only the chosen participants' rows.
+
+A *people study* is one the study app ran: its participants have a ``participant_link`` event (the link each
+person, or bot, was given). A simulated study (``simulate mindmeld-study``, ``simulate reciprocal-study``) has
+none: its participants are all synthetic by construction, and its reports give no people/bot counts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pandas as pd
+
+from mindmeld_lfd.errors import AnalysisError
+
+PARTICIPANT_KINDS = ("all", "people", "bots")
+"""``report --participants``: every participant (the default), only the people, only the bots."""
+LINK_EVENT = "participant_link"
+"""The event the study app logs when it gives a participant a link (``web.tokens.LINK_EVENT``; analysis sits above
+the web layer and does not import it)."""
+
+
+def synthetic_flags(participants: pd.DataFrame) -> pd.Series:
+    """participant -> True for a synthetic teacher; an export written before the flag has no column: people."""
+    if "synthetic" not in participants.columns:
+        return pd.Series(False, index=participants["participant"], dtype=bool)
+    return pd.Series(participants["synthetic"].astype(bool).to_numpy(), index=participants["participant"])
+
+
+def is_people_study(tables) -> bool:
+    """Whether the study app ran ``tables``' study (a participant was given a link), not a simulation."""
+    events = tables.events
+    return events is not None and len(events) > 0 and bool((events["kind"] == LINK_EVENT).any())
+
+
+def counts(tables) -> dict | None:
+    """``{"people": n, "bots": m, "analysed": "all"}`` of a people study (None for a simulated one); after
+    :func:`select_participants`, the whole study's counts and the kind analysed."""
+    if tables.participant_kinds is not None:
+        return dict(tables.participant_kinds)
+    if not is_people_study(tables):
+        return None
+    flags = synthetic_flags(tables.participants)
+    return {"people": int((~flags).sum()), "bots": int(flags.sum()), "analysed": "all"}
+
+
+def select_participants(tables, kind: str = "all"):
+    """``tables`` with only the participants of ``kind`` (:data:`PARTICIPANT_KINDS`) in every frame, and the whole
+    study's counts kept (:func:`counts`). A kind the study has none of is an :class:`AnalysisError`."""
+    if kind not in PARTICIPANT_KINDS:
+        raise AnalysisError(f"--participants {kind!r}: give one of {', '.join(PARTICIPANT_KINDS)}")
+    found = counts(tables)
+    if found is not None:
+        found["analysed"] = kind
+    if kind == "all":
+        return dataclasses.replace(tables, participant_kinds=found)
+    flags = synthetic_flags(tables.participants)
+    keep = set(flags.index[flags if kind == "bots" else ~flags])
+    if not keep:
+        what = (
+            f"{found['people']} people and {found['bots']} bots"
+            if found is not None
+            else f"{len(flags)} participants, all synthetic teachers of a simulation"
+        )
+        raise AnalysisError(f"--participants {kind}: study {tables.name!r} has no {kind} ({what}); give another kind")
+
+    def only(frame):
+        if frame is None or "participant" not in frame.columns:
+            return frame
+        return frame[frame["participant"].isin(keep)].reset_index(drop=True)
+
+    frames = {
+        field.name: only(getattr(tables, field.name))
+        for field in dataclasses.fields(tables)
+        if isinstance(getattr(tables, field.name), pd.DataFrame)
+    }
+    return dataclasses.replace(tables, **frames, participant_kinds=found)
+
+
+def _bots(n: int) -> str:
+    return f"{n} bot{'' if n == 1 else 's'}"
+
+
+def _people(n: int) -> str:
+    return f"{n} {'person' if n == 1 else 'people'}"
+
+
+def study_text(tables) -> str | None:
+    """The Study section's line: "N people, M bots" and, after ``--participants``, who was analysed."""
+    found = counts(tables)
+    if found is None:
+        return None
+    text = (
+        f"Participants: {_people(found['people'])}, {_bots(found['bots'])} (synthetic teachers of `mindmeld-lfd bot`, "
+        "marked so in the store)."
+    )
+    if found["analysed"] != "all":
+        n = found["bots"] if found["analysed"] == "people" else found["people"]
+        left = _bots(n) if found["analysed"] == "people" else _people(n)
+        text += (
+            f" This report analyses only the {found['analysed']} (`--participants {found['analysed']}`): the "
+            f"{left} {'is' if n == 1 else 'are'} left out of every table, test and figure. What the study app computed "
+            "while the study ran (MIND MELD fitted on the calibration group, its corrections and embeddings) is "
+            "read as stored."
+        )
+    return text
+
+
+def warn_if_mixed(run, tables) -> None:
+    """A warning box at the top of a report (call it before the first section) when it pools people and bots."""
+    found = counts(tables)
+    if found is None or found["analysed"] != "all" or not (found["people"] and found["bots"]):
+        return
+    s = run.section("Warning: people and bots in one analysis")
+    s.warning(
+        f"This study has {_people(found['people'])} and {_bots(found['bots'])} (synthetic teachers of "
+        "`mindmeld-lfd bot`), and every table, test and figure below pools them. To analyse only the people: "
+        "`mindmeld-lfd report DIR --out REPORT_DIR --participants people` (the export's participants.parquet "
+        "says who is which in its `synthetic` column)."
+    )

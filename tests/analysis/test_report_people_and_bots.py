@@ -1,0 +1,191 @@
+"""People and bots in one study app study: the report counts each, warns at the top when it pools them, and
+``report --participants people|bots`` analyses one kind only (every frame of the tables, one place)."""
+
+from __future__ import annotations
+
+import json
+import re
+import warnings
+
+import pandas as pd
+import pytest
+from synthetic_store import write_study
+
+from mindmeld_lfd.analysis import participant_kinds, reciprocal_report
+from mindmeld_lfd.analysis.study import StudyTables, from_store
+from mindmeld_lfd.cli import main
+from mindmeld_lfd.errors import AnalysisError
+
+BOTS = ("p05", "p06", "p08", "p10")
+"""Four of the eight test participants (p03-p10) are bots; the three calibration participants are people."""
+WARNING = re.compile(r"^> \*\*Warning:\*\* This study has 7 people and 4 bots .*--participants people", re.M)
+
+
+def _report(folder, out, *options) -> tuple[dict, str, str, dict]:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        status = main(["report", str(folder), "--out", str(out), "--json", *options])
+    assert status == 0
+    summary = json.loads((out / "summary.json").read_text())["mindmeld_study"]
+    config = json.loads((out / "report_config.json").read_text())
+    return summary, (out / "report.md").read_text(), (out / "report.html").read_text(), config
+
+
+@pytest.fixture(scope="module")
+def mixed(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("mixed")
+    write_study(folder / "study.db", n_test=8, iterations=3, tasks=1, bots=BOTS, people_study=True).close()
+    return folder
+
+
+@pytest.fixture(scope="module")
+def reports(mixed, tmp_path_factory):
+    return {kind: _report(mixed, tmp_path_factory.mktemp(kind), "--participants", kind)
+            for kind in ("all", "people")}  # fmt: skip
+
+
+def test_a_mixed_study_s_report_counts_people_and_bots_and_warns_at_the_top(reports):
+    summary, markdown, html, _ = reports["all"]
+    assert summary["people_and_bots"] == {"people": 7, "bots": 4, "analysed": "all"}
+    assert WARNING.search(markdown)
+    assert markdown.index("> **Warning:**") < markdown.index("## Study")  # above everything it pools
+    study = markdown.split("## Study\n", 1)[1].split("\n## ", 1)[0]
+    assert "Participants: 7 people, 4 bots (synthetic teachers of `mindmeld-lfd bot`" in study
+    assert "11 participants (3 calibration, 8 test)" in study
+    assert "<p class='warning'>Warning: This study has 7 people and 4 bots" in html
+
+
+def test_participants_people_analyses_only_the_people(reports):
+    everyone = reports["all"][0]
+    summary, markdown, _, config = reports["people"]
+    assert config["options"]["participants"] == "people" and config["command"].endswith("--participants people")
+    assert summary["people_and_bots"] == {"people": 7, "bots": 4, "analysed": "people"}
+    assert "> **Warning:**" not in markdown
+    study = markdown.split("## Study\n", 1)[1].split("\n## ", 1)[0]
+    assert "7 participants (3 calibration, 4 test)" in study
+    assert "This report analyses only the people (`--participants people`): the 4 bots are left out" in study
+    # each condition's participants and evaluations: 8 test participants in all, the 4 people alone
+    for condition in ("mindmeld", "dagger", "bc"):
+        assert everyone["conditions"][condition]["participants"] == 8
+        assert summary["conditions"][condition]["participants"] == 4
+        assert summary["conditions"][condition]["evaluations"] == 4 * 3
+    rm_anova = next(t for t in summary["tests"] if t["section"] == "distance")
+    assert rm_anova["n"] == 4 and next(t for t in everyone["tests"] if t["section"] == "distance")["n"] == 8
+
+
+def test_participants_bots_keeps_only_the_bots_in_every_frame(mixed):
+    from mindmeld_lfd.store import StudyStore
+
+    with StudyStore.open(mixed / "study.db") as store:
+        tables = from_store(store)
+    bots = participant_kinds.select_participants(tables, "bots")
+    for name in ("trials", "participants", "embeddings", "surveys", "ticks", "events", "rollout_ticks"):
+        frame = getattr(bots, name)
+        assert set(frame["participant"]) <= set(BOTS), name
+    assert set(bots.participants["participant"]) == set(BOTS) and set(bots.trials["participant"]) == set(BOTS)
+    assert bots.participant_kinds == {"people": 7, "bots": 4, "analysed": "bots"}
+    assert participant_kinds.select_participants(tables, "all").participants.equals(tables.participants)
+
+
+def test_a_simulated_study_has_no_people_and_bots_counts(tmp_path, capsys):
+    """No link event: not a study app's study; its participants (synthetic, all) give no counts and no warning,
+    and --participants people finds nobody: one line, status 2."""
+    write_study(tmp_path / "study.db", n_test=3, iterations=2, bots=("p00", "p01", "p02", "p03", "p04", "p05")).close()
+    summary, markdown, _, _ = _report(tmp_path, tmp_path / "report")
+    assert summary["people_and_bots"] is None
+    assert "Participants:" not in markdown and "> **Warning:**" not in markdown
+    capsys.readouterr()
+    status = main(["report", str(tmp_path), "--out", str(tmp_path / "people"), "--participants", "people"])
+    err = capsys.readouterr().err
+    assert status == 2 and "--participants people: study 'mindmeld-study' has no people" in err, err
+
+
+def _reciprocal_tables() -> StudyTables:
+    """Six people and three bots of a Reciprocal study app study (link events), each with two rounds."""
+    conditions = ("cooperative", "adversarial", "no_feedback")
+    names = [f"p{i:03d}" for i in range(1, 10)]
+    events = [(p, "participant_link", json.dumps({"token_sha256": "0"})) for p in names]
+    events += [
+        (p, "reciprocal_round", json.dumps({"round": k, "epsilon_over_under": 0.5 - 0.1 * k * (i % 3) + 0.01 * i * k,
+                                            "dtw_over_under": 0.1 * k, "true_log_gain": None}))
+        for i, p in enumerate(names)
+        for k in (1, 2)
+    ]  # fmt: skip
+    empty = pd.DataFrame(columns=["participant"])
+    return StudyTables(
+        name="reciprocal-study",
+        kind="reciprocal",
+        seed=0,
+        config={"dimensions": "over_under", "rounds": 2},
+        trials=empty,
+        participants=pd.DataFrame(
+            {
+                "participant": names,
+                "condition_order": [conditions[i % 3] for i in range(9)],
+                "synthetic": [i >= 6 for i in range(9)],
+            }
+        ),
+        embeddings=pd.DataFrame(columns=["participant", "source", "dimension", "vector"]),
+        surveys=pd.DataFrame(columns=["participant", "instrument", "item", "response", "value"]),
+        ticks=empty,
+        events=pd.DataFrame(events, columns=["participant", "kind", "payload"]),
+    )
+
+
+def test_the_reciprocal_report_counts_warns_and_selects_too(tmp_path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        summary = reciprocal_report.write_reciprocal_report(_reciprocal_tables(), tmp_path / "all")["reciprocal_study"]
+        people = participant_kinds.select_participants(_reciprocal_tables(), "people")
+        only = reciprocal_report.write_reciprocal_report(people, tmp_path / "people")["reciprocal_study"]
+    markdown = (tmp_path / "all" / "report.md").read_text()
+    assert summary["people_and_bots"] == {"people": 6, "bots": 3, "analysed": "all"}
+    assert markdown.index("> **Warning:** This study has 6 people and 3 bots") < markdown.index("## Reciprocal study")
+    assert "Participants: 6 people, 3 bots" in markdown and "9 participants (3 Cooperative" in markdown
+    assert only["people_and_bots"] == {"people": 6, "bots": 3, "analysed": "people"}
+    people_md = (tmp_path / "people" / "report.md").read_text()
+    assert "> **Warning:**" not in people_md and "6 participants (2 Cooperative, 2 Adversarial, 2 None)" in people_md
+
+
+def test_an_unknown_kind_is_refused():
+    with pytest.raises(AnalysisError, match="--participants 'robots': give one of all, people, bots"):
+        participant_kinds.select_participants(_reciprocal_tables(), "robots")
+
+
+def test_the_calibration_study_s_report_counts_warns_and_selects_too(tmp_path):
+    """A calibration-protocol study (the study app's first protocol) with 2 people and 1 bot, one task each."""
+    import numpy as np
+
+    from mindmeld_lfd.analysis.report import write_report
+    from mindmeld_lfd.store import EventRecord, ParticipantRecord, StudyRecord, StudyStore, TickSeries, TrialRecord
+
+    start = pd.Timestamp("2026-01-01", tz="UTC").to_pydatetime()
+    time = np.arange(40) * 0.1
+    optimal = 250 * np.sin(time)
+    config = {"protocol": "mindmeld-calibration", "task_seed": 0, "tasks": ["task_01"], "practice_tasks": [],
+              "steps": [40]}  # fmt: skip
+    with StudyStore.create(tmp_path / "study.db") as store:
+        store.add_study(StudyRecord("mindmeld-calibration", "mindmeld", config, 0))
+        for name, gain, bot in (("p001", 1.4, False), ("p002", 0.7, False), ("p003", 1.0, True)):
+            store.add_participants("mindmeld-calibration", [ParticipantRecord(name, "calibration", synthetic=bot)])
+            store.record_event("mindmeld-calibration", EventRecord(name, "participant_link", start, {}))
+            store.begin_participant("mindmeld-calibration", name)
+            label = gain * optimal
+            ticks = TickSeries(time, 0 * time, 0 * time, 0 * time, 0 * time, label, label=label, optimal=optimal)
+            store.record_trial("mindmeld-calibration", TrialRecord(name, "calibration", "none", 0, "task_01", False,
+                                                                   False, 1.0, 40, 4.0, start, start, ticks))  # fmt: skip
+            store.mark_complete("mindmeld-calibration", name)
+        tables = from_store(store)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        everyone = write_report(tables, tmp_path / "all")["calibration_study"]
+        people = write_report(participant_kinds.select_participants(tables, "people"), tmp_path / "people")
+    markdown = (tmp_path / "all" / "report.md").read_text()
+    assert everyone["people_and_bots"] == {"people": 2, "bots": 1, "analysed": "all"}
+    assert markdown.index("> **Warning:** This study has 2 people and 1 bot") < markdown.index("## Calibration study")
+    assert "Participants: 2 people, 1 bot (synthetic" in markdown
+    people = people["calibration_study"]
+    assert people["people_and_bots"]["analysed"] == "people" and people["participants"]["total"] == 2
+    assert [row["participant"] for row in people["data_quality"]] == ["p001", "p002"]
+    people_md = (tmp_path / "people" / "report.md").read_text()
+    assert "> **Warning:**" not in people_md and "the 1 bot is left out of every table" in people_md
