@@ -43,13 +43,14 @@ def _ticks(rng, task: int, gain: float, delay: float, still: bool, n: int = 80, 
     return TickSeries(time, zeros, zeros, zeros, zeros, label, label=label, optimal=optimal)
 
 
-def write_calibration_study(path, protocol: str | None = PROTOCOL) -> StudyStore:
-    """A calibration-protocol study as the study app stores it (config as ``calibration.study_record``'s)."""
+def write_calibration_study(path, protocol: str | None = PROTOCOL, bots: tuple[str, ...] = ()) -> StudyStore:
+    """A calibration-protocol study as the study app stores it (config as ``calibration.study_record``'s);
+    ``bots``: the participants stored as bots (``mindmeld-lfd bot``)."""
     rng = np.random.default_rng(7)
     store = StudyStore.create(path)
     config = {"task_seed": 0, "tasks": [*PRACTICE, *TASKS], "practice_tasks": list(PRACTICE), "steps": [80] * 5}
     store.add_study(StudyRecord(STUDY, "mindmeld", {"protocol": protocol, **config} if protocol else config, 0))
-    store.add_participants(STUDY, [ParticipantRecord(p, "calibration", ()) for p in PEOPLE])
+    store.add_participants(STUDY, [ParticipantRecord(p, "calibration", (), synthetic=p in bots) for p in PEOPLE])
     for name, (gain, delay, tasks, status) in PEOPLE.items():
         if not tasks:
             continue
@@ -185,3 +186,26 @@ def test_study_dataset_refuses_a_wrong_file_type_before_reading(calibration_repo
     assert main(["study", "dataset", str(folder), "--out", str(folder / "people.txt")]) == 2
     err = capsys.readouterr().err
     assert "--out" in err and ".parquet or .csv" in err and not (folder / "people.txt").exists()
+
+
+def test_study_dataset_takes_only_the_people_or_warns_that_it_pools_bots(tmp_path, capsys):
+    """A study tried out with bots and then run with people: training data must not take the bots unasked."""
+    write_calibration_study(tmp_path / "study.db", bots=("p02",)).close()
+    assert main(["study", "dataset", str(tmp_path), "--out", str(tmp_path / "all.parquet")]) == 0
+    captured = capsys.readouterr()
+    assert read_dataset(tmp_path / "all.parquet").participants == ["p01", "p02", "p04"]
+    assert "pools 2 people and 1 bots (p02); --participants people" in captured.err
+    assert main(["study", "dataset", str(tmp_path), "--out", str(tmp_path / "people.parquet"),
+                 "--participants", "people"]) == 0  # fmt: skip
+    assert read_dataset(tmp_path / "people.parquet").participants == ["p01", "p04"]
+    assert "warning" not in capsys.readouterr().err
+    assert main(["study", "dataset", str(tmp_path), "--out", str(tmp_path / "bots.csv"), "--participants", "bots"]) == 0
+    assert read_dataset(tmp_path / "bots.csv").participants == ["p02"]
+    write_calibration_study(tmp_path / "b" / "study.db").close()  # no bots: --participants bots is one line, 2
+    capsys.readouterr()
+    assert (
+        main(["study", "dataset", str(tmp_path / "b"), "--out", str(tmp_path / "x.csv"), "--participants", "bots"]) == 2
+    )
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no complete calibration-group participants among its bots" in err
+    assert not (tmp_path / "x.csv").exists()

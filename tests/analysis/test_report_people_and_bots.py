@@ -52,6 +52,8 @@ def test_a_mixed_study_s_report_counts_people_and_bots_and_warns_at_the_top(repo
     study = markdown.split("## Study\n", 1)[1].split("\n## ", 1)[0]
     assert "Participants: 7 people, 4 bots (synthetic teachers of `mindmeld-lfd bot`" in study
     assert "11 participants (3 calibration, 8 test)" in study
+    # nobody answered a questionnaire: said of a people study as such, not as of a simulation
+    assert "No survey data in this study (none of its participants has answered a questionnaire yet)" in markdown
     assert "<p class='warning'>Warning: This study has 7 people and 4 bots" in html
 
 
@@ -142,6 +144,7 @@ def test_the_reciprocal_report_counts_warns_and_selects_too(tmp_path):
     assert summary["people_and_bots"] == {"people": 6, "bots": 3, "analysed": "all"}
     assert markdown.index("> **Warning:** This study has 6 people and 3 bots") < markdown.index("## Reciprocal study")
     assert "Participants: 6 people, 3 bots" in markdown and "9 participants (3 Cooperative" in markdown
+    assert "questionnaires; none of this study's participants has answered one yet, so" in markdown
     assert only["people_and_bots"] == {"people": 6, "bots": 3, "analysed": "people"}
     people_md = (tmp_path / "people" / "report.md").read_text()
     assert "> **Warning:**" not in people_md and "6 participants (2 Cooperative, 2 Adversarial, 2 None)" in people_md

@@ -104,6 +104,7 @@ def test_status_summary_counts(store):
     assert summary == store.status(STUDY)
     assert summary["participants"] == {
         "total": 4,
+        "synthetic": 0,
         "pending": 2,
         "in_progress": 1,
         "complete": 1,

@@ -10,7 +10,7 @@ from sqlalchemy import create_engine
 from store_fixtures import STUDY, study_record, trial
 
 from mindmeld_lfd.errors import RecordError, StoreError
-from mindmeld_lfd.store import ParticipantRecord, StudyStore, export_study
+from mindmeld_lfd.store import ParticipantRecord, StudyStore, export_study, status_summary
 from mindmeld_lfd.store.engine import alembic_config
 
 
@@ -34,6 +34,7 @@ def test_enrol_marks_bots_synthetic_and_people_not(tmp_path):
         with pytest.raises(StoreError, match="synthetic must be True or False, got 'yes'"):
             store.enrol(STUDY, 1, _add_people(store), synthetic="yes")
         assert len(store.participants(STUDY)) == 6
+        assert status_summary(store, STUDY)["participants"]["synthetic"] == 3  # `study status` says how many bots
 
 
 def test_a_record_carries_its_flag_and_checks_it(tmp_path):

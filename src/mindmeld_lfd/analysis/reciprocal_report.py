@@ -102,9 +102,14 @@ def _subjective_section(run, tables, item_set) -> dict | None:
 
     s = run.section("Table II (subjective rows)")
     if tables.surveys.empty:
+        none = (
+            "none of this study's participants has answered one yet"
+            if participant_kinds.is_people_study(tables)
+            else "a simulated study has none"
+        )
         s.text(
             "Workload, likeability, intelligence, delta trust and delta fluency come only from people's "
-            "questionnaires; a simulated study has none, so this report gives no subjective result."
+            f"questionnaires; {none}, so this report gives no subjective result."
         )
         return None
     rounds = int(tables.config.get("rounds") or 4)

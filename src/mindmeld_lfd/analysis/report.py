@@ -323,7 +323,12 @@ def _style_sections(run: _Run, tables: StudyTables, trials: pd.DataFrame):
 def _survey_sections(run: _Run, tables: StudyTables, present: list[str], item_set=None) -> dict:
     s = run.section("Questionnaires (trust, workload, likeability, intelligence, prior experience)")
     if tables.surveys.empty:
-        s.text("No survey data in this study (a simulated study has none): no questionnaire result is reported.")
+        why = (
+            "none of its participants has answered a questionnaire yet"
+            if participant_kinds.is_people_study(tables)
+            else "a simulated study has none"
+        )
+        s.text(f"No survey data in this study ({why}): no questionnaire result is reported.")
         run.skipped.append(
             "questionnaires (Cronbach's alpha, prior experience correlations, Table I's workload, likeability, "
             "intelligence and trust rows): no survey data in this study"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 
 from mindmeld_lfd.cli.parser import Parser, count_argument, folder_argument, seed_argument
 
@@ -126,6 +127,13 @@ def add_commands(sub) -> None:
         "--all-participants",
         action="store_true",
         help="every participant with calibration trials (default: the complete calibration-group participants)",
+    )
+    dataset.add_argument(
+        "--participants",
+        choices=("all", "people", "bots"),
+        default="all",
+        help="only the people or only the bots (`mindmeld-lfd bot`) of a study app's study (default: all, with a "
+        "warning when that pools both)",
     )
     dataset.set_defaults(handler=_dataset)
 
@@ -299,12 +307,21 @@ def _dataset(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in (".parquet", ".csv"):  # before the store is read: nothing written
         raise ConfigError(f"--out {out}: give a .parquet or .csv file (the exchange format `train` reads)")
+    synthetic = {"all": None, "people": False, "bots": True}[args.participants]
     with _open(args) as store:
         name = choose_study(store, args.study)
-        dataset = study_dataset(store, name, everyone=args.all_participants)
+        dataset = study_dataset(store, name, everyone=args.all_participants, synthetic=synthetic)
         practice = store.study(name).config.get("practice_tasks") or []
+        people = store.participants(name)
     write_dataset(dataset, out)
     table = dataset.table
+    bots = set(people.loc[people["synthetic"], "participant"]) & set(dataset.participants)
+    if bots and len(bots) < len(dataset.participants):
+        print(
+            f"mindmeld-lfd: warning: the dataset pools {len(dataset.participants) - len(bots)} people and "
+            f"{len(bots)} bots ({', '.join(sorted(bots))}); --participants people takes only the people",
+            file=sys.stderr,
+        )
     print(
         f"wrote {out}: {len(dataset.participants)} participants, {table['task'].nunique()} tasks, {len(table)} rows"
         + (f" (practice tasks {', '.join(practice)} left out)" if practice else "")

@@ -47,9 +47,10 @@ EVALUATION_COLUMNS = (
 def status_summary(store: StudyStore, study: str) -> dict:
     """Where ``study`` stands, as plain JSON-able counts.
 
-    ``{"study", "kind", "participants": {"total", "pending", "in_progress", "complete",
+    ``{"study", "kind", "participants": {"total", "synthetic", "pending", "in_progress", "complete",
     "by_group": {group: {status: n}}}, "trials": {kind: n}, "evaluations": {condition:
-    {"participants", "trials", "goal_reached", "last_iteration"}}}``
+    {"participants", "trials", "goal_reached", "last_iteration"}}}``; ``synthetic``: how many of the participants
+    are bots (``mindmeld-lfd bot``) or simulated teachers.
     """
     with store.snapshot():
         record = store.study(study)
@@ -61,6 +62,7 @@ def status_summary(store: StudyStore, study: str) -> dict:
         "kind": record.kind,
         "participants": {
             "total": int(len(participants)),
+            "synthetic": int(participants["synthetic"].sum()),
             **{status: int(by_status.get(status, 0)) for status in PARTICIPANT_STATUSES},
             "by_group": {
                 group: {

@@ -73,10 +73,13 @@ def stored_calibration_frame(ticks: pd.DataFrame, config: dict, participants=Non
     return _exchange_frame(ticks)
 
 
-def study_dataset(store: StudyStore, study: str, everyone: bool = False) -> CalibrationDataset:
+def study_dataset(
+    store: StudyStore, study: str, everyone: bool = False, synthetic: bool | None = None
+) -> CalibrationDataset:
     """A MIND MELD study's stored calibration trials as the exchange-format dataset ``mindmeld-lfd train`` reads
     (``study dataset``): the complete calibration-group participants, whom the study app fits MIND MELD on
-    (``everyone``: every participant with calibration trials), practice tasks dropped."""
+    (``everyone``: every participant with calibration trials), practice tasks dropped. ``synthetic``: only the
+    bots (True), only the people (False), both (None)."""
     record = store.study(study)
     if record.kind != "mindmeld":
         raise ConfigError(
@@ -86,11 +89,16 @@ def study_dataset(store: StudyStore, study: str, everyone: bool = False) -> Cali
     with store.snapshot():
         people = store.participants(study)
         ticks = store.ticks(study, kind="calibration")
+    if synthetic is not None:
+        kind = set(people.loc[people["synthetic"] == synthetic, "participant"])
+        people, ticks = people[people["participant"].isin(kind)], ticks[ticks["participant"].isin(kind)]
     if everyone:
         chosen, what = sorted(set(ticks["participant"])), "participants"
     else:
         done = people[(people["group"] == "calibration") & (people["status"] == "complete")]
         chosen, what = sorted(done["participant"]), "complete calibration-group participants"
+    if synthetic is not None:
+        what = f"{what} among its {'bots' if synthetic else 'people'}"
     if not chosen:
         raise ConfigError(
             f"study {study!r} has no {what} yet"
