@@ -155,6 +155,16 @@ def test_an_unknown_kind_is_refused():
         participant_kinds.select_participants(_reciprocal_tables(), "robots")
 
 
+def test_a_study_with_nobody_yet_is_not_called_a_simulation():
+    """It said "has no people (0 participants, all synthetic teachers of a simulation)"."""
+    import dataclasses
+
+    tables = _reciprocal_tables()
+    nobody = dataclasses.replace(tables, participants=tables.participants.iloc[:0], events=tables.events.iloc[:0])
+    with pytest.raises(AnalysisError, match=r"has no people \(no participants yet\); give another kind"):
+        participant_kinds.select_participants(nobody, "people")
+
+
 def test_the_calibration_study_s_report_counts_warns_and_selects_too(tmp_path):
     """A calibration-protocol study (the study app's first protocol) with 2 people and 1 bot, one task each."""
     import numpy as np
@@ -192,3 +202,23 @@ def test_the_calibration_study_s_report_counts_warns_and_selects_too(tmp_path):
     assert [row["participant"] for row in people["data_quality"]] == ["p001", "p002"]
     people_md = (tmp_path / "people" / "report.md").read_text()
     assert "> **Warning:**" not in people_md and "the 1 bot is left out of every table" in people_md
+    # the command the report gives to train on these people takes only the people (the dataset would pool the bot)
+    for text in (markdown, people_md):
+        assert "`mindmeld-lfd study dataset DIR --out people.parquet --participants people`" in text
+
+
+def test_study_summary_warns_that_it_pools_bots_and_takes_one_kind(mixed, capsys):
+    """`study summary` counted the bots as "people" in its table, with no word of it."""
+    capsys.readouterr()
+    assert main(["study", "summary", str(mixed), "--json"]) == 0
+    captured = capsys.readouterr()
+    everyone = json.loads(captured.out)["conditions"]
+    assert "pools 4 people and 4 bots (p05, p06, p08, p10); --participants people" in captured.err
+    assert main(["study", "summary", str(mixed), "--json", "--participants", "people"]) == 0
+    captured = capsys.readouterr()
+    people = json.loads(captured.out)["conditions"]
+    assert "warning" not in captured.err
+    for condition in ("bc", "dagger", "mindmeld"):
+        assert (everyone[condition]["participants"], people[condition]["participants"]) == (8, 4)
+    assert main(["study", "summary", str(mixed), "--json", "--participants", "bots"]) == 0
+    assert json.loads(capsys.readouterr().out)["conditions"]["mindmeld"]["participants"] == 4

@@ -66,8 +66,10 @@ def test_the_export_s_participants_table_has_the_flag(tmp_path):
 
 
 def _store_at_0001(path) -> None:
-    """A store as mindmeld-lfd wrote it before the flag: schema revision 0001, a person (no true style, stored as
-    the JSON text 'null'), a simulated synthetic teacher (a true style) and a person's trial and event."""
+    """A store as mindmeld-lfd wrote it before the flag: schema revision 0001; a study the study app ran (a
+    participant_link event) with a person (no true style, stored as the JSON text 'null'), a simulated synthetic
+    teacher (a true style) and a person (SQL NULL); and a simulated study (no link event) whose ``--teacher-factory``
+    teachers have no true style."""
     engine = create_engine(f"sqlite:///{path}")
     config = alembic_config()
     with engine.begin() as connection:
@@ -90,6 +92,20 @@ def _store_at_0001(path) -> None:
         connection.execute(
             "INSERT INTO events (participant_id, time, kind, payload) VALUES (1, '2026-03-01 09:31:00', 'begin', '{}')"
         )
+        connection.execute(
+            "INSERT INTO events (participant_id, time, kind, payload) "
+            "VALUES (3, '2026-03-01 09:30:30', 'participant_link', '{\"token_sha256\": \"00\"}')"
+        )
+        connection.execute(
+            "INSERT INTO studies (id, name, kind, config, seed, code_version, created_at) "
+            "VALUES (2, 'simulated', 'mindmeld', '{}', 7, '0.1', '2026-03-01 09:30:00')"
+        )
+        for pid, name in ((4, "c01"), (5, "t01")):
+            connection.execute(
+                "INSERT INTO participants (id, study_id, pseudonym, group_name, condition_order, true_style, status) "
+                "VALUES (?, 2, ?, 'calibration', '[]', 'null', 'complete')",
+                (pid, name),
+            )
 
 
 def test_an_old_store_is_upgraded_and_reads_its_people_as_people(tmp_path):
@@ -100,7 +116,12 @@ def test_an_old_store_is_upgraded_and_reads_its_people_as_people(tmp_path):
         frame = store.participants(STUDY).set_index("participant")
         # a person (no true style, JSON null or SQL NULL) stays a person; a simulated teacher (a true style) is synthetic
         assert frame["synthetic"].to_dict() == {"p001": False, "p002": True, "p003": False}
-        assert len(store.events(STUDY)) == 1  # the column is added in place: nothing that refers to it is lost
+        # a study without a link event is a simulation: its teachers are synthetic, a true style or not
+        assert store.participants("simulated").set_index("participant")["synthetic"].to_dict() == {
+            "c01": True,
+            "t01": True,
+        }
+        assert len(store.events(STUDY)) == 2  # the column is added in place: nothing that refers to it is lost
         store.record_trial(STUDY, trial("p001", 0))  # the upgraded store takes new data
         assert len(store.trials(STUDY)) == 1
         # a resumed runner adding its participants again is not refused over the flag an older store did not hold
@@ -121,3 +142,31 @@ def test_simulated_participants_are_stored_synthetic(tmp_path):
         ensure_study(store, config, task_set)
         frame = store.participants(config.study)
     assert len(frame) == 5 and frame["synthetic"].all()
+
+
+def test_an_upgrade_that_cannot_write_says_it_is_an_upgrade(tmp_path):
+    """Every reader (report, study status) upgrades an older store on opening; when it cannot write (a read-only
+    file, another writer holding the lock) the error said only "attempt to write a readonly database"."""
+    from sqlalchemy.engine import make_url
+
+    from mindmeld_lfd.store.engine import make_engine, migrate
+
+    path = tmp_path / "old.db"
+    _store_at_0001(path)
+    with sqlite3.connect(path) as connection:  # as the store writes it
+        connection.execute("PRAGMA journal_mode = WAL")
+    holder = sqlite3.connect(path, isolation_level=None)
+    holder.execute("BEGIN IMMEDIATE")  # another writer: the upgrade cannot take the write lock
+    try:
+        engine = make_engine(make_url(f"sqlite:///{path}"), create=False, busy_timeout_s=0.1)
+        with pytest.raises(StoreError) as refused:
+            migrate(engine, create=False)
+        engine.dispose()
+    finally:
+        holder.execute("ROLLBACK")
+        holder.close()
+    said = str(refused.value)
+    assert "schema revision '0001_initial'" in said and "upgrades it to '0002_participant_synthetic'" in said
+    assert "(database is locked)" in said and "upgrading needs write access" in said
+    with StudyStore.open(path) as store:  # nothing was changed: it upgrades once it can write
+        assert store.revision == "0002_participant_synthetic" and len(store.participants(STUDY)) == 3

@@ -179,9 +179,13 @@ def write_calibration_report(tables, out_dir, *, command: str = "mindmeld-lfd re
     _style_section(run, tables, styles)
     s = run.section("The MIND MELD study's analyses")
     s.text(NOT_APPLICABLE)
-    s.text("To train MIND MELD on these people: `mindmeld-lfd study dataset DIR --out people.parquet` (the complete "
-           "participants' calibration tasks in the exchange format), then `mindmeld-lfd train people.parquet --out "
-           "MODEL` (docs/study_app.md).")  # fmt: skip
+    found = participant_kinds.counts(tables)
+    only = ""
+    if found and found["bots"] and found["people"]:  # a model for people is trained on people, not the bots too
+        only = f" --participants {'people' if found['analysed'] == 'all' else found['analysed']}"
+    s.text(f"To train MIND MELD on these people: `mindmeld-lfd study dataset DIR --out people.parquet{only}` (the "
+           "complete participants' calibration tasks in the exchange format), then `mindmeld-lfd train "
+           "people.parquet --out MODEL` (docs/study_app.md).")  # fmt: skip
     if run.skipped:
         s = run.section("What could not run")
         for message in run.skipped:

@@ -64,11 +64,12 @@ def select_participants(tables, kind: str = "all"):
     flags = synthetic_flags(tables.participants)
     keep = set(flags.index[flags if kind == "bots" else ~flags])
     if not keep:
-        what = (
-            f"{found['people']} people and {found['bots']} bots"
-            if found is not None
-            else f"{len(flags)} participants, all synthetic teachers of a simulation"
-        )
+        if found is not None:
+            what = f"{found['people']} people and {found['bots']} bots"
+        elif len(flags):
+            what = f"{len(flags)} participants, all synthetic teachers of a simulation"
+        else:
+            what = "no participants yet"
         raise AnalysisError(f"--participants {kind}: study {tables.name!r} has no {kind} ({what}); give another kind")
 
     def only(frame):

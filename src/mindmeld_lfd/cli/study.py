@@ -109,6 +109,7 @@ def add_commands(sub) -> None:
     summary.add_argument("--db", help="the study store itself: a SQLite path or SQLAlchemy URL (the study app's --db)")
     summary.add_argument("--study", help="which study of the store (default: its only MIND MELD study)")
     summary.add_argument("--json", action="store_true", help="print JSON (default: a table)")
+    _participants_option(summary)
     summary.set_defaults(handler=_summary)
     export = study.add_parser("export", help="write the study's tables as Parquet (trials.parquet, ...)")
     export.add_argument("dir", nargs="?", help="study folder holding study.db (or give --db)")
@@ -128,14 +129,33 @@ def add_commands(sub) -> None:
         action="store_true",
         help="every participant with calibration trials (default: the complete calibration-group participants)",
     )
-    dataset.add_argument(
+    _participants_option(dataset)
+    dataset.set_defaults(handler=_dataset)
+
+
+def _participants_option(parser) -> None:
+    parser.add_argument(
         "--participants",
         choices=("all", "people", "bots"),
         default="all",
         help="only the people or only the bots (`mindmeld-lfd bot`) of a study app's study (default: all, with a "
         "warning when that pools both)",
     )
-    dataset.set_defaults(handler=_dataset)
+
+
+SYNTHETIC = {"all": None, "people": False, "bots": True}
+"""``--participants`` -> the ``synthetic`` flag of the participants taken (None: all)."""
+
+
+def _warn_if_pooled(taken: set, bots: set, what: str) -> None:
+    """One warning line on stderr when ``taken`` participants pool people and ``bots``."""
+    pooled = bots & taken
+    if pooled and len(pooled) < len(taken):
+        print(
+            f"mindmeld-lfd: warning: the {what} pools {len(taken) - len(pooled)} people and {len(pooled)} bots "
+            f"({', '.join(sorted(pooled))}); --participants people takes only the people",
+            file=sys.stderr,
+        )
 
 
 def _participants(text: str) -> tuple[int, int]:
@@ -260,8 +280,15 @@ def _summary(args) -> int:
                 "conditions (`mindmeld-lfd report DIR` reads every kind)"
             )
         with store.snapshot():
-            summary = condition_summary(store.trials(name, kind="evaluation"), store.participants(name))
+            trials, people = store.trials(name, kind="evaluation"), store.participants(name)
+            if SYNTHETIC[args.participants] is not None:
+                people = people[people["synthetic"] == SYNTHETIC[args.participants]]
+                trials = trials[trials["participant"].isin(set(people["participant"]))]
+            summary = condition_summary(trials, people)
             summary["costs"] = _costs(store, name, args.dir)
+    if args.participants == "all":
+        tested = set(trials["participant"])
+        _warn_if_pooled(tested, set(people.loc[people["synthetic"], "participant"]), "summary")
     if args.json:
         print(json.dumps(summary, indent=2))
         return 0
@@ -307,7 +334,7 @@ def _dataset(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in (".parquet", ".csv"):  # before the store is read: nothing written
         raise ConfigError(f"--out {out}: give a .parquet or .csv file (the exchange format `train` reads)")
-    synthetic = {"all": None, "people": False, "bots": True}[args.participants]
+    synthetic = SYNTHETIC[args.participants]
     with _open(args) as store:
         name = choose_study(store, args.study)
         dataset = study_dataset(store, name, everyone=args.all_participants, synthetic=synthetic)
@@ -315,13 +342,7 @@ def _dataset(args) -> int:
         people = store.participants(name)
     write_dataset(dataset, out)
     table = dataset.table
-    bots = set(people.loc[people["synthetic"], "participant"]) & set(dataset.participants)
-    if bots and len(bots) < len(dataset.participants):
-        print(
-            f"mindmeld-lfd: warning: the dataset pools {len(dataset.participants) - len(bots)} people and "
-            f"{len(bots)} bots ({', '.join(sorted(bots))}); --participants people takes only the people",
-            file=sys.stderr,
-        )
+    _warn_if_pooled(set(dataset.participants), set(people.loc[people["synthetic"], "participant"]), "dataset")
     print(
         f"wrote {out}: {len(dataset.participants)} participants, {table['task'].nunique()} tasks, {len(table)} rows"
         + (f" (practice tasks {', '.join(practice)} left out)" if practice else "")

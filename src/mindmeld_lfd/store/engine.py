@@ -198,6 +198,7 @@ def migrate(engine: Engine, *, create: bool) -> str:
     script = ScriptDirectory.from_config(config)
     head = script.get_current_head()
     shown = engine.url.render_as_string(hide_password=True)
+    upgrading = _older_revision(engine, head)  # read first: a failed write then says it was an upgrade
     try:
         with engine.execution_options(**{WRITE_OPTION: True}).connect() as connection, connection.begin():
             if engine.dialect.name == "postgresql":
@@ -224,5 +225,22 @@ def migrate(engine: Engine, *, create: bool) -> str:
                 config.attributes["connection"] = connection
                 command.upgrade(config, "head")
     except (OperationalError, DatabaseError) as error:
+        if upgrading:
+            raise StoreError(
+                f"cannot open the study database {shown}: it has schema revision {upgrading!r} and this "
+                f"mindmeld-lfd upgrades it to {head!r} on opening, which failed ({error.orig}); upgrading needs write "
+                "access (for a read-only file, open a writable copy), and the older mindmeld-lfd cannot open it after"
+            ) from None
         raise StoreError(f"cannot open the study database {shown}: {error.orig}") from None
     return head
+
+
+def _older_revision(engine: Engine, head: str) -> str | None:
+    """The schema revision of ``engine``'s database when it is a known one older than ``head`` (None otherwise, or
+    when it cannot be read), read without the write lock."""
+    try:
+        with engine.connect() as connection:
+            current = MigrationContext.configure(connection).get_current_heads()
+    except (OperationalError, DatabaseError):
+        return None
+    return ", ".join(current) if current and tuple(current) != (head,) else None
