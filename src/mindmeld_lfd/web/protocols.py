@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import math
 import shutil
 import threading
@@ -32,6 +33,7 @@ from mindmeld_lfd.web.study_records import (
 )
 
 PROTOCOLS = (calibration.PROTOCOL, person_study.PROTOCOL, reciprocal_person.PROTOCOL)
+log = logging.getLogger("mindmeld_lfd.web")
 OLD_PRACTICE_SECONDS = 60.0
 """The free practice drive's length of a study stored before ``practice_seconds`` was part of its config."""
 
@@ -163,6 +165,9 @@ class StudyProtocol:
         self.store, self.study, self.task_set = store, study, task_set
         self._lock = threading.Lock()
         self._meld = None
+        self._trained_on: list[str] = []
+        self._bots: list[str] = []  # the bots among the participants the fitted or saved model was trained on
+        self._warned = False
 
     def add(self, names: list[str], group: str | None) -> None:
         person_study.add_participants(self.store, self.config, names, group or "test")
@@ -188,50 +193,101 @@ class StudyProtocol:
         person_study.run_person(self.ctx, participant, person)
 
     def _model(self):
-        """MIND MELD: loaded from ``--meld-model``, or fitted once on the complete calibration-group participants
-        (saved beside the store; a restarted server loads it)."""
+        """MIND MELD: loaded from ``--meld-model``, or fitted once on the complete calibration-group people, or its
+        bots when it has no person (:meth:`_fit_group`; saved beside the store; a restarted server loads it)."""
         with self._lock:
             if self._meld is None:
-                self._meld = self._load_or_fit()
-                self._correct_calibration_group(self._meld)
+                self._meld, self._trained_on, self._bots = self._load_or_fit()
+                self._correct_calibration_group(self._meld, self._trained_on)
+            if self._bots and not self._warned:
+                self._warn_of_bots()
             return self._meld
 
-    def _correct_calibration_group(self, model) -> None:
-        """The complete calibration participants' learned embeddings (those ``model`` was trained on) and MIND
-        MELD's corrections of their labels, recorded once (H1 and H2 read them from the store)."""
+    def _correct_calibration_group(self, model, trained_on: list[str]) -> None:
+        """The learned embeddings of the calibration participants ``model`` was trained on and MIND MELD's
+        corrections of their labels, recorded once (H1 and H2 read them from the store)."""
         from mindmeld_lfd.study.calibration_data import record_mindmeld_derivations
 
-        record_mindmeld_derivations(self.store, self.study, self.task_set, model, self._complete_calibration_group())
+        record_mindmeld_derivations(self.store, self.study, self.task_set, model, trained_on)
 
-    def _complete_calibration_group(self) -> list[str]:
+    def _fit_group(self) -> tuple[list[str], bool, int, int]:
+        """Whom MIND MELD is fitted on: the complete calibration-group people, never pooled with bots; the bots
+        only when the calibration group has no person at all (a dry run, or a lab's synthetic calibration
+        population). Returns (those participants, whether they are bots, complete people, complete bots)."""
         people = self.store.participants(self.study)
-        return list(people[(people["group"] == "calibration") & (people["status"] == "complete")]["participant"])
+        group = people[people["group"] == "calibration"]
+        done = group[group["status"] == "complete"]
+        humans = list(done.loc[~done["synthetic"], "participant"])
+        bots = list(done.loc[done["synthetic"], "participant"])
+        if bool((~group["synthetic"]).any()):
+            return humans, False, len(humans), len(bots)
+        return bots, True, 0, len(bots)
 
-    def _load_or_fit(self):
-        """The MIND MELD model of the study: ``--meld-model``, else the one saved beside the store, else fitted."""
+    def _load_or_fit(self) -> tuple[object, list[str], list[str]]:
+        """The MIND MELD model of the study, the calibration participants it was trained on and the bots among them:
+        ``--meld-model``, else the one saved beside the store, else fitted (:meth:`_fit_group`)."""
         from mindmeld_lfd.meld import MindMeld
         from mindmeld_lfd.study.calibration_data import calibration_dataset
         from mindmeld_lfd.study.mindmeld_study import meld_config
 
         if self._given is not None:  # --meld-model, loaded (and checked) before the server started
-            return self._given
+            # its training people are another study's: none of theirs is recorded here as this study's, even where
+            # a pseudonym is the same (p001 there is not p001 here)
+            return self._given, [], []
         directory = self.ctx.directory / "meld"
         if (directory / "complete").is_file():
-            return MindMeld.load(directory)
-        done = self._complete_calibration_group()
+            return MindMeld.load(directory), *self._fitted_before(directory)
+        done, synthetic, humans, bots = self._fit_group()
         if len(done) < 2:
+            which, who = f"the calibration group, which has {len(done)} complete participant(s)", "participants"
+            if bots and not synthetic:
+                which = (
+                    f"the calibration group's people, {humans} of them complete; its {bots} complete bot(s) are not "
+                    "pooled with them"
+                )
+                who = "people"
+            elif bots:
+                which += ", all bots"
             raise NotReady(
-                f"MIND MELD is fitted on the calibration group, which has {len(done)} complete participant(s); "
-                "run at least 2 calibration participants first, or start the server with --meld-model DIR"
+                f"MIND MELD is fitted on {which}; run at least 2 calibration {who} first, or start the server with "
+                "--meld-model DIR"
             )
         model = MindMeld(meld_config(self.config)).fit(calibration_dataset(self.store, self.study, self.task_set, done))
         partial = directory.with_name(directory.name + ".partial")
         shutil.rmtree(partial, ignore_errors=True)
         model.save(partial)
-        (partial / "complete").write_text(json.dumps({"participants": sorted(done)}) + "\n")
+        marker = {"participants": sorted(done), "synthetic": synthetic}
+        (partial / "complete").write_text(json.dumps(marker) + "\n")
         shutil.rmtree(directory, ignore_errors=True)
         partial.rename(directory)
-        return model
+        return model, sorted(done), sorted(done) if synthetic else []
+
+    def _fitted_before(self, directory: Path) -> tuple[list[str], list[str]]:
+        """The participants the model saved in ``directory`` was fitted on (its ``complete`` marker) and the bots
+        among them; a marker written before it said whether they were bots (a fit that pooled both): the store's
+        flags say which were."""
+        marker = json.loads((directory / "complete").read_text(encoding="utf-8"))
+        trained_on = list(marker["participants"])
+        if "synthetic" in marker:
+            return trained_on, trained_on if marker["synthetic"] else []
+        flags = self.store.participants(self.study).set_index("participant")["synthetic"]
+        return trained_on, [p for p in trained_on if bool(flags.get(p, False))]
+
+    def _warn_of_bots(self) -> None:
+        """A model fitted on bots while the calibration group now has 2 complete people is kept, not refitted
+        (people may have been served by it already): one warning line saying so and what to do."""
+        _, _, humans, _ = self._fit_group()
+        if humans < 2:
+            return
+        self._warned = True
+        pooled = len(self._trained_on) - len(self._bots)
+        log.warning(
+            "%s: the MIND MELD model in %s was fitted on %d bot(s) (%s)%s and is kept, though the calibration group "
+            "now has %d complete people: every later person's MIND MELD-DAgger condition is driven by it; run the "
+            "people in a study of their own (serve --study NAME) or give the model to use (--meld-model DIR)",
+            self.study, self.ctx.directory / "meld", len(self._bots), ", ".join(self._bots),
+            f" pooled with {pooled} people" if pooled else "", humans,
+        )  # fmt: skip
 
 
 class ReciprocalProtocol:
