@@ -144,3 +144,26 @@ def _survey_answers(rng, name: str, conditions, *, half: bool) -> list[SurveyRes
                 value = float(np.clip(round(raw + rng.normal(0, (high - low) / 10)), low, high))
                 answers.append(SurveyResponse(name, target, item["id"], value))
     return answers
+
+
+def reciprocal_tables(participants: dict, events: list[tuple[str, str, str]], rounds: int = 2):
+    """A Reciprocal study's :class:`~mindmeld_lfd.analysis.study.StudyTables` with only participants and events (what
+    its report reads): ``participants`` the participants frame's columns, ``events`` (participant, kind, JSON
+    payload) rows; no trials, ticks, embeddings or surveys."""
+    import pandas as pd
+
+    from mindmeld_lfd.analysis.study import StudyTables
+
+    empty = pd.DataFrame(columns=["participant"])
+    return StudyTables(
+        name="reciprocal-study",
+        kind="reciprocal",
+        seed=0,
+        config={"dimensions": "over_under", "rounds": rounds},
+        trials=empty,
+        participants=pd.DataFrame(participants),
+        embeddings=pd.DataFrame(columns=["participant", "source", "dimension", "vector"]),
+        surveys=pd.DataFrame(columns=["participant", "instrument", "item", "response", "value"]),
+        ticks=empty,
+        events=pd.DataFrame(events, columns=["participant", "kind", "payload"]),
+    )

@@ -7,6 +7,7 @@ import json
 
 import pandas as pd
 import pytest
+from synthetic_store import reciprocal_tables
 
 from mindmeld_lfd.analysis import reciprocal_report
 from mindmeld_lfd.analysis.reciprocal import delta_epsilon, one_way_anova_tukey
@@ -24,21 +25,8 @@ def _tables() -> StudyTables:
         for p, (_, first, last) in EPSILON.items()
         for k, eps in ((1, first), (2, last))
     ]  # fmt: skip
-    empty = pd.DataFrame(columns=["participant"])
-    return StudyTables(
-        name="reciprocal-study",
-        kind="reciprocal",
-        seed=0,
-        config={"dimensions": "over_under", "rounds": 2},
-        trials=empty,
-        participants=pd.DataFrame(
-            {"participant": list(EPSILON), "condition_order": [c for c, _, _ in EPSILON.values()]}
-        ),
-        embeddings=pd.DataFrame(columns=["participant", "source", "dimension", "vector"]),
-        surveys=pd.DataFrame(columns=["participant", "instrument", "item", "response", "value"]),
-        ticks=empty,
-        events=pd.DataFrame(events, columns=["participant", "kind", "payload"]),
-    )
+    participants = {"participant": list(EPSILON), "condition_order": [c for c, _, _ in EPSILON.values()]}
+    return reciprocal_tables(participants, events)
 
 
 @pytest.fixture(scope="module")

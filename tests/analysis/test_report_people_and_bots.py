@@ -9,7 +9,7 @@ import warnings
 
 import pandas as pd
 import pytest
-from synthetic_store import write_study
+from synthetic_store import reciprocal_tables, write_study
 
 from mindmeld_lfd.analysis import participant_kinds, reciprocal_report
 from mindmeld_lfd.analysis.study import StudyTables, from_store
@@ -113,25 +113,12 @@ def _reciprocal_tables() -> StudyTables:
         for i, p in enumerate(names)
         for k in (1, 2)
     ]  # fmt: skip
-    empty = pd.DataFrame(columns=["participant"])
-    return StudyTables(
-        name="reciprocal-study",
-        kind="reciprocal",
-        seed=0,
-        config={"dimensions": "over_under", "rounds": 2},
-        trials=empty,
-        participants=pd.DataFrame(
-            {
-                "participant": names,
-                "condition_order": [conditions[i % 3] for i in range(9)],
-                "synthetic": [i >= 6 for i in range(9)],
-            }
-        ),
-        embeddings=pd.DataFrame(columns=["participant", "source", "dimension", "vector"]),
-        surveys=pd.DataFrame(columns=["participant", "instrument", "item", "response", "value"]),
-        ticks=empty,
-        events=pd.DataFrame(events, columns=["participant", "kind", "payload"]),
-    )
+    participants = {
+        "participant": names,
+        "condition_order": [conditions[i % 3] for i in range(9)],
+        "synthetic": [i >= 6 for i in range(9)],
+    }
+    return reciprocal_tables(participants, events)
 
 
 def test_the_reciprocal_report_counts_warns_and_selects_too(tmp_path):
