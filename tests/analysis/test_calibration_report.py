@@ -105,7 +105,11 @@ def test_the_style_table_holds_style_measures_of_each_person(calibration_report)
     _, out, summary, ticks = calibration_report
     expected = _expected_styles(ticks)
     styles = pd.DataFrame(summary["calibration_study"]["styles"]).set_index("participant")
-    assert list(styles.index) == ["p01", "p02", "p03", "p04"]  # p05 recorded nothing
+    assert list(styles.index) == ["p01", "p02", "p03", "p04", "p05"]
+    # p05 recorded nothing: listed with its reason, not left out unsaid
+    assert styles.loc["p05", "tasks"] == 0 and styles.loc["p05", "note"] == "no calibration task recorded yet"
+    assert styles.loc["p05", ["over_under", "gain", "delay"]].isna().all()
+    styles = styles.drop(index="p05")
     np.testing.assert_allclose(styles["over_under"], expected["over_under"], rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(styles["delay"], expected["delay"], rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(styles["gain"], np.exp(expected["over_under"]), rtol=1e-12, atol=1e-14)

@@ -64,6 +64,11 @@ def person_styles(tables) -> pd.DataFrame:
     notes = measured.attrs.get("notes", {})
     measured = measured.assign(gain=np.exp(measured["over_under"].to_numpy(float)))
     measured["note"] = [notes.get(p, "") for p in measured["participant"]]
+    missing = sorted(set(tables.participants["participant"]) - set(measured["participant"]))
+    if missing:  # a participant with no calibration task (practice aside) is listed, not left out unsaid
+        nothing = pd.DataFrame({"participant": missing, "over_under": np.nan, "gain": np.nan, "delay": np.nan,
+                                "tasks": 0, "note": "no calibration task recorded yet"})  # fmt: skip
+        measured = pd.concat([measured, nothing], ignore_index=True).sort_values("participant", ignore_index=True)
     return measured[["participant", "over_under", "gain", "delay", "tasks", "note"]]
 
 
