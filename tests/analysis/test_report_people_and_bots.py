@@ -209,3 +209,30 @@ def test_study_summary_warns_that_it_pools_bots_and_takes_one_kind(mixed, capsys
         assert (everyone[condition]["participants"], people[condition]["participants"]) == (8, 4)
     assert main(["study", "summary", str(mixed), "--json", "--participants", "bots"]) == 0
     assert json.loads(capsys.readouterr().out)["conditions"]["mindmeld"]["participants"] == 4
+
+
+def test_study_summary_warns_only_of_the_bots_it_counts_and_refuses_a_kind_it_lacks(tmp_path, capsys):
+    """A bot part-way through was named in the warning though the summary counts complete people only; a kind the
+    study has none of printed a table of zeros with status 0."""
+    from synthetic_store import STUDY, _trial
+
+    from mindmeld_lfd.store import ParticipantRecord, StudyStore
+
+    with write_study(tmp_path / "study.db", n_test=4, iterations=2, tasks=1, people_study=True) as store:
+        store.add_participants(STUDY, [ParticipantRecord("b01", "test", ("bc", "dagger", "mindmeld"), synthetic=True)])
+        store.begin_participant(STUDY, "b01")
+        store.record_trial(STUDY, _trial("b01", "evaluation", "bc", 1, "test_1"))
+    capsys.readouterr()
+    assert main(["study", "summary", str(tmp_path), "--json"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["conditions"]["bc"]["participants"] == 4 and "warning" not in captured.err
+    with StudyStore.open(tmp_path / "study.db") as store:
+        store.mark_complete(STUDY, "b01")
+    assert main(["study", "summary", str(tmp_path), "--json"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["conditions"]["bc"]["participants"] == 5 and "1 bots (b01)" in captured.err
+    simulated = tmp_path / "simulated"
+    write_study(simulated / "study.db", n_test=3, iterations=2, bots=("p00", "p01", "p02", "p03", "p04", "p05")).close()
+    assert main(["study", "summary", str(simulated), "--participants", "people"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--participants people: study 'mindmeld-study' has no people" in err

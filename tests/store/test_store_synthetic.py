@@ -170,3 +170,26 @@ def test_an_upgrade_that_cannot_write_says_it_is_an_upgrade(tmp_path):
     assert "(database is locked)" in said and "upgrading needs write access" in said
     with StudyStore.open(path) as store:  # nothing was changed: it upgrades once it can write
         assert store.revision == "0002_participant_synthetic" and len(store.participants(STUDY)) == 3
+
+
+def test_a_newer_store_that_cannot_be_locked_is_not_called_an_upgrade(tmp_path):
+    """A store of a newer mindmeld-lfd, its write lock held elsewhere: the error claimed this version upgrades it."""
+    from sqlalchemy.engine import make_url
+
+    from mindmeld_lfd.store.engine import make_engine, migrate
+
+    path = tmp_path / "newer.db"
+    StudyStore.create(path).close()
+    with sqlite3.connect(path) as connection:
+        connection.execute("UPDATE alembic_version SET version_num = '0099_future'")
+    holder = sqlite3.connect(path, isolation_level=None)
+    holder.execute("BEGIN IMMEDIATE")
+    try:
+        engine = make_engine(make_url(f"sqlite:///{path}"), create=False, busy_timeout_s=0.1)
+        with pytest.raises(StoreError) as refused:
+            migrate(engine, create=False)
+        engine.dispose()
+    finally:
+        holder.execute("ROLLBACK")
+        holder.close()
+    assert "database is locked" in str(refused.value) and "upgrade" not in str(refused.value)

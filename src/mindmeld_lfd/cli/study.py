@@ -282,12 +282,20 @@ def _summary(args) -> int:
         with store.snapshot():
             trials, people = store.trials(name, kind="evaluation"), store.participants(name)
             if SYNTHETIC[args.participants] is not None:
+                everyone = people
                 people = people[people["synthetic"] == SYNTHETIC[args.participants]]
+                if people.empty:
+                    bots = int(everyone["synthetic"].sum())
+                    raise AnalysisError(
+                        f"--participants {args.participants}: study {name!r} has no {args.participants} "
+                        f"({len(everyone) - bots} people and {bots} bots or simulated teachers); give another kind"
+                    )
                 trials = trials[trials["participant"].isin(set(people["participant"]))]
             summary = condition_summary(trials, people)
             summary["costs"] = _costs(store, name, args.dir)
-    if args.participants == "all":
-        tested = set(trials["participant"])
+    if args.participants == "all":  # the people the summary counts: complete test participants with evaluations
+        done = people[(people["group"] == "test") & (people["status"] == "complete")]
+        tested = set(done["participant"]) & set(trials["participant"])
         _warn_if_pooled(tested, set(people.loc[people["synthetic"], "participant"]), "summary")
     if args.json:
         print(json.dumps(summary, indent=2))

@@ -198,7 +198,7 @@ def migrate(engine: Engine, *, create: bool) -> str:
     script = ScriptDirectory.from_config(config)
     head = script.get_current_head()
     shown = engine.url.render_as_string(hide_password=True)
-    upgrading = _older_revision(engine, head)  # read first: a failed write then says it was an upgrade
+    upgrading = _older_revision(engine, script, head)  # read first: a failed write then says it was an upgrade
     try:
         with engine.execution_options(**{WRITE_OPTION: True}).connect() as connection, connection.begin():
             if engine.dialect.name == "postgresql":
@@ -235,12 +235,19 @@ def migrate(engine: Engine, *, create: bool) -> str:
     return head
 
 
-def _older_revision(engine: Engine, head: str) -> str | None:
-    """The schema revision of ``engine``'s database when it is a known one older than ``head`` (None otherwise, or
-    when it cannot be read), read without the write lock."""
+def _older_revision(engine: Engine, script: ScriptDirectory, head: str) -> str | None:
+    """The schema revision of ``engine``'s database when it is one this code knows, older than ``head`` (None
+    otherwise: the head, none, a newer one, or unreadable), read without the write lock."""
     try:
         with engine.connect() as connection:
             current = MigrationContext.configure(connection).get_current_heads()
     except (OperationalError, DatabaseError):
         return None
-    return ", ".join(current) if current and tuple(current) != (head,) else None
+    if not current or tuple(current) == (head,):
+        return None
+    try:
+        for revision in current:
+            script.get_revision(revision)
+    except CommandError:  # written by a newer mindmeld-lfd: the write transaction says so
+        return None
+    return ", ".join(current)
