@@ -144,17 +144,12 @@ def test_simulated_participants_are_stored_synthetic(tmp_path):
     assert len(frame) == 5 and frame["synthetic"].all()
 
 
-def test_an_upgrade_that_cannot_write_says_it_is_an_upgrade(tmp_path):
-    """Every reader (report, study status) upgrades an older store on opening; when it cannot write (a read-only
-    file, another writer holding the lock) the error said only "attempt to write a readonly database"."""
+def _migrate_while_locked(path) -> StoreError:
+    """What opening the store at ``path`` raises while another connection holds its write lock."""
     from sqlalchemy.engine import make_url
 
     from mindmeld_lfd.store.engine import make_engine, migrate
 
-    path = tmp_path / "old.db"
-    _store_at_0001(path)
-    with sqlite3.connect(path) as connection:  # as the store writes it
-        connection.execute("PRAGMA journal_mode = WAL")
     holder = sqlite3.connect(path, isolation_level=None)
     holder.execute("BEGIN IMMEDIATE")  # another writer: the upgrade cannot take the write lock
     try:
@@ -165,7 +160,17 @@ def test_an_upgrade_that_cannot_write_says_it_is_an_upgrade(tmp_path):
     finally:
         holder.execute("ROLLBACK")
         holder.close()
-    said = str(refused.value)
+    return refused.value
+
+
+def test_an_upgrade_that_cannot_write_says_it_is_an_upgrade(tmp_path):
+    """Every reader (report, study status) upgrades an older store on opening; when it cannot write (a read-only
+    file, another writer holding the lock) the error said only "attempt to write a readonly database"."""
+    path = tmp_path / "old.db"
+    _store_at_0001(path)
+    with sqlite3.connect(path) as connection:  # as the store writes it
+        connection.execute("PRAGMA journal_mode = WAL")
+    said = str(_migrate_while_locked(path))
     assert "schema revision '0001_initial'" in said and "upgrades it to '0002_participant_synthetic'" in said
     assert "(database is locked)" in said and "upgrading needs write access" in said
     with StudyStore.open(path) as store:  # nothing was changed: it upgrades once it can write
@@ -174,22 +179,9 @@ def test_an_upgrade_that_cannot_write_says_it_is_an_upgrade(tmp_path):
 
 def test_a_newer_store_that_cannot_be_locked_is_not_called_an_upgrade(tmp_path):
     """A store of a newer mindmeld-lfd, its write lock held elsewhere: the error claimed this version upgrades it."""
-    from sqlalchemy.engine import make_url
-
-    from mindmeld_lfd.store.engine import make_engine, migrate
-
     path = tmp_path / "newer.db"
     StudyStore.create(path).close()
     with sqlite3.connect(path) as connection:
         connection.execute("UPDATE alembic_version SET version_num = '0099_future'")
-    holder = sqlite3.connect(path, isolation_level=None)
-    holder.execute("BEGIN IMMEDIATE")
-    try:
-        engine = make_engine(make_url(f"sqlite:///{path}"), create=False, busy_timeout_s=0.1)
-        with pytest.raises(StoreError) as refused:
-            migrate(engine, create=False)
-        engine.dispose()
-    finally:
-        holder.execute("ROLLBACK")
-        holder.close()
-    assert "database is locked" in str(refused.value) and "upgrade" not in str(refused.value)
+    said = str(_migrate_while_locked(path))
+    assert "database is locked" in said and "upgrade" not in said
