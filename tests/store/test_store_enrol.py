@@ -8,8 +8,8 @@ from store_fixtures import STUDY, participant, study_record
 
 from mindmeld_lfd.errors import StoreError
 from mindmeld_lfd.store import ParticipantRecord, StudyStore
+from mindmeld_lfd.store.enrolment import ENROL_ATTEMPTS
 from mindmeld_lfd.store.schema import Participant
-from mindmeld_lfd.store.store import ENROL_ATTEMPTS
 
 WRITERS, ROUNDS = 4, 5
 
