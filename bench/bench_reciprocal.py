@@ -98,6 +98,7 @@ def bench_model(name, model_dir, run: Path, out: Path, args) -> dict:
     from mindmeld_lfd.analysis.study import from_store
     from mindmeld_lfd.meld import MindMeld
     from mindmeld_lfd.meld.evaluate import evaluate
+    from mindmeld_lfd.meld.identity import without_untrained_tasks
     from mindmeld_lfd.reciprocal.coach import COACH_FILE, Coach
     from mindmeld_lfd.reciprocal.figures import plot_semantic_space
     from mindmeld_lfd.store import StudyStore
@@ -111,6 +112,8 @@ def bench_model(name, model_dir, run: Path, out: Path, args) -> dict:
     model = MindMeld.load(model_dir)
     calibration = read_dataset(run / "calibration.parquet")
     calibration = calibration.subset(participants=[p for p in calibration.participants if p in model.participants_])
+    # the demo's model was trained on 12 of the 16 tasks (not the practice ones): its training data, as the coach's
+    calibration, _ = without_untrained_tasks(model.fingerprints_, calibration)
     measures = pd.read_parquet(run / "style_measures.parquet")
     styles = pd.read_parquet(run / "styles.parquet").set_index("participant")
     test = read_dataset(run / "test.parquet")

@@ -191,6 +191,22 @@ def test_calibration_embeddings_take_a_training_embedding_only_when_name_and_dat
         calibration_embeddings(styled_model, stranger)
 
 
+def test_a_coach_leaves_out_the_tasks_its_model_was_not_trained_on(styled_model, styled_coach):
+    """The demo trains on twelve of its sixteen tasks (the practice ones are left out) and writes all sixteen:
+    fitting the coach on that file must use the trained tasks and say which it left out."""
+    with_practice = from_frame(styled_frame(tasks=8), "with_practice.csv")  # tasks 0-5 as trained, 6-7 never seen
+    coach = Coach(starts=2, steps=150).fit(styled_model, with_practice)
+    assert coach.untrained_tasks_ == ["task_06", "task_07"]
+    assert any("task_06, task_07" in note and "not trained on them" in note for note in coach.notes())
+    np.testing.assert_array_equal(coach.perfect_embedding_, styled_coach.perfect_embedding_)
+    assert coach.calibration_epsilon_ == styled_coach.calibration_epsilon_  # styles measured on the trained tasks
+    assert styled_coach.untrained_tasks_ == [] and not any("not trained" in n for n in styled_coach.notes())
+
+    only_untrained = with_practice.subset(tasks=["task_06", "task_07"])  # nothing left to match: refused as before
+    with pytest.raises(ModelError, match="training data"):
+        Coach(starts=1, steps=1).fit(styled_model, only_untrained)
+
+
 def test_nan_and_infinity_never_become_advice(styled_coach):
     for w in ([np.nan, 0.0], np.array([np.inf, 0.0]), [0.0, -np.inf]):
         with pytest.raises(ModelError, match="not finite"):

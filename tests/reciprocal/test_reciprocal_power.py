@@ -305,12 +305,23 @@ def test_learner_options_reach_the_learning_teachers_of_both_commands():
         base = ["simulate", command, "--out", "o", "--model", "m", "--tasks", "t"]
         assert _learners(build_parser().parse_args(base)) == LearnerDistribution()
         args = build_parser().parse_args(
-            [*base, "--learner-step", "0.3", "--delay-step", "0.05", "--compliance", "0.2,0.7"]
+            [
+                *base,
+                "--learner-step",
+                "0.3",
+                "--delay-step",
+                "0.05",
+                "--learner-drift",
+                "0.08",
+                "--compliance",
+                "0.2,0.7",
+            ]
         )
         assert _learners(args) == replace(
             LearnerDistribution(),
             log_gain_step_median=0.3,
             delay_step_median=0.05,
+            log_gain_drift=0.08,
             compliance_low=0.2,
             compliance_high=0.7,
         )
@@ -328,6 +339,7 @@ def test_learner_options_reach_the_learning_teachers_of_both_commands():
         (["--alpha", "nan"], "--alpha must be between 0 and 1, got nan"),
         (["--learner-step", "nan"], "--learner-step must be a number in [0, 1]"),
         (["--delay-step", "inf"], "--delay-step must be a number in [0, 1]"),
+        (["--learner-drift", "-0.1"], "--learner-drift must be a number in [0, 1] (log gain units per round"),
     ],
 )
 def test_power_sizes_and_replications_are_refused_before_the_model_is_loaded_or_a_file_written(

@@ -152,6 +152,14 @@ def _add_learner_options(parser) -> None:
         help=f"median move of the delay for a plain 'react earlier/later', s (default {default.delay_step_median})",
     )
     group.add_argument(
+        "--learner-drift",
+        type=float,
+        default=default.log_gain_drift,
+        help="sd of the per-round random walk of log gain of a person told nothing about over/under (the None "
+        f"condition; default {default.log_gain_drift}; docs/reciprocal.md: 0.08 with --learner-step 0.18 matches the "
+        "paper's people)",
+    )
+    group.add_argument(
         "--compliance",
         default=f"{default.compliance_low},{default.compliance_high}",
         metavar="LOW,HIGH",
@@ -161,7 +169,8 @@ def _add_learner_options(parser) -> None:
 
 
 def _learners(args):
-    """The learner distribution of ``--learner-step``, ``--delay-step`` and ``--compliance``, each checked here so
+    """The learner distribution of ``--learner-step``, ``--delay-step``, ``--learner-drift`` and ``--compliance``,
+    each checked here so
     that a mistake names the option (before the model is loaded or anything is written)."""
     import math
     from dataclasses import replace
@@ -172,6 +181,7 @@ def _learners(args):
     for option, value, largest, what in (
         ("--learner-step", args.learner_step, MAX_STEP["log_gain_step"], "log gain units, e.g. 0.12"),
         ("--delay-step", args.delay_step, MAX_STEP["delay_step"], "seconds, e.g. 0.08"),
+        ("--learner-drift", args.learner_drift, MAX_STEP["log_gain_step"], "log gain units per round, e.g. 0.02"),
     ):
         if not (math.isfinite(value) and 0 <= value <= largest):
             raise ConfigError(f"{option} must be a number in [0, {largest:g}] ({what}), got {value!r}")
@@ -185,6 +195,7 @@ def _learners(args):
         LearnerDistribution(),
         log_gain_step_median=args.learner_step,
         delay_step_median=args.delay_step,
+        log_gain_drift=args.learner_drift,
         compliance_low=low,
         compliance_high=high,
     )
@@ -328,7 +339,8 @@ def _simulate_power(args) -> int:
         f"mindmeld-lfd simulate reciprocal-power --model {args.model} --tasks {args.tasks} --out {args.out} "
         f"--replications {args.replications} --participants {','.join(map(str, sizes))} --rounds {args.rounds} "
         f"--dimensions {args.dimensions} --alpha {args.alpha} --seed {args.seed} --learner-step {args.learner_step} "
-        f"--delay-step {args.delay_step} --compliance {args.compliance}" + (" --dtw" if args.dtw else "")
+        f"--delay-step {args.delay_step} --learner-drift {args.learner_drift} --compliance {args.compliance}"
+        + (" --dtw" if args.dtw else "")
     )
     table = run_power(
         args.out,

@@ -83,3 +83,21 @@ def in_sample_participants(
                 f" is not the one trained on); {hint}"
             )
     return set(same_name)
+
+
+def without_untrained_tasks(
+    trained: dict[str, dict[str, str]] | None, dataset: CalibrationDataset
+) -> tuple[CalibrationDataset, list[str]]:
+    """``dataset`` less the tasks no training person of the model was trained on, and those tasks' names.
+
+    A fit may leave tasks of its data out (the practice tasks: ``mindmeld-lfd demo`` trains on the other twelve),
+    so the data a model was trained on can be a dataset's training tasks only; ``trained`` is the model's
+    fingerprints (None: nothing is known, nothing left out). If no task of ``dataset`` was trained on, it is
+    returned whole (the membership rule then says what is wrong)."""
+    if not trained:
+        return dataset, []
+    known = {task for tasks in trained.values() for task in tasks}
+    untrained = [task for task in dataset.tasks() if task not in known]
+    if not untrained or len(untrained) == len(dataset.tasks()):
+        return dataset, []
+    return dataset.subset(tasks=[task for task in dataset.tasks() if task in known]), untrained

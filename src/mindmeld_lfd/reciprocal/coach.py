@@ -59,7 +59,9 @@ def check_calibration_size(participants, source: str, remedy: str = "") -> None:
 class Coach:
     """``Coach(starts, steps, C, seed).fit(model, calibration, styles=None, membership="match")``.
 
-    ``calibration``: the model's training data (see :func:`calibration_embeddings` for ``membership``).
+    ``calibration``: the model's training data (see :func:`calibration_embeddings` for ``membership``); under
+    ``membership="match"`` its tasks that the model was not trained on (a fit's practice tasks) are left out of
+    everything, named in ``untrained_tasks_`` and :meth:`notes`.
     ``styles``: where the over/under and delay categories come from: None = the DTW
     measures of ``calibration`` (:func:`mindmeld_lfd.style.measures.measure_dataset`),
     or a frame of true styles of synthetic people. Learns ``perfect_embedding_``,
@@ -77,6 +79,13 @@ class Coach:
     def fit(self, model, calibration, styles: pd.DataFrame | None = None, membership: str = "match") -> Coach:
         check_seed(self.seed, "Coach.seed")
         check_calibration_size(calibration.participants, calibration.source)
+        self.untrained_tasks_ = []
+        if membership == "match":  # the model's training data may be the dataset less its practice tasks
+            from mindmeld_lfd.meld.identity import without_untrained_tasks
+
+            calibration, self.untrained_tasks_ = without_untrained_tasks(
+                getattr(model, "fingerprints_", None), calibration
+            )
         embeddings = calibration_embeddings(model, calibration, membership)
         perfect = PerfectDemonstrator(self.starts, self.steps, seed=self.seed).fit(model, calibration)
         if styles is None:
@@ -110,9 +119,16 @@ class Coach:
         return self
 
     def notes(self) -> list[str]:
-        """One line per dimension that left calibration participants out of its boundary and quartiles."""
+        """One line for the calibration data's tasks the fit left out (the model was not trained on them), and one per
+        dimension that left calibration participants out of its boundary and quartiles."""
         self._check_fitted()
         lines = []
+        untrained = getattr(self, "untrained_tasks_", [])
+        if untrained:
+            lines.append(
+                f"coach: task(s) {', '.join(untrained)} of the calibration data left out: the model was not trained "
+                "on them (a fit leaves the practice tasks out)"
+            )
         for d, people in getattr(self, "left_out_", {}).items():
             if people:
                 names = ", ".join(list(people)[:5]) + (f" and {len(people) - 5} more" if len(people) > 5 else "")
@@ -284,7 +300,8 @@ class Coach:
         path = coach_file(path)
         if not path.exists():
             raise ConfigError(
-                f"{path}: no coach file; train with `mindmeld-lfd train --semantic` or give --calibration DATA"
+                f"{path}: no coach file; `mindmeld-lfd train DATA --out MODEL --semantic` writes one beside the model "
+                f"(MODEL/{COACH_FILE})"
             )
         try:
             data = json.loads(path.read_text(encoding="utf-8"))
