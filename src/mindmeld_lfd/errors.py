@@ -7,6 +7,8 @@ would be right; the command line prints it on one line and exits with status 2.
 
 from __future__ import annotations
 
+import re
+
 
 class MindMeldError(Exception):
     """Root of every error a user of mindmeld-lfd can cause."""
@@ -75,3 +77,13 @@ class TrainingError(ModelError):
 
 class AnalysisError(MindMeldError, ValueError):
     """A statistical test cannot run on the study's data (a condition missing, too few participants, no labels)."""
+
+
+_URL_PASSWORD = re.compile(r"(\w[\w+.-]*://[^/\s:@]*:)[^@/\s]*@")
+"""The password of a URL written ``scheme://user:password@host``."""
+
+
+def hide_url_passwords(text: str) -> str:
+    """``text`` with the password of every URL in it written ``***`` (as SQLAlchemy shows a URL): for messages and
+    crash files that quote a ``--db`` URL the user gave."""
+    return _URL_PASSWORD.sub(r"\1***@", text)

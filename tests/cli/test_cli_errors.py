@@ -29,6 +29,24 @@ def test_an_internal_error_is_one_line_naming_the_traceback_file(tmp_path, monke
     assert f"numpy {np.__version__}" in text.splitlines()[0]  # the software, for the bug report
 
 
+def test_a_database_url_s_password_lands_in_no_message_and_no_crash_file(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("MINDMELD_LFD_CACHE", str(tmp_path / "cache"))
+    url = "postgresql+psycopg://lab:s3cret@db.example:badport/study"  # a port that is not a number
+    assert main(["report", "--db", url, "--out", str(tmp_path / "r")]) == USAGE_ERROR
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "cannot read database URL" in err and "lab:***@db.example" in err, err
+    assert "s3cret" not in err and not (tmp_path / "r").exists()
+
+    from mindmeld_lfd.cli import _write_traceback  # a bug met while a --db URL was given: its traceback file
+
+    try:
+        raise RuntimeError(f"while opening {url}")
+    except RuntimeError:
+        written = _write_traceback(["report", "--db", url])
+    text = written.read_text()  # the command line and the exception both quote the URL
+    assert "s3cret" not in text and text.count("lab:***@db.example") == 2, text
+
+
 def test_an_output_path_the_system_refuses_is_a_user_mistake(tmp_path, capsys):
     blocker = tmp_path / "a_file"
     blocker.write_text("not a folder")

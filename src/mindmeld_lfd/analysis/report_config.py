@@ -17,8 +17,10 @@ def _sha256(data: bytes) -> str:
 
 
 def report_config(*, study_dir, out, study: str | None, chosen: str, kind: str, questionnaires=None,
-                  json_output: bool = False, command: str = "", participants: str = "all") -> dict:  # fmt: skip
-    """``report_config.json``'s content: every option of ``report`` (the study folder and its store file, ``--out``,
+                  json_output: bool = False, command: str = "", participants: str = "all",
+                  store_url: str | None = None) -> dict:  # fmt: skip
+    """``report_config.json``'s content: every option of ``report`` (the study folder and its store file, or
+    ``--db``'s ``store_url`` with its password hidden and no folder, ``--out``,
     ``--study`` and the study it chose, ``--questionnaires`` with the file's SHA-256, or the package's item file
     and its SHA-256 when none was given, ``--json``, ``--participants``), the command line and :func:`software_versions` of this
     process (the report's statistics ran under them; the participants' own are in ``summary.json``)."""
@@ -27,7 +29,7 @@ def report_config(*, study_dir, out, study: str | None, chosen: str, kind: str, 
     from mindmeld_lfd.analysis.study import STORE_FILE
     from mindmeld_lfd.provenance import software_versions
 
-    folder = Path(study_dir).resolve()
+    folder = None if study_dir is None else Path(study_dir).resolve()
     if questionnaires is None:
         package = resources.files("mindmeld_lfd.analysis").joinpath("data/questionnaires.json")
         items = {"file": None, "source": "the package's analysis/data/questionnaires.json",
@@ -39,8 +41,8 @@ def report_config(*, study_dir, out, study: str | None, chosen: str, kind: str, 
         "format": REPORT_CONFIG_FORMAT,
         "command": command,
         "options": {
-            "dir": str(folder),
-            "store": str(folder / STORE_FILE),
+            "dir": None if folder is None else str(folder),
+            "store": store_url if folder is None else str(folder / STORE_FILE),
             "out": str(Path(out).resolve()),
             "study": study,
             "questionnaires": None if questionnaires is None else str(questionnaires),

@@ -49,8 +49,10 @@ def choose_study(store, study: str | None) -> str:
     mindmeld = [n for n in names if store.study(n).kind == "mindmeld"]
     if len(mindmeld) == 1:
         return mindmeld[0]
+    if not names:
+        raise AnalysisError(f"{store.url} holds no study yet")
     if not mindmeld:
-        raise AnalysisError(f"{store.url} holds no MIND MELD study (studies: {', '.join(names) or 'none'})")
+        raise AnalysisError(f"{store.url} holds {len(names)} studies ({', '.join(names)}); choose one with --study")
     raise AnalysisError(f"{store.url} holds several MIND MELD studies ({', '.join(mindmeld)}); choose one with --study")
 
 
@@ -87,6 +89,17 @@ def open_store_dir(directory: str | Path):
     if not database.is_file():
         raise StoreError(f"{path} has no {STORE_FILE}; give the folder a study runner wrote (it holds {STORE_FILE})")
     return StudyStore.open(database)
+
+
+def open_study_store(directory, db, command: str):
+    """The store of a study folder ``directory`` (its ``study.db``) or of ``db`` (a SQLite path or SQLAlchemy URL,
+    the study app's ``--db``): exactly one of them, else a clear error naming ``command``."""
+    from mindmeld_lfd.errors import ConfigError
+    from mindmeld_lfd.store import StudyStore
+
+    if (directory is None) == (db is None):
+        raise ConfigError(f"{command}: give the study folder DIR or --db URL (one of them)")
+    return open_store_dir(directory) if db is None else StudyStore.open(db)
 
 
 def from_export(directory: str | Path) -> StudyTables:

@@ -28,7 +28,7 @@ from pathlib import Path
 from mindmeld_lfd import __version__
 from mindmeld_lfd.cli import bot, demo, expert, meld, reciprocal, report, scene, serve, simulate, study, style, tasks
 from mindmeld_lfd.cli.parser import INTERNAL_ERROR, USAGE_ERROR, Parser
-from mindmeld_lfd.errors import MindMeldError
+from mindmeld_lfd.errors import MindMeldError, hide_url_passwords
 from mindmeld_lfd.provenance import software_versions, versions_line
 
 __all__ = ["INTERNAL_ERROR", "USAGE_ERROR", "build_parser", "crash_directory", "main"]
@@ -77,6 +77,7 @@ def _write_traceback(argv: list[str]) -> Path | None:
     stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
     software = software_versions()
     text = f"{versions_line(software, names=tuple(software))}\nargv: {argv!r}\n\n{traceback.format_exc()}"
+    text = hide_url_passwords(text)  # a --db URL's password never lands in a file
     for folder in (crash_directory(), Path(tempfile.gettempdir())):
         try:
             folder.mkdir(parents=True, exist_ok=True)

@@ -9,7 +9,8 @@ def add_commands(sub) -> None:
     p = sub.add_parser(
         "report", help="a study's tests, tables and figures (MIND MELD or Reciprocal; report.md, report.html)"
     )
-    p.add_argument("dir", help="study folder holding study.db (the study store)")
+    p.add_argument("dir", nargs="?", help="study folder holding study.db (the study store; or give --db)")
+    p.add_argument("--db", help="the study store itself: a SQLite path or SQLAlchemy URL (the study app's --db)")
     p.add_argument(
         "--out", required=True, help="folder for report.md, report.html, summary.json, report_config.json and figures/"
     )
@@ -39,21 +40,24 @@ def _report(args) -> int:
     from mindmeld_lfd.analysis.questionnaires import load_item_file
     from mindmeld_lfd.analysis.report import write_report
     from mindmeld_lfd.analysis.report_config import REPORT_CONFIG, report_config, write_report_config
-    from mindmeld_lfd.analysis.study import from_store, open_store_dir
+    from mindmeld_lfd.analysis.study import from_store, open_study_store
     from mindmeld_lfd.errors import AnalysisError
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise AnalysisError(f"--out {out} is a file; give a folder (it is created if missing)")
     item_set = None if args.questionnaires is None else load_item_file(args.questionnaires)
-    with open_store_dir(args.dir) as store:
+    with open_study_store(args.dir, args.db, "report") as store:
         tables = from_store(store, args.study)
+        url = None if args.db is None else store.url  # its password hidden: never written into the report
+    source = args.dir if url is None else f"--db {url}"
     tables = select_participants(tables, args.participants)  # the one place participants enter the analyses
-    command = f"mindmeld-lfd report {args.dir} --out {args.out}" + (f" --study {args.study}" if args.study else "")
+    command = f"mindmeld-lfd report {source} --out {args.out}" + (f" --study {args.study}" if args.study else "")
     command += f" --questionnaires {args.questionnaires}" if args.questionnaires else ""
     command += f" --participants {args.participants}" if args.participants != "all" else ""
     summary = write_report(tables, out, command=command, item_set=item_set)
-    config = report_config(study_dir=args.dir, out=out, study=args.study, chosen=tables.name, kind=tables.kind,
+    config = report_config(study_dir=args.dir, store_url=url,
+                           out=out, study=args.study, chosen=tables.name, kind=tables.kind,
                            questionnaires=args.questionnaires, json_output=args.json, command=command,
                            participants=args.participants)  # fmt: skip
     write_report_config(out, config)

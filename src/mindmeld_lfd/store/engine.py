@@ -29,7 +29,7 @@ from sqlalchemy import URL, Connection, Engine, create_engine, event, inspect, m
 from sqlalchemy.exc import ArgumentError, DatabaseError, NoSuchModuleError, OperationalError
 from sqlalchemy.pool import StaticPool
 
-from mindmeld_lfd.errors import SchemaVersionError, StoreError
+from mindmeld_lfd.errors import SchemaVersionError, StoreError, hide_url_passwords
 
 MIGRATIONS = Path(__file__).with_name("migrations")
 """The Alembic script folder inside the installed package."""
@@ -64,8 +64,9 @@ def database_url(target: str | Path) -> URL:
     if isinstance(target, str) and "://" in target:
         try:
             return make_url(target)
-        except ArgumentError as error:
-            raise StoreError(f"cannot read database URL {target!r}: {error}") from None
+        except (ArgumentError, ValueError) as error:  # ValueError: a port that is not a number, say
+            shown = hide_url_passwords(target)
+            raise StoreError(f"cannot read database URL {shown!r}: {hide_url_passwords(str(error))}") from None
     return URL.create("sqlite", database=str(Path(target).expanduser()))
 
 
