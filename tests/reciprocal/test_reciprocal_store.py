@@ -283,3 +283,57 @@ def test_study_commands_read_a_store_given_by_url_as_by_its_folder(study_dir, tm
         assert main(both_or_neither) == 2
         err = capsys.readouterr().err
         assert "give the study folder DIR or --db URL" in err and len(err.strip().splitlines()) == 1
+    # report too (a study app's store on PostgreSQL has no folder): the same summary, the store recorded
+    assert main(["report", str(study_dir), "--out", str(tmp_path / "report_dir")]) == 0
+    assert main(["report", "--db", url, "--out", str(tmp_path / "report_url")]) == 0
+    by_dir, by_url = (json.loads((tmp_path / f / "summary.json").read_text()) for f in ("report_dir", "report_url"))
+    assert by_url == by_dir
+    options = json.loads((tmp_path / "report_url" / "report_config.json").read_text())["options"]
+    assert options["dir"] is None and options["store"] == url
+    assert f"mindmeld-lfd report --db {url} --out" in (tmp_path / "report_url" / "report.md").read_text()
+    capsys.readouterr()
+    for both_or_neither in (["report", "--out", "r"], ["report", str(study_dir), "--db", url, "--out", "r"]):
+        assert main(both_or_neither) == 2
+        err = capsys.readouterr().err
+        assert "report: give the study folder DIR or --db URL" in err and len(err.strip().splitlines()) == 1
+
+
+def test_study_dataset_gives_a_round_s_labels_from_which_the_coach_reads_that_round_s_epsilon(
+    study_dir, styled_model, styled_coach, tmp_path, capsys
+):
+    """``study dataset --round K``: the labels each person's round-K embedding was re-estimated from, so the coach
+    reads back the stored round-K epsilon and quartile from the exported file alone (not the message: it depends on
+    the person's condition and previous round)."""
+    from mindmeld_lfd.tasks.dataset import read_dataset
+
+    out = tmp_path / "round2.parquet"
+    assert main(["study", "dataset", str(study_dir), "--round", "2", "--out", str(out)]) == 0
+    assert "`mindmeld-lfd coach MODEL" in capsys.readouterr().out
+    dataset = read_dataset(out)
+    stored = _store_rounds(study_dir)
+    second = stored[stored["round"] == 2].set_index("participant")
+    assert sorted(dataset.participants) == sorted(second.index) and len(second) == 12
+    assert sorted(dataset.tasks()) == sorted(t.name for t in TASKS)
+    rows = styled_coach.advise_participants(styled_model, dataset, condition="cooperative")
+    for row in rows:
+        person = second.loc[row["participant"]]
+        assert row["epsilon_over_under"] == pytest.approx(person["epsilon_over_under"], rel=1e-9, abs=1e-12)
+        assert row["quartile"] == person["quartile_over_under"]
+    first = read_dataset(_round_file(study_dir, tmp_path, 1))
+    assert not first.table["label_0"].equals(dataset.table["label_0"])  # another round's labels, not the same ones
+
+    for option, message in (
+        (["--round", "5"], "--round 5: study 'reciprocal-study' has rounds 1-4"),
+        ([], "give --round K"),
+        (["--round", "2", "--all-participants"], "--all-participants is for a MIND MELD study"),
+    ):
+        assert main(["study", "dataset", str(study_dir), "--out", str(tmp_path / "x.parquet"), *option]) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1
+        assert not (tmp_path / "x.parquet").exists()
+
+
+def _round_file(study_dir, tmp_path, round_: int):
+    path = tmp_path / f"round{round_}.parquet"
+    assert main(["study", "dataset", str(study_dir), "--round", str(round_), "--out", str(path)]) == 0
+    return path

@@ -129,6 +129,14 @@ def add_commands(sub) -> None:
         action="store_true",
         help="every participant with calibration trials (default: the complete calibration-group participants)",
     )
+    dataset.add_argument(
+        "--round",
+        type=count_argument,
+        default=None,
+        metavar="K",
+        help="a Reciprocal study: the labels of round K of everyone who finished it, what their embedding was "
+        "re-estimated from (`mindmeld-lfd coach MODEL FILE` gives that round's epsilon and quartile)",
+    )
     _participants_option(dataset)
     dataset.set_defaults(handler=_dataset)
 
@@ -242,13 +250,9 @@ def _costs(store, name: str, directory) -> dict:
 
 def _open(args):
     """The store of ``DIR`` or ``--db`` (exactly one of them)."""
-    from mindmeld_lfd.analysis.study import open_store_dir
-    from mindmeld_lfd.errors import ConfigError
-    from mindmeld_lfd.store import StudyStore
+    from mindmeld_lfd.analysis.study import open_study_store
 
-    if (args.dir is None) == (args.db is None):
-        raise ConfigError(f"study {args.study_command}: give the study folder DIR or --db URL (one of them)")
-    return open_store_dir(args.dir) if args.db is None else StudyStore.open(args.db)
+    return open_study_store(args.dir, args.db, f"study {args.study_command}")
 
 
 def _status(args) -> int:
@@ -345,7 +349,7 @@ def _dataset(args) -> int:
     synthetic = SYNTHETIC[args.participants]
     with _open(args) as store:
         name = choose_study(store, args.study)
-        dataset = study_dataset(store, name, everyone=args.all_participants, synthetic=synthetic)
+        dataset = study_dataset(store, name, everyone=args.all_participants, synthetic=synthetic, round_=args.round)
         practice = store.study(name).config.get("practice_tasks") or []
         people = store.participants(name)
     write_dataset(dataset, out)
@@ -354,6 +358,10 @@ def _dataset(args) -> int:
     print(
         f"wrote {out}: {len(dataset.participants)} participants, {table['task'].nunique()} tasks, {len(table)} rows"
         + (f" (practice tasks {', '.join(practice)} left out)" if practice else "")
-        + f"; train MIND MELD on it with `mindmeld-lfd train {out} --out MODEL`"
+        + (
+            f"; train MIND MELD on it with `mindmeld-lfd train {out} --out MODEL`"
+            if args.round is None
+            else f"; each one's epsilon and quartile of round {args.round}: `mindmeld-lfd coach MODEL {out} --json`"
+        )
     )
     return 0

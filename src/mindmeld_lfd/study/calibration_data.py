@@ -5,6 +5,7 @@ corrections of them written back (MIND MELD Alg. 1 lines 5-8, the labels H1 comp
   (practice tasks dropped), what MIND MELD trains on (the calibration group) and embeds (a test participant).
 * :func:`study_dataset`: the same from the store alone (the practice tasks named by the study's config), the file
   ``mindmeld-lfd study dataset`` writes for ``mindmeld-lfd train``: how a lab trains MIND MELD on its own people.
+* :func:`round_dataset`: one round of a Reciprocal study the same way (``study dataset --round K``), for ``coach``.
 * :func:`record_training_embeddings`: the embeddings ``w^(p)`` MIND MELD learned for the calibration group, in
   the store (source ``training``) beside the test participants' inferred ones (source ``calibration``), so H2
   pools all participants as the paper did (r(116)).
@@ -74,17 +75,31 @@ def stored_calibration_frame(ticks: pd.DataFrame, config: dict, participants=Non
 
 
 def study_dataset(
-    store: StudyStore, study: str, everyone: bool = False, synthetic: bool | None = None
+    store: StudyStore, study: str, everyone: bool = False, synthetic: bool | None = None, round_: int | None = None
 ) -> CalibrationDataset:
     """A MIND MELD study's stored calibration trials as the exchange-format dataset ``mindmeld-lfd train`` reads
     (``study dataset``): the complete calibration-group participants, whom the study app fits MIND MELD on
     (``everyone``: every participant with calibration trials), practice tasks dropped. ``synthetic``: only the
-    bots (True), only the people (False), both (None)."""
+    bots (True), only the people (False), both (None). A Reciprocal study's rounds repeat the calibration tasks:
+    ``round_`` K gives round K's (:func:`round_dataset`)."""
     record = store.study(study)
+    if record.kind == "reciprocal":
+        if round_ is None:
+            raise ConfigError(
+                f"study {study!r} is a Reciprocal study: its rounds repeat the calibration tasks; give --round K for "
+                f"the labels of round K (1-{record.config.get('rounds', '?')})"
+            )
+        if everyone:
+            raise ConfigError(
+                "--all-participants is for a MIND MELD study; --round K takes everyone who finished round K"
+            )
+        return round_dataset(store, study, round_, synthetic)
+    if round_ is not None:
+        raise ConfigError(f"--round is for a Reciprocal study; study {study!r} is a {record.kind} study")
     if record.kind != "mindmeld":
         raise ConfigError(
-            f"study {study!r} is a {record.kind} study: its rounds repeat the calibration tasks, so they are not one "
-            "dataset; `study dataset` reads a MIND MELD study (the calibration protocol or the MIND MELD study)"
+            f"study {study!r} is a {record.kind} study; `study dataset` reads a MIND MELD study (the calibration "
+            "protocol or the MIND MELD study) or a Reciprocal study's round (--round K)"
         )
     with store.snapshot():
         people = store.participants(study)
@@ -104,6 +119,39 @@ def study_dataset(
             f"study {study!r} has no {what} yet"
             + ("" if everyone else " (--all-participants takes everyone with calibration trials)")
         )
+    return _dataset(stored_calibration_frame(ticks, record.config, chosen), study, what)
+
+
+def round_dataset(store: StudyStore, study: str, round_: int, synthetic: bool | None = None) -> CalibrationDataset:
+    """Round ``round_`` of a Reciprocal study as an exchange-format dataset: the labels of every participant who
+    finished that round (a stored round event: their embedding was re-estimated from these labels, Sec. III-C),
+    practice tasks dropped; ``synthetic`` as in :func:`study_dataset`. ``mindmeld-lfd coach MODEL FILE`` then gives
+    each one's epsilon and quartile of that round from the study's model and coach (not the message, which also
+    depends on the person's condition and previous round)."""
+    from mindmeld_lfd.analysis.reciprocal import ROUND_EVENT, rounds_frame
+
+    record = store.study(study)
+    rounds = record.config.get("rounds")
+    if isinstance(round_, bool) or not isinstance(round_, int) or round_ < 1 or (rounds and round_ > int(rounds)):
+        raise ConfigError(f"--round {round_!r}: study {study!r} has rounds 1-{rounds or '?'}")
+    with store.snapshot():
+        people = store.participants(study)
+        if synthetic is not None:
+            people = people[people["synthetic"] == synthetic]
+        events = store.events(study)
+        events = events[events["participant"].isin(set(people["participant"]))]
+        chosen = []
+        if (events["kind"] == ROUND_EVENT).any():
+            finished = rounds_frame(people, events, store.embeddings(study))
+            chosen = sorted(set(finished.loc[finished["round"] == round_, "participant"]))
+        # only the chosen people's ticks are read and decoded (every round of theirs: the store reads by trial kind)
+        ticks = store.ticks(study, participant=chosen, kind="calibration") if chosen else None
+    what = f"participants who finished round {round_}" + (
+        "" if synthetic is None else f" among its {'bots' if synthetic else 'people'}"
+    )
+    if not chosen:
+        raise ConfigError(f"study {study!r} has no {what} yet")
+    ticks = ticks[ticks["iteration"] == round_]
     return _dataset(stored_calibration_frame(ticks, record.config, chosen), study, what)
 
 
