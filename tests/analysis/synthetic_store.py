@@ -8,6 +8,7 @@ a distance level (MIND MELD best), so the tests have something to find.
 
 from __future__ import annotations
 
+import dataclasses
 from datetime import UTC, datetime, timedelta
 
 import numpy as np
@@ -61,16 +62,21 @@ def write_study(
     extra_surveys=None,
     bots: tuple[str, ...] = (),
     people_study: bool = False,
+    config: dict | None = None,
+    calibration_derivations: bool = True,
 ) -> StudyStore:
     """Write the study into a new store at ``path`` and return the store (open).
 
     ``extra_surveys``: participant -> more :class:`SurveyResponse` rows (the study app's demographics, say), written
     before the participant is complete; the random draws are those of the study without them. ``people_study``: each
     participant gets a ``participant_link`` event, as the study app gives them; ``bots``: the participants stored as
-    synthetic teachers (``mindmeld-lfd bot``'s), the others as people."""
+    synthetic teachers (``mindmeld-lfd bot``'s), the others as people. ``config``: more keys of the study's stored
+    config (the study app's ``meld_model``, say). ``calibration_derivations`` False: the calibration group gets no
+    embedding and no corrected labels, as in a study app given ``--meld-model`` (same random draws)."""
     rng = np.random.default_rng(seed)
     store = StudyStore.create(path)
-    store.add_study(StudyRecord(STUDY, "mindmeld", {"seed": seed, "iterations": iterations}, seed=seed))
+    stored = {"seed": seed, "iterations": iterations, **(config or {})}
+    store.add_study(StudyRecord(STUDY, "mindmeld", stored, seed=seed))
     people = []
     for i in range(n_calibration + n_test):
         group = "calibration" if i < n_calibration else "test"
@@ -83,12 +89,15 @@ def write_study(
             store.record_event(STUDY, EventRecord(person.participant, "participant_link", START, {"token_sha256": "0"}))
     for person in people:
         name, style = person.participant, person.true_style
+        derived = calibration_derivations or person.group == "test"
         store.begin_participant(STUDY, name)
         for task in range(tasks):
             ticks = _ticks(rng, style["gain"], style["delay"])
+            ticks = ticks if derived else dataclasses.replace(ticks, corrected=None)
             store.record_trial(STUDY, _trial(name, "calibration", "none", 0, f"task{task}", ticks=ticks))
         w = (np.log(style["gain"]) + rng.normal(0, 0.05), -style["delay"] + rng.normal(0, 0.05), rng.normal())
-        store.record_embedding(STUDY, EmbeddingRecord(name, "calibration", w))
+        if derived:
+            store.record_embedding(STUDY, EmbeddingRecord(name, "calibration", w))
         if person.group == "test" and name not in no_evaluations:
             for condition in person.condition_order:
                 for iteration in range(1, iterations + 1):

@@ -16,7 +16,7 @@ from mindmeld_lfd.analysis.render import number
 from mindmeld_lfd.analysis.report import write_report
 from mindmeld_lfd.analysis.study import from_store
 from mindmeld_lfd.cli import main
-from mindmeld_lfd.store import ParticipantRecord, StudyRecord, StudyStore, TickSeries, TrialRecord
+from mindmeld_lfd.store import EventRecord, ParticipantRecord, StudyRecord, StudyStore, TickSeries, TrialRecord
 from mindmeld_lfd.study.calibration import PROTOCOL
 from mindmeld_lfd.style.measures import measure_dataset
 from mindmeld_lfd.tasks.dataset import from_frame, read_dataset
@@ -43,14 +43,19 @@ def _ticks(rng, task: int, gain: float, delay: float, still: bool, n: int = 80, 
     return TickSeries(time, zeros, zeros, zeros, zeros, label, label=label, optimal=optimal)
 
 
-def write_calibration_study(path, protocol: str | None = PROTOCOL, bots: tuple[str, ...] = ()) -> StudyStore:
+def write_calibration_study(
+    path, protocol: str | None = PROTOCOL, bots: tuple[str, ...] = (), people_study: bool = False
+) -> StudyStore:
     """A calibration-protocol study as the study app stores it (config as ``calibration.study_record``'s);
-    ``bots``: the participants stored as bots (``mindmeld-lfd bot``)."""
+    ``bots``: the participants stored as bots (``mindmeld-lfd bot``); ``people_study``: each participant gets the
+    ``participant_link`` event the study app logs when it gives out a link (same random draws)."""
     rng = np.random.default_rng(7)
     store = StudyStore.create(path)
     config = {"task_seed": 0, "tasks": [*PRACTICE, *TASKS], "practice_tasks": list(PRACTICE), "steps": [80] * 5}
     store.add_study(StudyRecord(STUDY, "mindmeld", {"protocol": protocol, **config} if protocol else config, 0))
     store.add_participants(STUDY, [ParticipantRecord(p, "calibration", (), synthetic=p in bots) for p in PEOPLE])
+    for name in PEOPLE if people_study else ():
+        store.record_event(STUDY, EventRecord(name, "participant_link", START, {"token_sha256": "0"}))
     for name, (gain, delay, tasks, status) in PEOPLE.items():
         if not tasks:
             continue
@@ -99,6 +104,37 @@ def test_a_calibration_study_gets_its_own_report_without_could_not_run_boxes(cal
     ]
     assert report["participants"] == {"total": 5, "pending": 1, "in_progress": 1, "complete": 3}
     assert "5 participants (3 complete, 1 in_progress, 1 pending), 11 calibration trials and 8 practice trials" in text
+
+
+def test_the_participants_line_names_who_is_not_complete_and_what_the_report_does_with_them(calibration_report):
+    _, out, summary, _ = calibration_report
+    study = (out / "report.md").read_text().split("## Calibration study\n", 1)[1].split("\n## ", 1)[0]
+    assert (
+        "5 participants (3 complete, 1 in_progress, 1 pending), 11 calibration trials and 8 practice trials. 2 of the "
+        "5 are not complete (in progress: p03; pending: p05): they are measured on the tasks they recorded (data "
+        "quality, styles); `study dataset` leaves them out unless given --all-participants."
+    ) in study
+    # as said: p03's two tasks are measured, p05 is listed with nothing
+    styles = {row["participant"]: row["tasks"] for row in summary["calibration_study"]["styles"]}
+    assert styles["p03"] == 2 and styles["p05"] == 0
+
+
+def test_an_all_bot_calibration_study_s_report_says_it_is_no_evidence_about_people(tmp_path):
+    """Bots only: the warning box at the top (no word of Reciprocal feedback); people, or no study app: none."""
+    for name, options in (("bots", {"bots": tuple(PEOPLE), "people_study": True}), ("people", {"people_study": True}),
+                          ("no-links", {"bots": tuple(PEOPLE)})):  # fmt: skip
+        with write_calibration_study(tmp_path / name / "study.db", **options) as store:
+            tables = from_store(store)
+        write_report(tables, tmp_path / name / "report")
+    markdown = (tmp_path / "bots" / "report" / "report.md").read_text()
+    box = (
+        "> **Warning:** Every participant analysed here is a bot: 5 bots (synthetic teachers of `mindmeld-lfd bot`), "
+        "so this report is a dry run of the pipeline, not a study of people. Bots answer every questionnaire"
+    )
+    assert box in markdown and markdown.index(box) < markdown.index("## Calibration study")
+    assert "Reciprocal" not in markdown
+    for name in ("people", "no-links"):
+        assert "> **Warning:**" not in (tmp_path / name / "report" / "report.md").read_text(), name
 
 
 def test_the_style_table_holds_style_measures_of_each_person(calibration_report):

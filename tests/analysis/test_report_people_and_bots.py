@@ -102,8 +102,9 @@ def test_a_simulated_study_has_no_people_and_bots_counts(tmp_path, capsys):
     assert status == 2 and "--participants people: study 'mindmeld-study' has no people" in err, err
 
 
-def _reciprocal_tables() -> StudyTables:
-    """Six people and three bots of a Reciprocal study app study (link events), each with two rounds."""
+def _reciprocal_tables(people: int = 6) -> StudyTables:
+    """``people`` people (p001, ...) and 9 - ``people`` bots of a Reciprocal study app study (link events), each with
+    two rounds (the server stores no true style: null)."""
     conditions = ("cooperative", "adversarial", "no_feedback")
     names = [f"p{i:03d}" for i in range(1, 10)]
     events = [(p, "participant_link", json.dumps({"token_sha256": "0"})) for p in names]
@@ -116,7 +117,7 @@ def _reciprocal_tables() -> StudyTables:
     participants = {
         "participant": names,
         "condition_order": [conditions[i % 3] for i in range(9)],
-        "synthetic": [i >= 6 for i in range(9)],
+        "synthetic": [i >= people for i in range(9)],
     }
     return reciprocal_tables(participants, events)
 
@@ -135,6 +136,77 @@ def test_the_reciprocal_report_counts_warns_and_selects_too(tmp_path):
     assert only["people_and_bots"] == {"people": 6, "bots": 3, "analysed": "people"}
     people_md = (tmp_path / "people" / "report.md").read_text()
     assert "> **Warning:**" not in people_md and "6 participants (2 Cooperative, 2 Adversarial, 2 None)" in people_md
+
+
+BOTS_ONLY = "## Warning: bots only, no evidence about people"
+NO_EVIDENCE = re.compile(
+    r"^> \*\*Warning:\*\* Every participant analysed here is a bot: (\d+) bots \(synthetic teachers of "
+    r"`mindmeld-lfd bot`\), so this report is a dry run of the pipeline, not a study of people\.(.*) Bots answer "
+    r"every questionnaire, the demographics form included, with seeded random draws over each item's range, so no "
+    r"test, questionnaire or demographic figure here is evidence about people\.$",
+    re.M,
+)
+FEEDBACK = " Bots do not act on the Reciprocal feedback (a bot's style does not learn from what the robot says)."
+BOT_STYLE = "the study app does not store a bot's true style, which the bot keeps to itself"
+
+
+def test_an_all_bot_reciprocal_study_says_its_results_are_no_evidence_about_people(tmp_path):
+    """9 bots of `mindmeld-lfd bot` got "0 people, 9 bots" and tests, demographics and questionnaire counts beside
+    the paper's, with no warning; and "No true styles stored (people, ...)" though nobody was a person."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        reciprocal_report.write_reciprocal_report(_reciprocal_tables(people=0), tmp_path / "bots")
+        mixed = _reciprocal_tables()
+        reciprocal_report.write_reciprocal_report(mixed, tmp_path / "all")
+        only_bots = participant_kinds.select_participants(mixed, "bots")
+        reciprocal_report.write_reciprocal_report(only_bots, tmp_path / "only-bots")
+        people = participant_kinds.select_participants(mixed, "people")
+        reciprocal_report.write_reciprocal_report(people, tmp_path / "people")
+    markdown = (tmp_path / "bots" / "report.md").read_text()
+    found = NO_EVIDENCE.search(markdown)
+    assert found and found.groups() == ("9", FEEDBACK)
+    assert (
+        markdown.index(BOTS_ONLY) < markdown.index("## Reciprocal study")
+        and "Participants: 0 people, 9 bots" in markdown
+    )
+    assert f"No true styles stored ({BOT_STYLE}): nothing to compare." in markdown
+    # --participants bots analyses bots only too; pooled, or people alone: no such box, the reason their own
+    only = (tmp_path / "only-bots" / "report.md").read_text()
+    assert NO_EVIDENCE.search(only).groups() == ("3", FEEDBACK) and f"({BOT_STYLE})" in only
+    pooled = (tmp_path / "all" / "report.md").read_text()
+    assert BOTS_ONLY not in pooled and f"No true styles stored (people have none, and {BOT_STYLE})" in pooled
+    alone = (tmp_path / "people" / "report.md").read_text()
+    assert BOTS_ONLY not in alone and "No true styles stored (people have none): nothing to compare." in alone
+
+
+def test_an_all_bot_mindmeld_study_says_so_and_a_simulated_one_does_not(tmp_path):
+    """The MIND MELD study report: the box without the Reciprocal sentence; the study app stores no bot's true style,
+    and the refusal of the true-style check says so; a simulated study's synthetic teachers get no box."""
+    import dataclasses
+
+    from mindmeld_lfd.analysis.report import write_report
+    from mindmeld_lfd.store import StudyStore
+
+    everyone = tuple(f"p{i:02d}" for i in range(7))
+    write_study(tmp_path / "study.db", n_test=4, iterations=2, tasks=1, bots=everyone, people_study=True).close()
+    with StudyStore.open(tmp_path / "study.db") as store:
+        tables = from_store(store)
+    as_served = dataclasses.replace(tables, participants=tables.participants.assign(true_style=None))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        summary = write_report(as_served, tmp_path / "bots")["mindmeld_study"]
+    markdown = (tmp_path / "bots" / "report.md").read_text()
+    found = NO_EVIDENCE.search(markdown)
+    assert found and found.groups() == ("7", "")
+    assert markdown.index(BOTS_ONLY) < markdown.index("## Study")
+    assert (
+        f"measures ~ true style: no true styles stored ({BOT_STYLE}): the synthetic-teacher check does not apply"
+        in summary["could_not_run"]
+    )
+    simulated = tmp_path / "simulated"
+    write_study(simulated / "study.db", n_test=4, iterations=2, tasks=1, bots=everyone).close()
+    _, simulated_md, _, _ = _report(simulated, tmp_path / "simulated-report")
+    assert BOTS_ONLY not in simulated_md and "> **Warning:**" not in simulated_md
 
 
 def test_an_unknown_kind_is_refused():

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mindmeld_lfd.analysis import figures, participant_kinds, questionnaires
+from mindmeld_lfd.analysis import figures, participant_kinds, participant_status, questionnaires
 from mindmeld_lfd.analysis.render import number, to_html, to_markdown
 from mindmeld_lfd.analysis.software import software_record, software_text
 from mindmeld_lfd.store.records import PARTICIPANT_STATUSES
@@ -108,6 +108,7 @@ def _study_section(run, tables, software: dict, item_set) -> None:
         f"{len(tables.config.get('tasks') or []) - len(practice)} calibration tasks; seed {tables.seed}): "
         f"{len(p)} participants ({', '.join(f'{n} {k}' for k, n in sorted(statuses.items())) or 'none'}), "
         f"{len(trials) - n_practice} calibration trials and {n_practice} practice trials."
+        + (f" {text}" if (text := participant_status.calibration_text(p)) else "")
     )
     if text := participant_kinds.study_text(tables):  # how many people, how many bots (mindmeld-lfd bot)
         s.text(text)
@@ -172,7 +173,7 @@ def write_calibration_report(tables, out_dir, *, command: str = "mindmeld-lfd re
     run = _Run(out, command)
     software = software_record(tables.events)
     quality = data_quality(tables)
-    participant_kinds.warn_if_mixed(run, tables)  # first: above every section that pools them
+    participant_kinds.warn(run, tables)  # first: above every section (people and bots pooled, or bots only)
     _study_section(run, tables, software, item_set)
     styles = None
     s = run.sections[-1]

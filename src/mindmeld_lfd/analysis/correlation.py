@@ -155,12 +155,15 @@ def true_styles(participants: pd.DataFrame) -> pd.DataFrame:
     return frame
 
 
-def true_style_correlations(participants: pd.DataFrame, style: pd.DataFrame, embeddings: pd.DataFrame) -> pd.DataFrame:
+def true_style_correlations(
+    participants: pd.DataFrame, style: pd.DataFrame, embeddings: pd.DataFrame, why_none: str = "a study of people"
+) -> pd.DataFrame:
     """Synthetic extra: each DTW measure against the true parameter it estimates, and each embedding dimension
-    against each true parameter (Pearson and Spearman)."""
+    against each true parameter (Pearson and Spearman). ``why_none``: why no participant has a true style, the
+    refusal's reason then (:func:`~mindmeld_lfd.analysis.participant_kinds.why_no_true_style`)."""
     truth = true_styles(participants)
     if truth.empty:
-        raise AnalysisError("no true styles stored (a study of people): the synthetic-teacher check does not apply")
+        raise AnalysisError(f"no true styles stored ({why_none}): the synthetic-teacher check does not apply")
     rows = []
     measures = style.set_index("participant")
     joined = measures.join(truth.add_prefix("true_"), how="inner")

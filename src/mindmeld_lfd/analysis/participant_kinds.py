@@ -10,6 +10,10 @@ one place where participants enter a report: every frame of :class:`~mindmeld_lf
 A *people study* is one the study app ran: its participants have a ``participant_link`` event (the link each
 person, or bot, was given). A simulated study (``simulate mindmeld-study``, ``simulate reciprocal-study``) has
 none: its participants are all synthetic by construction, and its reports give no people/bot counts.
+
+A report whose analysed participants are all bots (a dry run of the study app with ``mindmeld-lfd bot``) has a
+warning box at its top saying that none of its results is evidence about people (:func:`warn_if_only_bots`); a
+simulated study's report has none, its teachers being synthetic by design.
 """
 
 from __future__ import annotations
@@ -126,3 +130,55 @@ def warn_if_mixed(run, tables) -> None:
         "`mindmeld-lfd report DIR --out REPORT_DIR --participants people` (the export's participants.parquet "
         "says who is which in its `synthetic` column)."
     )
+
+
+def only_bots(tables, found: dict | None = None) -> bool:
+    """Whether every participant ``tables``' report analyses is a bot of a people study (``mindmeld-lfd bot``):
+    a study app's study with bots and no person, or ``--participants bots``. False for a simulated study.
+    ``found``: :func:`counts` of ``tables`` when the caller has it."""
+    found = counts(tables) if found is None else found
+    if found is None:
+        return False
+    return found["analysed"] == "bots" or (found["analysed"] == "all" and found["bots"] > 0 and not found["people"])
+
+
+def warn_if_only_bots(run, tables) -> None:
+    """A warning box at the top of a report (call it before the first section) when every participant it analyses
+    is a bot: a dry run of the pipeline, whose tests and questionnaire figures say nothing about people."""
+    found = counts(tables)
+    if not only_bots(tables, found):
+        return
+    n = found["bots"]
+    feedback = (
+        " Bots do not act on the Reciprocal feedback (a bot's style does not learn from what the robot says)."
+        if tables.kind == "reciprocal"
+        else ""
+    )
+    s = run.section("Warning: bots only, no evidence about people")
+    s.warning(
+        f"Every participant analysed here is a bot: {_bots(n)} (synthetic teachers of `mindmeld-lfd bot`), so this "
+        f"report is a dry run of the pipeline, not a study of people.{feedback} Bots answer every questionnaire, "
+        "the demographics form included, with seeded random draws over each item's range, so no test, questionnaire "
+        "or demographic figure here is evidence about people."
+    )
+
+
+def warn(run, tables) -> None:
+    """The report's warning boxes on who it analyses (call it before the first section): people and bots pooled
+    (:func:`warn_if_mixed`), or bots only (:func:`warn_if_only_bots`); at most one of them applies."""
+    warn_if_mixed(run, tables)
+    warn_if_only_bots(run, tables)
+
+
+def why_no_true_style(tables) -> str:
+    """Why ``tables``' participants have no true style to compare the estimates with: a person has none, the study
+    app does not store a bot's (the bot keeps it to itself), a simulation's ``--teacher-factory`` gave none."""
+    found = counts(tables)
+    if found is None:
+        return "a simulated study whose --teacher-factory gave its teachers none"
+    bots = "the study app does not store a bot's true style, which the bot keeps to itself"
+    if only_bots(tables, found):
+        return bots
+    if found["analysed"] == "people" or not found["bots"]:
+        return "people have none"
+    return f"people have none, and {bots}"

@@ -298,16 +298,18 @@ def standardized_means(values: pd.DataFrame, column: str = "delta_epsilon") -> d
     square behind Tukey's HSD, so with equal groups of ``n`` a contrast's statistic is the difference of two of
     these numbers times ``sqrt(n)``. Unlike
     ``epsilon`` itself (a distance in one model's embedding space) they compare across models and with the paper
-    (Table II: 0.33 / -0.30 / 0.01 with SD 0.2 each is 1.65 / -1.50 / 0.05). NaN for every condition when no
-    condition has two values.
+    (Table II: 0.33 / -0.30 / 0.01 with SD 0.2 each is 1.65 / -1.50 / 0.05). The pooled SD is that of the
+    conditions with at least two values; NaN for a condition with fewer (its mean has no spread of its own), and for
+    every condition when none has two values or they have no spread (the pooled SD cannot be computed).
     """
-    groups = [g[column].dropna() for _, g in values.groupby("condition")]
-    dof = sum(len(g) - 1 for g in groups if len(g) > 1)
-    pooled = math.sqrt(sum((len(g) - 1) * g.var(ddof=1) for g in groups if len(g) > 1) / dof) if dof else math.nan
+    groups = {c: g[column].dropna() for c, g in values.groupby("condition")}
+    spread = [g for g in groups.values() if len(g) > 1]
+    dof = sum(len(g) - 1 for g in spread)
+    pooled = math.sqrt(sum((len(g) - 1) * g.var(ddof=1) for g in spread) / dof) if dof else math.nan
     return {
-        c: float(values.loc[values["condition"] == c, column].mean() / pooled) if pooled > 0 else math.nan
+        c: float(groups[c].mean() / pooled) if len(groups[c]) > 1 and pooled > 0 else math.nan
         for c in CONDITIONS
-        if c in set(values["condition"])
+        if c in groups
     }
 
 

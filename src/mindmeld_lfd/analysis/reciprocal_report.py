@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from mindmeld_lfd.analysis import participant_kinds
+from mindmeld_lfd.analysis import participant_kinds, participant_status
 from mindmeld_lfd.analysis import reciprocal as stats
 from mindmeld_lfd.analysis import reciprocal_subjective as subjective_stats
 from mindmeld_lfd.analysis.render import number, to_html, to_markdown
@@ -153,7 +153,7 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
     dims, spoken = _dimensions(tables.config), spoken_dimensions(tables.config)
     headline = spoken[0]  # over/under when the robot spoke about both, as the paper's Table II
     software = software_record(tables.events)
-    participant_kinds.warn_if_mixed(run, tables)  # first: above every section that pools them
+    participant_kinds.warn(run, tables)  # first: above every section (people and bots pooled, or bots only)
     s = run.section("Reciprocal study")
     rounds = run.attempt(
         s, "the rounds of the study", lambda: stats.rounds_frame(tables.participants, tables.events, tables.embeddings)
@@ -171,6 +171,8 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
             + ", ".join(f"{d} {number(v, 3) or 'undefined (a constant style)'}" for d, v in spearman.items())
             + "."
         )
+        if text := participant_status.reciprocal_text(tables.participants, rounds):  # an interim report
+            s.text(text)
         if text := participant_kinds.study_text(tables):  # a people study: how many people, how many bots
             s.text(text)
         if text := software_text(software["software"], software["software_changes"]):
@@ -214,7 +216,7 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
                 run.record(s, f"tracking_{dim}",
                            run.attempt(s, f"tracking ({dim})", lambda d=dim: stats.tracking_spearman(rounds, d)))  # fmt: skip
         else:
-            s.text("No true styles stored (people, or a --teacher-factory without them): nothing to compare.")
+            s.text(f"No true styles stored ({participant_kinds.why_no_true_style(tables)}): nothing to compare.")
         s = run.section("Table II (objective rows)")
         headers, rows = stats.table_two(rounds, dims)
         paper = [
@@ -225,7 +227,8 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
         s.text(DELTA_SIGN)
         s.text(
             "epsilon is a distance in this model's embedding space, so its raw values do not compare with the paper's; "
-            "the rows in pooled SDs (the root of the ANOVA's error mean square, the spread Tukey's HSD compares against) do."
+            "the rows in pooled SDs (the root of the ANOVA's error mean square, the spread Tukey's HSD compares against) do; "
+            "`-` there for a condition with fewer than 2 values, whose mean has no spread of its own."
         )
     subjective = _subjective_section(run, tables, item_set)
     if run.skipped:
@@ -255,6 +258,7 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
             "study": tables.name,
             "seed": tables.seed,
             "people_and_bots": participant_kinds.counts(tables),
+            "not_complete": participant_status.not_complete(tables.participants),
             **software,
             "dimensions": list(dims),
             "spoken_about": list(spoken),

@@ -25,7 +25,9 @@ from mindmeld_lfd.analysis.correlation import (
     mindmeld_advantage,
     true_style_correlations,
 )
+from mindmeld_lfd.analysis.given_model import given_model_note
 from mindmeld_lfd.analysis.paper import goal_probabilities, paper_rows, table_one
+from mindmeld_lfd.analysis.participant_status import mindmeld_text, not_complete
 from mindmeld_lfd.analysis.render import Section, number, test_records, to_html, to_markdown
 from mindmeld_lfd.analysis.repeated import NoVariation
 from mindmeld_lfd.analysis.results import (
@@ -128,6 +130,7 @@ def _study_section(
     s.text(
         f"Study {tables.name!r} (kind {tables.kind}, seed {tables.seed}): {len(p)} participants "
         f"({', '.join(f'{n} {g}' for g, n in sorted(groups.items())) or 'none'}), {len(trials)} evaluations."
+        + (f" {text}" if (text := mindmeld_text(p)) else "")
     )
     if text := participant_kinds.study_text(tables):  # a people study: how many people, how many bots
         s.text(text)
@@ -265,6 +268,8 @@ def _distance_sections(
 
 def _style_sections(run: _Run, tables: StudyTables, trials: pd.DataFrame):
     s = run.section("H1: MIND MELD's label improvement")
+    if note := given_model_note(tables):  # once, above H1 and H2: what a given model leaves out
+        run.skip(s, note)
     run.record(
         s,
         "h1",
@@ -314,8 +319,9 @@ def _style_sections(run: _Run, tables: StudyTables, trials: pd.DataFrame):
                            lambda path: figures.advantage_figure(points, path))  # fmt: skip
     s = run.section("Synthetic teachers: measures against the true style")
     if style is not None:
+        why = participant_kinds.why_no_true_style(tables)  # the refusal's reason when nobody has a true style
         run.record(s, "true_style", run.attempt(s, "measures ~ true style",
-                                                lambda: true_style_correlations(tables.participants, style, tables.embeddings)))  # fmt: skip
+                                                lambda: true_style_correlations(tables.participants, style, tables.embeddings, why)))  # fmt: skip
     else:
         run.skip(s, "measures ~ true style: needs the DTW measures")
 
@@ -405,7 +411,7 @@ def write_report(tables: StudyTables, out_dir, *, command: str = "mindmeld-lfd r
     trials = trials[trials["condition"].isin(LFD_CONDITIONS)] if len(trials) else trials
     present = conditions_present(trials)
     software = software_record(tables.events)
-    participant_kinds.warn_if_mixed(run, tables)  # first: above every section that pools them
+    participant_kinds.warn(run, tables)  # first: above every section (people and bots pooled, or bots only)
     _study_section(run, tables, trials, software, reference)
     _goal_sections(run, trials, reference)
     _distance_sections(run, trials, tables.participants, reference, _iterations(tables, trials))
@@ -435,6 +441,7 @@ def write_report(tables: StudyTables, out_dir, *, command: str = "mindmeld-lfd r
             "study": tables.name,
             "seed": tables.seed,
             "people_and_bots": participant_kinds.counts(tables),
+            "not_complete": not_complete(tables.participants),
             **software,
             "tests": run.tests,
             "conditions": _conditions(trials, reference),
