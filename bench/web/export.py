@@ -13,7 +13,7 @@ import httpx
 import numpy as np
 
 from bench.web.harness import TOKEN, Server, drive, percentiles
-from mindmeld_lfd.web.bot import Experimenter, bot_teachers, run_bots
+from mindmeld_lfd.web.bot import Experimenter, run_bots
 
 
 def export_load(tasks: Path, task_set, bots: int, seconds: float, tmp: Path, prefill: int) -> dict:
@@ -27,7 +27,7 @@ def export_load(tasks: Path, task_set, bots: int, seconds: float, tmp: Path, pre
     filler.start()
     try:
         links = Experimenter(filler.url, TOKEN).create_participants(prefill)
-        results = asyncio.run(run_bots(filler.url, links, bot_teachers(prefill, 0, task_set), reconnect_for=60.0))
+        results = asyncio.run(run_bots(filler.url, links, 0, task_set, reconnect_for=60.0))  # the people of seed 0
     finally:
         filler.stop()
     if not all(r.complete for r in results):

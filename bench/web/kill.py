@@ -14,7 +14,7 @@ import numpy as np
 
 from bench.web.harness import TOKEN, Server
 from mindmeld_lfd.store import StudyStore
-from mindmeld_lfd.web.bot import Experimenter, bot_teachers, run_bots
+from mindmeld_lfd.web.bot import Experimenter, run_bots
 
 
 def kills(tasks: Path, task_set, repetitions: int, tmp: Path, budget: float = 1800.0, lanes: int = 2) -> dict:
@@ -29,7 +29,6 @@ def kills(tasks: Path, task_set, repetitions: int, tmp: Path, budget: float = 18
     server.start()
     pool = max(lanes, repetitions // 4 + lanes)
     links = Experimenter(server.url, TOKEN).create_participants(pool)
-    teachers = bot_teachers(pool, 1, task_set)
     deadline = time.monotonic() + budget
     results: list = []
 
@@ -37,8 +36,8 @@ def kills(tasks: Path, task_set, repetitions: int, tmp: Path, budget: float = 18
         for k in range(j, pool, lanes):
             if time.monotonic() > deadline:
                 return
-            (result,) = await run_bots(
-                server.url, [links[k]], [teachers[k]], reconnect_for=120.0, deadline=deadline
+            (result,) = await run_bots(  # the person of links[k]'s pseudonym in the population of seed 1
+                server.url, [links[k]], 1, task_set, reconnect_for=120.0, deadline=deadline
             )  # fmt: skip
             results.append(result)
 

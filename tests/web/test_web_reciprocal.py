@@ -182,6 +182,9 @@ def test_serve_refuses_a_bad_coach_before_it_makes_a_store(task_dir, model_and_c
     not_a_coach = tmp_path / "cal.csv"
     not_a_coach.write_text("participant,task,step,label\np1,c1,0,0.0\n", encoding="utf-8")
     _refused(monkeypatch, capsys, task_dir, db, model_dir, not_a_coach, not_a_coach, "not valid JSON")
+    missing = tmp_path / "missing.json"  # serve has no --calibration: the line must not offer it
+    _refused(monkeypatch, capsys, task_dir, db, model_dir, missing, missing,
+             "no coach file; `mindmeld-lfd train DATA --out MODEL --semantic` writes one beside the model")  # fmt: skip
     data = json.loads(coach_file.read_text(encoding="utf-8"))  # a coach of a 3-dimensional space; the model has 2
     data["perfect_embedding"] = [*data["perfect_embedding"], 0.0]
     data["normals"] = {d: [*normal, 0.0] for d, normal in data["normals"].items()}

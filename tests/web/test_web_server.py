@@ -15,7 +15,7 @@ from web_helpers import AUTH, EXPERIMENTER, Server, command, environment
 
 from mindmeld_lfd.store import StudyStore, export_study
 from mindmeld_lfd.teachers import Population, record_calibration
-from mindmeld_lfd.web.bot import Experimenter, bot_teachers, run_bots
+from mindmeld_lfd.web.bot import Experimenter, run_bots
 
 pytestmark = pytest.mark.slow
 
@@ -138,11 +138,10 @@ def test_a_server_killed_mid_trial_and_restarted_loses_and_duplicates_nothing(
     experimenter = Experimenter(server.url, EXPERIMENTER)
     links = experimenter.create_participants(2)
     experimenter.close()
-    teachers = bot_teachers(2, 9, task_set)
     results = []
     bots = threading.Thread(
         target=lambda: results.extend(
-            asyncio.run(run_bots(server.url, links, teachers, reconnect_for=60.0, deadline=time.monotonic() + 240))
+            asyncio.run(run_bots(server.url, links, 9, task_set, reconnect_for=60.0, deadline=time.monotonic() + 240))
         ),  # fmt: skip
         daemon=True,
     )

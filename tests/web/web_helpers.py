@@ -1,3 +1,4 @@
+import contextlib
 import json
 import os
 import signal
@@ -57,13 +58,22 @@ def make_client(tmp_path, task_set):
 def live_server(tmp_path, task_set):
     """A real uvicorn server in a thread of this process on 127.0.0.1 (the calibration protocol, lock-step at
     1000x; no process to start): yields (url, AppState). Its start and its stop are waited for at most 30 s."""
+    with serving(tmp_path / "live.db", task_set) as live:
+        yield live
+
+
+@contextlib.contextmanager
+def serving(db, task_set, **options):
+    """A real uvicorn server of a fresh app on ``db`` in a thread of this process on 127.0.0.1 (lock-step at 1000x,
+    no countdown; ``options`` go to ServerConfig): (url, AppState) while the block runs. Its start and its stop are
+    waited for at most 30 s."""
     import threading
 
     import uvicorn
 
-    config = ServerConfig(db=str(tmp_path / "live.db"), experimenter_token=EXPERIMENTER, time_scale=1000.0,
-                          countdown=0.0)  # fmt: skip
-    app = create_app(config, task_set)
+    config = dict(db=str(db), experimenter_token=EXPERIMENTER, time_scale=1000.0, countdown=0.0)
+    config.update(options)
+    app = create_app(ServerConfig(**config), task_set)
     port = free_port()
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
     thread = threading.Thread(target=server.run, daemon=True)

@@ -17,14 +17,27 @@ def _options(p) -> None:
     from mindmeld_lfd.web.bot import PROTOCOLS
 
     p.add_argument("--url", required=True, help="the server, e.g. http://127.0.0.1:8000")
-    p.add_argument("--participants", type=int, default=1, help="how many bots (default: 1)")
+    p.add_argument("--participants", type=int, default=None, help="how many new bots (default: 1)")
     p.add_argument("--protocol", default=PROTOCOLS[0], choices=PROTOCOLS, help="what they take part in")
     p.add_argument(
         "--token",
         required=True,
-        help="the experimenter token (bots create their own participants, stored as synthetic)",
+        help="the experimenter token (bots create their participants with it, stored as synthetic)",
     )
-    p.add_argument("--seed", type=seed_argument, default=0, help="seed of the synthetic population (default: 0)")
+    p.add_argument(
+        "--seed",
+        type=seed_argument,
+        default=0,
+        help="seed of the synthetic population: the bot of participant pNNN is its person NNN (default: 0)",
+    )
+    p.add_argument(
+        "--resume",
+        default=None,
+        metavar="P[,P...]",
+        help="instead of new bots, finish these participants of the server's study (say p004,p005: a killed bot "
+        "run's, or created on the experimenter page): each gets a new link and the person its pseudonym and --seed "
+        "give; give the --seed they were started with",
+    )
     p.add_argument("--tasks", default=None, help="task-set folder (default: build it from the server's task seed)")
     p.add_argument(
         "--cache-dir", type=folder_argument, default=None, help="label-oracle cache used when building the task set"
@@ -46,11 +59,17 @@ def _bot(args) -> int:
     import time
 
     from mindmeld_lfd.errors import ConfigError
-    from mindmeld_lfd.web.bot import Experimenter, bot_teachers, run_bots, scene_oracles
+    from mindmeld_lfd.web.bot import Experimenter, run_bots, scene_oracles
 
     # every option is checked before a request is sent: a mistake creates no participant on the server
-    if not 1 <= args.participants <= 200:
-        raise ConfigError(f"--participants must be in 1..200, got {args.participants}")
+    resumed = None if args.resume is None else _resume_names(args.resume)
+    if resumed is not None and args.participants is not None:
+        raise ConfigError("give --participants (new bots) or --resume (existing participants), not both")
+    if resumed is not None and args.calibration_participants is not None:
+        raise ConfigError("--calibration-participants creates participants; --resume keeps each one's stored group")
+    participants = 1 if args.participants is None else args.participants
+    if not 1 <= participants <= 200:
+        raise ConfigError(f"--participants must be in 1..200, got {participants}")
     for option, value in (("--timeout", args.timeout), ("--reconnect-for", args.reconnect_for)):
         if not (math.isfinite(value) and value > 0):
             raise ConfigError(f"{option} must be a positive, finite number of seconds, got {value}")
@@ -78,25 +97,24 @@ def _bot(args) -> int:
             raise ConfigError(f"the task set does not match the server's (task seed {study['task_seed']})")
         if study["protocol"] != args.protocol:
             raise ConfigError(f"the server runs --protocol {study['protocol']}, not {args.protocol}")
+        if resumed is not None:
+            groups = _resume(experimenter, study["study"], resumed)
         # the participants are stored as synthetic teachers: a study that people take part in too tells them apart
-        if args.protocol != "mindmeld-study":
-            groups = [experimenter.create_participants(args.participants, synthetic=True)]
+        elif args.protocol != "mindmeld-study":
+            groups = [experimenter.create_participants(participants, synthetic=True)]
         else:
             groups = (
                 [experimenter.create_participants(calibrators, "calibration", synthetic=True)] if calibrators else []
             )
-            groups.append(experimenter.create_participants(args.participants, "test", synthetic=True))
+            groups.append(experimenter.create_participants(participants, "test", synthetic=True))
     finally:
         experimenter.close()
-    everyone = [link for links in groups for link in links]
-    teachers = bot_teachers(len(everyone), args.seed, task_set, oracle=scene_oracles())
     started = time.monotonic()
-    results, offset = [], 0
+    results, oracle = [], scene_oracles()
     for links in groups:  # the calibration group first: MIND MELD is fitted on it
         options = dict(reconnect_for=args.reconnect_for, deadline=started + args.timeout)
-        mine = teachers[offset : offset + len(links)]
-        results += asyncio.run(run_bots(args.url, links, mine, first=offset, **options))
-        offset += len(links)
+        # each bot is the person of its participant's pseudonym in the population --seed (web/bot.py: bot_person)
+        results += asyncio.run(run_bots(args.url, links, args.seed, task_set, oracle=oracle, **options))
     summary = {
         "participants": len(results),
         "complete": sum(r.complete for r in results),
@@ -105,6 +123,8 @@ def _bot(args) -> int:
         "ticks": sum(r.ticks for r in results),
         "connections": sum(r.connections for r in results),
         "seconds": round(time.monotonic() - started, 2),
+        "seed": args.seed,
+        "resumed": resumed is not None,
         "bots": [
             {
                 "participant": r.participant,
@@ -125,3 +145,50 @@ def _bot(args) -> int:
         print(f"mindmeld-lfd: {len(results) - summary['complete']} bot(s) not complete within --timeout "
               f"{args.timeout:g} s", file=sys.stderr)  # fmt: skip
     return 0 if summary["complete"] == len(results) else 1
+
+
+def _resume_names(text: str) -> list[str]:
+    """``--resume``'s pseudonyms, in order: each a study app pseudonym (``p004``), none twice, 1..200 of them."""
+    from mindmeld_lfd.errors import ConfigError
+    from mindmeld_lfd.web.bot import person_index
+
+    names = [name.strip() for name in text.split(",")]
+    if not 1 <= len(names) <= 200 or "" in names:
+        raise ConfigError(f"--resume takes 1..200 pseudonyms separated by commas (p004,p005), got {text!r}")
+    for name in names:
+        try:
+            person_index(name)
+        except ConfigError:
+            raise ConfigError(f"--resume: {name!r} is not a study app pseudonym (p001, p002, ...)") from None
+    twice = sorted({name for name in names if names.count(name) > 1})
+    if twice:
+        raise ConfigError(f"--resume names {', '.join(twice)} more than once")
+    return names
+
+
+def _resume(experimenter, study: str, names: list[str]) -> list[list[dict]]:
+    """New links for the participants of ``--resume``, in groups to run one after the other (the MIND MELD study's
+    calibration group first, as each participant is stored). Every participant is checked before any link is made:
+    one unknown to the study, complete, or a person who has begun is one ConfigError naming each such, nothing
+    changed. A person who has not begun (the experimenter page's) is stored as a bot by the link request."""
+    from mindmeld_lfd.errors import ConfigError
+
+    rows = {row["participant"]: row for row in experimenter.progress()["participants"]}
+    problems = []
+    for name in names:
+        row = rows.get(name)
+        if row is None:
+            problems.append(f"{name} is not a participant of study {study!r}")
+        elif row["status"] == "complete":
+            problems.append(f"{name} is complete")
+        elif not row.get("synthetic", False) and row["status"] != "pending":
+            problems.append(f"{name} is a person who has begun ({row['status']}); a bot does not take over their data")
+    if problems:
+        raise ConfigError(f"--resume: {'; '.join(problems)}; nothing was changed")
+    order = {"calibration": 0}  # MIND MELD is fitted on the calibration group: it runs first, then the rest
+    groups: dict[int, list[dict]] = {}
+    for name in names:
+        row = rows[name]
+        link = experimenter.new_link(name, synthetic=not row.get("synthetic", False))
+        groups.setdefault(order.get(row["group"], 1), []).append(link)
+    return [groups[key] for key in sorted(groups)]

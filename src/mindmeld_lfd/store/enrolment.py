@@ -4,14 +4,15 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from datetime import UTC, datetime
 
-from sqlalchemy import select, text
+from sqlalchemy import select, text, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from mindmeld_lfd.errors import StoreError
 from mindmeld_lfd.store import frames
-from mindmeld_lfd.store.schema import Participant
+from mindmeld_lfd.store.schema import Event, Participant
 
 ENROL_ATTEMPTS = 8
 """How many times :meth:`StudyStore.enrol` takes new names when another writer took them first."""
@@ -68,6 +69,32 @@ class StoreEnrolment(frames.StoreReads):
             f"could not name {count} new participant(s) of study {study!r} in {ENROL_ATTEMPTS} attempts: other "
             "writers kept taking the same pseudonyms; try again"
         )
+
+    def mark_synthetic(self, study: str, participant: str) -> None:
+        """Store a participant who has not begun (``pending``) as a synthetic teacher, with a ``synthetic`` event: a
+        bot takes them over (``mindmeld-lfd bot --resume`` of a participant created on the experimenter page). A bot
+        stays as it is; a person who has begun is refused (StoreError): their data stays a person's."""
+        begun = (
+            f"participant {participant!r} of study {study!r} is a person who has begun; a bot does not take over a "
+            "person's data"
+        )
+        with self._write() as session:
+            row = self._participant_row(session, study, participant)
+            if row.synthetic:
+                return
+            if row.status != "pending":
+                raise StoreError(begun.replace("has begun", f"has begun ({row.status})"))
+            # the status is checked again by the UPDATE itself: a server on the same PostgreSQL database may have
+            # begun the person since the read above (SQLite's write lock already rules that out)
+            marked = session.execute(
+                update(Participant)
+                .where(Participant.id == row.id, Participant.status == "pending")
+                .values(synthetic=True)
+                .execution_options(synchronize_session=False)
+            )
+            if marked.rowcount != 1:
+                raise StoreError(begun)
+            session.add(Event(participant_id=row.id, time=datetime.now(UTC), kind="synthetic", payload={}))
 
     def _mark_synthetic(self, session: Session, study: str, names: list[str]) -> None:
         study_row = self._study_row(session, study)

@@ -174,6 +174,16 @@ class SyntheticRespondent(Respondent):
     def __init__(self, seed: int = 0):
         self.seed = check_seed(seed, "SyntheticRespondent seed")
 
+    @classmethod
+    def person(cls, population_seed: int, index: int) -> SyntheticRespondent:
+        """The respondent of person ``index`` of the synthetic population ``population_seed`` (a bot's, beside
+        ``Population(n, population_seed).teacher(index)``): its seed is drawn from both, so another person or another
+        population answers otherwise, and the same pair always answers alike."""
+        population_seed = check_seed(population_seed, "the population seed")
+        if isinstance(index, bool) or not isinstance(index, int | np.integer) or index < 0:
+            raise ConfigError(f"a person's index must be a whole number >= 0, got {index!r}")
+        return cls(int(np.random.default_rng([population_seed, 3, int(index)]).integers(2**31)))
+
     def consent(self, text: str) -> bool:
         return True
 

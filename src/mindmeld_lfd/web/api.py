@@ -12,11 +12,13 @@ from fastapi import Path as PathParam
 from fastapi.responses import FileResponse
 from starlette.background import BackgroundTask
 
+from mindmeld_lfd.errors import StoreError
 from mindmeld_lfd.store.export_process import ExportFailed, export_zip_in_process
 from mindmeld_lfd.web.messages import (
     PSEUDONYM_PATTERN,
     CreateParticipants,
     Health,
+    NewLink,
     ParticipantLink,
     ParticipantLinks,
     ParticipantProgress,
@@ -95,12 +97,20 @@ def create_participants(body: CreateParticipants, state: AppState = Depends(requ
 
 @experimenter.post("/participants/{participant}/link", response_model=ParticipantLink)
 def new_link(
-    participant: str = PathParam(pattern=PSEUDONYM_PATTERN), state: AppState = Depends(require_experimenter)
+    participant: str = PathParam(pattern=PSEUDONYM_PATTERN),
+    body: NewLink | None = None,
+    state: AppState = Depends(require_experimenter),
 ) -> ParticipantLink:
     """A new link for a participant (to resume on another device); the old link stops working: a session open on
-    it is closed (4401, the trial in progress not saved)."""
+    it is closed (4401, the trial in progress not saved). ``{"synthetic": true}``: a bot takes the participant over
+    (``mindmeld-lfd bot --resume``), so a person not yet begun is stored as a bot first; one who has begun is a 409."""
     if participant not in set(state.store.participants(state.study)["participant"]):
         raise HTTPException(404, f"no participant {participant!r} in study {state.study!r}")
+    if body is not None and body.synthetic:
+        try:
+            state.store.mark_synthetic(state.study, participant)
+        except StoreError as error:
+            raise HTTPException(409, str(error)) from None
     token = state.registry.issue(participant)
     state.hub.revoke(participant)
     return ParticipantLink(participant=participant, token=token, link=f"/?token={token}")

@@ -7,12 +7,19 @@ labels is the task set it builds (or loads) itself, never the server. When the c
 (the server restarted), it reconnects with the same token and the server resumes it at its first
 unfinished task; the same episode gives the same labels, so a resumed bot records what an
 uninterrupted one would have.
+
+**Which person a bot is.** The bot that takes part as participant ``pNNN`` is person ``NNN - 1`` of the synthetic
+population ``--seed`` (:func:`bot_person`): its teacher is ``Population(NNN, seed).teacher(NNN - 1)`` and its
+respondent ``SyntheticRespondent.person(seed, NNN - 1)``. So a second run against the same study (new pseudonyms)
+adds new people, the same seed and pseudonym on a fresh store are the same person, and a participant resumed by
+``bot --resume`` is driven by the person it had.
 """
 
 from __future__ import annotations
 
 import asyncio
 import json
+import re
 import time
 from dataclasses import dataclass, field
 
@@ -112,10 +119,15 @@ class Experimenter:
             body["synthetic"] = True
         return self._request("POST", "/api/participants", expect=("participants",), json=body)["participants"]
 
-    def new_link(self, participant: str) -> dict:
-        """A new link for ``participant`` (its old token stops working)."""
+    def new_link(self, participant: str, *, synthetic: bool = False) -> dict:
+        """A new link for ``participant`` (its old token stops working); ``synthetic``: a bot takes it over, so a
+        person who has not begun (created on the experimenter page) is stored as a bot first."""
         path = f"/api/participants/{participant}/link"
-        return self._request("POST", path, expect=("token",), content=b"", headers={"Content-Length": "0"})
+        if synthetic:
+            return self._request("POST", path, expect=("participant", "token"), json={"synthetic": True})
+        return self._request(
+            "POST", path, expect=("participant", "token"), content=b"", headers={"Content-Length": "0"}
+        )
 
     def close(self) -> None:
         self.client.close()
@@ -255,14 +267,62 @@ async def run_bot(
     return result
 
 
-def bot_teachers(n: int, seed: int, task_set, oracle=None) -> list[Teacher]:
-    """``n`` synthetic people drawn from ``seed``, each knowing the task set's optimal labels (and, for live
-    drives, ``oracle``: a label oracle, or a function scene -> oracle)."""
-    from mindmeld_lfd.teachers import Population, Truth
+PSEUDONYM = re.compile(r"p([0-9]{1,6})")
+"""The study app's pseudonyms (``p001``, ...; ``StudyStore.enrol``): ``p`` and the participant's number."""
 
-    truth = Truth(recorded={t.name: t.rollout.optimal_label for t in task_set.tasks}, oracle=oracle)
-    population = Population(n, seed=seed)
-    return [population.teacher(i, truth) for i in range(n)]
+
+def person_index(participant: str) -> int:
+    """The index in the synthetic population of the person who takes part as ``participant``: its pseudonym's number
+    less one (``p004`` -> 3); a ConfigError for a name the study app does not give (``p`` and a number from 1)."""
+    match = PSEUDONYM.fullmatch(participant) if isinstance(participant, str) else None
+    if match is None or int(match.group(1)) < 1:
+        raise ConfigError(f"a bot takes part as a study app participant p001, p002, ..., not {participant!r}")
+    return int(match.group(1)) - 1
+
+
+@dataclass(frozen=True)
+class BotPerson:
+    """Who a bot is: the synthetic person of ``participant`` (:func:`person_index`) in the population of ``seed``,
+    as a teacher (its labels) and a respondent (its forms)."""
+
+    participant: str
+    seed: int
+    index: int
+    teacher: Teacher
+    respondent: object
+    """A :class:`~mindmeld_lfd.study.surveys.SyntheticRespondent`."""
+
+
+def bot_truth(task_set, oracle=None):
+    """What the bots know: the task set's optimal labels (and, for live drives, ``oracle``: a label oracle, or a
+    function scene -> oracle)."""
+    from mindmeld_lfd.teachers import Truth
+
+    return Truth(recorded={t.name: t.rollout.optimal_label for t in task_set.tasks}, oracle=oracle)
+
+
+def bot_person(seed: int, participant: str, truth) -> BotPerson:
+    """The synthetic person who takes part as ``participant`` with population ``seed``: person ``person_index`` of
+    ``Population(.., seed)``, its teacher knowing ``truth`` and its respondent ``SyntheticRespondent.person``."""
+    from mindmeld_lfd.study.surveys import SyntheticRespondent
+    from mindmeld_lfd.teachers import Population
+
+    index = person_index(participant)
+    teacher = Population(index + 1, seed=seed).teacher(index, truth)  # person i depends on (seed, i) alone
+    return BotPerson(participant, int(seed), index, teacher, SyntheticRespondent.person(seed, index))
+
+
+def bot_people(seed: int, participants: list[str], task_set, oracle=None) -> list[BotPerson]:
+    """The synthetic person of each participant (:func:`bot_person`), knowing the task set's optimal labels."""
+    truth = bot_truth(task_set, oracle)
+    return [bot_person(seed, participant, truth) for participant in participants]
+
+
+def bot_teachers(n: int, seed: int, task_set, oracle=None) -> list[Teacher]:
+    """The teachers of the bots of participants ``p001``..``pN`` with population ``seed`` (:func:`bot_person`): the
+    first ``n`` people of ``Population(n, seed)``, each knowing the task set's optimal labels (and ``oracle``)."""
+    names = [f"p{i + 1:03d}" for i in range(n)]
+    return [person.teacher for person in bot_people(seed, names, task_set, oracle)]
 
 
 def scene_oracles():
@@ -279,22 +339,17 @@ def scene_oracles():
     return oracle_for
 
 
-async def run_bots(url: str, links: list[dict], teachers: list[Teacher], first: int = 0, **options) -> list[BotResult]:
-    """Every bot at once, one socket each (bot ``i`` answers forms as ``SyntheticRespondent(first + i)``)."""
-    from mindmeld_lfd.study.surveys import SyntheticRespondent
-
+async def run_bots(url: str, links: list[dict], seed: int, task_set, oracle=None, **options) -> list[BotResult]:
+    """Every bot at once, one socket each: the bot of each link (``participant``, ``token``) is the synthetic person
+    of that participant in the population ``seed`` (:func:`bot_person`), its teacher and its respondent."""
+    people = bot_people(seed, [link["participant"] for link in links], task_set, oracle)
     return list(
         await asyncio.gather(
             *(
                 run_bot(
-                    url,
-                    link["participant"],
-                    link["token"],
-                    teacher,
-                    respondent=SyntheticRespondent(first + i),
-                    **options,
+                    url, link["participant"], link["token"], person.teacher, respondent=person.respondent, **options
                 )
-                for i, (link, teacher) in enumerate(zip(links, teachers))
+                for link, person in zip(links, people, strict=True)
             )
         )
     )

@@ -185,6 +185,14 @@ class CreateParticipants(Strict):
     people's (the export's ``synthetic`` column, ``report --participants``)."""
 
 
+class NewLink(Strict):
+    """Experimenter: a new link for a participant (the request's body is optional)."""
+
+    synthetic: bool = False
+    """A bot takes the participant over (``mindmeld-lfd bot --resume``): a person who has not begun is first stored
+    as a synthetic teacher (``StudyStore.mark_synthetic``); a person who has begun is a 409."""
+
+
 class ParticipantLink(BaseModel):
     participant: str
     token: str

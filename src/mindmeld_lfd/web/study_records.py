@@ -32,9 +32,10 @@ def add_study_checked(
     defaults = defaults or {}
     old = {**defaults, **stored.config}
     differs = [
-        f"{key} (stored {_short(old.get(key))}, given {_short(record.config.get(key))})"
+        line
         for key in sorted((set(old) | set(record.config)) - set(ignore))
         if old.get(key) is not NOT_RECORDED and old.get(key) != record.config.get(key)
+        for line in _differences(key, old.get(key), record.config.get(key))
     ]
     differs += [
         f"{field} (stored {_short(getattr(stored, field))}, given {_short(getattr(record, field))})"
@@ -85,6 +86,20 @@ def item_set_record(item_set) -> dict | None:
         "sha256": hashlib.sha256(text.encode("utf-8")).hexdigest(),
         "replaced": sorted(name for name, value in item_set.items() if package.get(name) != value),
     }
+
+
+def _differences(key: str, stored, given) -> list[str]:
+    """How a setting differs, as the restart's refusal names it: ``key (stored X, given Y)``, or for two mappings
+    (the coach's summary, say) each differing entry as ``key.entry (...)``, so that a long value's difference is not
+    cut off."""
+    if isinstance(stored, dict) and isinstance(given, dict):
+        return [
+            line
+            for entry in sorted(set(stored) | set(given), key=str)
+            if stored.get(entry) != given.get(entry)
+            for line in _differences(f"{key}.{entry}", stored.get(entry), given.get(entry))
+        ]
+    return [f"{key} (stored {_short(stored)}, given {_short(given)})"]
 
 
 def _short(value) -> str:

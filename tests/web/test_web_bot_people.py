@@ -1,0 +1,244 @@
+"""Which synthetic person a bot is -- the person of its pseudonym's number in the population of ``--seed`` -- and
+``mindmeld-lfd bot --resume``: a rerun against the same study adds new people, a fresh store with the same seed gives
+the same people (labels and answers), ``--seed`` changes both, and a killed bot's participant is finished by the same
+person with no trial twice. In-process servers on 127.0.0.1, lock-step at 1000x."""
+
+import asyncio
+import json
+
+import numpy as np
+import pytest
+from web_helpers import AUTH, EXPERIMENTER, next_message, serving, socket_address
+
+from mindmeld_lfd.cli import main
+from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.study.surveys import SyntheticRespondent, questionnaire
+from mindmeld_lfd.teachers import Population
+from mindmeld_lfd.teachers.population import record_teacher
+from mindmeld_lfd.web import bot as bot_module
+from mindmeld_lfd.web.bot import BotClient, BotResult, Experimenter, bot_person, bot_teachers, bot_truth, person_index
+
+STUDY = "mindmeld-calibration"
+FORMS = ("demographics", "jian_trust:dagger", "nasa_tlx:bc")
+
+
+def _bot(url, task_dir, *options) -> int:
+    return main(["bot", "--url", url, "--token", EXPERIMENTER, "--tasks", str(task_dir), "--timeout", "120",
+                 *map(str, options)])  # fmt: skip
+
+
+def _labels(store, participant) -> np.ndarray:
+    """Every stored wheel label of ``participant``, in task and tick order."""
+    ticks = store.ticks(STUDY, participant=participant).sort_values(["task", "tick"])
+    return ticks["label"].to_numpy()
+
+
+def _expected(seed, participant, task_set) -> np.ndarray:
+    """The labels the person of ``participant`` in population ``seed`` gives in one uninterrupted run (episode seed
+    0, the server's)."""
+    teacher = bot_person(seed, participant, bot_truth(task_set)).teacher
+    rows = record_teacher(teacher, participant, list(task_set.tasks), seed=0).sort_values(["task", "step"])
+    return rows["label_0"].to_numpy()
+
+
+def _answers(respondent) -> dict:
+    return {form: dict(respondent.answer(questionnaire(form))) for form in FORMS}
+
+
+def _one_error_line(capsys) -> str:
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("mindmeld-lfd: error: "), err
+    return lines[0]
+
+
+def test_a_bot_is_the_person_of_its_pseudonym_in_the_population_of_its_seed(task_set):
+    truth = bot_truth(task_set)
+    assert [person_index(name) for name in ("p001", "p004", "p120", "p1000")] == [0, 3, 119, 999]
+    for bad in ("p000", "x004", "p", "P004", "p004 ", "p-1", "t001"):
+        with pytest.raises(ConfigError, match="a bot takes part as a study app participant"):
+            person_index(bad)
+    fourth = bot_person(0, "p004", truth)
+    assert (fourth.seed, fourth.index) == (0, 3)
+    assert fourth.teacher.style == Population(4, seed=0).teacher(3).style
+    assert fourth.teacher.seed == Population(9, seed=0).teacher(3).seed  # person i depends on (seed, i) alone
+    assert fourth.respondent.seed == SyntheticRespondent.person(0, 3).seed
+    assert _answers(fourth.respondent) == _answers(bot_person(0, "p004", truth).respondent)  # the same person
+    first, other_seed = bot_person(0, "p001", truth), bot_person(5, "p004", truth)
+    for other in (first, other_seed):  # another person, or the same pseudonym of another population
+        assert other.teacher.style != fourth.teacher.style
+        mine, theirs = _answers(fourth.respondent), _answers(other.respondent)
+        assert all(mine[form] != theirs[form] for form in FORMS), (mine, theirs)
+    ages = [_answers(bot_person(seed, f"p00{i}", truth).respondent)["demographics"]["age"]
+            for seed in (0, 5) for i in (1, 2, 3)]  # fmt: skip
+    assert len(set(ages)) >= 5, ages  # the walkthrough's ages 65/58/53 came back with every seed
+    assert [t.style for t in bot_teachers(3, 7, task_set)] == [Population(3, seed=7).teacher(i).style for i in range(3)]
+
+
+def test_a_rerun_adds_new_people_and_a_fresh_store_gives_the_same_people(live_server, task_dir, task_set, tmp_path,
+                                                                         capsys):  # fmt: skip
+    url, state = live_server
+    assert _bot(url, task_dir, "--participants", 1) == 0  # --seed 0, the default
+    assert _bot(url, task_dir, "--participants", 1) == 0  # the same command again: p002
+    runs = capsys.readouterr().out
+    assert runs.count('"complete": 1') == 2 and runs.count('"seed": 0') == 2
+    first, second = _labels(state.store, "p001"), _labels(state.store, "p002")
+    assert len(first) == len(second) > 1000
+    assert np.abs(first - second).max() > 10.0  # another person, not p001's copy
+    np.testing.assert_array_equal(first, _expected(0, "p001", task_set))
+    np.testing.assert_array_equal(second, _expected(0, "p002", task_set))
+    with serving(tmp_path / "fresh.db", task_set) as (fresh_url, fresh):
+        assert _bot(fresh_url, task_dir, "--participants", 2, "--seed", 0) == 0
+        for participant, labels in (("p001", first), ("p002", second)):  # the same seed and pseudonym: the same
+            np.testing.assert_array_equal(_labels(fresh.store, participant), labels)
+
+
+def test_the_bots_answers_follow_the_seed_and_the_pseudonym(live_server, task_dir, task_set, tmp_path, monkeypatch,
+                                                            capsys):  # fmt: skip
+    """What each bot of the command is handed (``run_bot`` replaced: nothing drives, every bot says complete): its
+    teacher and respondent are the person of its pseudonym in the population of ``--seed``."""
+    handed = {}
+
+    async def run_bot(url, participant, token, teacher, *, respondent=None, **options):
+        handed.setdefault(participant, []).append((teacher.style, _answers(respondent)))
+        return BotResult(participant, complete=True)
+
+    monkeypatch.setattr(bot_module, "run_bot", run_bot)
+    url, _ = live_server
+    assert _bot(url, task_dir, "--participants", 3) == 0
+    assert _bot(url, task_dir, "--participants", 3) == 0  # a rerun: p004..p006
+    assert _bot(url, task_dir, "--resume", "p001,p002,p003", "--seed", 5) == 0  # the same pseudonyms, --seed 5
+    assert sorted(handed) == ["p001", "p002", "p003", "p004", "p005", "p006"]
+    seed0 = {p: handed[p][0] for p in handed}
+    seed5 = {p: handed[p][1] for p in ("p001", "p002", "p003")}
+    for index, participant in enumerate(sorted(handed)):
+        expected = _answers(SyntheticRespondent.person(0, index))
+        assert seed0[participant][1] == expected
+        assert seed0[participant][0] == Population(6, seed=0).teacher(index).style
+    ages = [seed0[p][1]["demographics"]["age"] for p in sorted(seed0)]
+    assert ages[:3] != ages[3:] and [seed5[p][1]["demographics"]["age"] for p in sorted(seed5)] != ages[:3]
+    for participant in seed5:
+        assert all(seed5[participant][1][form] != seed0[participant][1][form] for form in FORMS)
+    with serving(tmp_path / "fresh.db", task_set) as (fresh_url, _):
+        handed.clear()
+        assert _bot(fresh_url, task_dir, "--participants", 6) == 0  # a fresh store, --seed 0: the same six people
+        assert {p: handed[p][0] for p in handed} == seed0
+    capsys.readouterr()
+
+
+async def _drive_part(url, token, person, trials, ticks, limit=60_000):
+    """Take part as ``person`` until ``trials`` trials are saved and ``ticks`` ticks of the next one are answered,
+    then drop the connection (a killed bot): what the server has then."""
+    import websockets
+
+    result = BotResult(person.participant)
+    client = BotClient(person.teacher, result, person.respondent)
+    async with websockets.connect(socket_address(url, token), max_size=1 << 22) as ws:
+        client.connected()
+        for _ in range(limit):
+            message = json.loads(await asyncio.wait_for(ws.recv(), 10.0))
+            if result.trials_saved == trials and message["type"] == "tick" and message["tick"] >= ticks:
+                return result
+            for reply in client.on_message(message):
+                await ws.send(reply)
+    raise AssertionError(f"{person.participant}: {trials} trials not saved within {limit} messages")
+
+
+def _link_events(store) -> int:
+    events = store.events(STUDY)
+    return int((events["kind"] == "participant_link").sum())
+
+
+def test_a_killed_bot_is_resumed_by_the_same_person_and_bad_resumes_change_nothing(live_server, task_dir, task_set,
+                                                                                    capsys):  # fmt: skip
+    url, state = live_server
+    experimenter = Experimenter(url, EXPERIMENTER)
+    links = experimenter.create_participants(2)  # as `bot --participants 2 --seed 3` makes them
+    experimenter.close()
+    person = bot_person(3, "p002", bot_truth(task_set))
+    cut = asyncio.run(_drive_part(url, links[1]["token"], person, trials=3, ticks=20))
+    assert cut.trials_saved == 3 and cut.ticks > 3 * 50
+    assert state.store.participant(STUDY, "p002")[1] == "in_progress"
+    assert _bot(url, task_dir, "--resume", "p002,p001", "--seed", 3) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["resumed"] and summary["complete"] == 2 and summary["trials_saved"] == 13 + 16
+    assert [b["participant"] for b in summary["bots"]] == ["p002", "p001"]
+    trials = state.store.trials(STUDY)
+    assert trials.groupby("participant").size().to_dict() == {"p001": 16, "p002": 16}
+    assert trials.set_index(["participant", "task"]).index.is_unique  # no trial twice
+    for participant in ("p001", "p002"):  # the same person's labels as an uninterrupted run's, every tick
+        np.testing.assert_array_equal(_labels(state.store, participant), _expected(3, participant, task_set))
+    people = state.store.participants(STUDY).set_index("participant")
+    assert (people["status"] == "complete").all() and people["synthetic"].all()
+
+    async def old_link():
+        import websockets
+
+        async with websockets.connect(socket_address(url, links[1]["token"])) as ws:
+            return await next_message(ws)
+
+    assert asyncio.run(old_link())["code"] == 4401  # the killed bot's link was revoked by the resume
+
+    # a person of the experimenter page who has begun, and the refusals: one line, status 2, nothing changed
+    (begun,) = state.store.enrol(STUDY, 1, lambda names: state.protocol.add(names, None))
+    state.store.begin_participant(STUDY, begun)
+    before = (_link_events(state.store), state.store.participants(STUDY).to_dict())
+    refused = {
+        "p002": "--resume: p002 is complete; nothing was changed",
+        "p001,p009,p003": "--resume: p001 is complete; p009 is not a participant of study 'mindmeld-calibration'; "
+        "p003 is a person who has begun (in_progress); a bot does not take over their data; nothing was changed",
+        "": "--resume takes 1..200 pseudonyms separated by commas",
+        "p001,,p002": "--resume takes 1..200 pseudonyms separated by commas",
+        "p1x": "--resume: 'p1x' is not a study app pseudonym",
+        "p004,p005,p004": "--resume names p004 more than once",
+    }
+    for value, said in refused.items():
+        assert _bot(url, task_dir, "--resume", value) == 2, value
+        assert said in _one_error_line(capsys), value
+    assert _bot(url, task_dir, "--resume", "p001", "--participants", 2) == 2
+    assert "not both" in _one_error_line(capsys)
+    assert _link_events(state.store) == before[0] and state.store.participants(STUDY).to_dict() == before[1]
+
+
+def test_resume_keeps_each_participants_stored_group_and_takes_over_a_person_not_yet_begun(task_set, task_dir,
+                                                                                           tmp_path, monkeypatch,
+                                                                                           capsys):  # fmt: skip
+    """The MIND MELD study: resumed participants run group by group as stored, the calibration group first (MIND MELD
+    is fitted on it); a person of the experimenter page who has not begun is stored as a bot when the bot takes
+    them (``run_bots`` replaced: nothing drives)."""
+    import httpx
+
+    batches = []
+
+    async def run_bots(url, links, seed, task_set, oracle=None, **options):
+        batches.append(([link["participant"] for link in links], seed))
+        return [BotResult(link["participant"], complete=True) for link in links]
+
+    monkeypatch.setattr(bot_module, "run_bots", run_bots)
+    with serving(tmp_path / "mm.db", task_set, protocol="mindmeld-study", study="mindmeld-study") as (url, state):
+
+        def create(count, group, synthetic):
+            body = {"count": count, "group": group, "synthetic": synthetic}
+            response = httpx.post(url + "/api/participants", json=body, headers=AUTH, trust_env=False)
+            assert response.status_code == 201, response.text
+
+        create(1, "test", True)  # p001
+        create(1, "calibration", True)  # p002
+        create(1, "calibration", False)  # p003: a person, not begun
+        assert _bot(url, task_dir, "--protocol", "mindmeld-study", "--resume", "p001,p002,p003", "--seed", 4) == 0
+        assert batches == [(["p002", "p003"], 4), (["p001"], 4)]
+        people = state.store.participants("mindmeld-study").set_index("participant")
+        assert people["synthetic"].to_dict() == {"p001": True, "p002": True, "p003": True}
+        assert people["group"].to_dict() == {"p001": "test", "p002": "calibration", "p003": "calibration"}
+        events = state.store.events("mindmeld-study")
+        assert events.loc[events["kind"] == "synthetic", "participant"].tolist() == ["p003"]
+        # the link API itself: a person who has begun is a 409 and keeps their link; a flag not a boolean a 422
+        create(1, "test", False)  # p004
+        state.store.begin_participant("mindmeld-study", "p004")
+        post = lambda body: httpx.post(url + "/api/participants/p004/link", json=body, headers=AUTH, trust_env=False)  # noqa: E731
+        assert post({"synthetic": True}).status_code == 409 and post({"synthetic": "yes"}).status_code == 422
+        assert not state.store.participants("mindmeld-study").set_index("participant").loc["p004", "synthetic"]
+        assert _bot(url, task_dir, "--protocol", "mindmeld-study", "--resume", "p001",
+                    "--calibration-participants", 2) == 2  # fmt: skip
+        assert "--resume keeps each one's stored group" in _one_error_line(capsys)
+    capsys.readouterr()
