@@ -3,7 +3,8 @@
 The rounds frame (:func:`rounds_frame`, one row per participant and round) is rebuilt from three
 store tables: ``participants`` (the feedback condition, from ``condition_order``), ``events`` (one
 ``reciprocal_round`` event per round: ``epsilon``, message, DTW measures, true style) and
-``embeddings`` (``round i``); a participant that was redone counts with its last run only. On it:
+``embeddings`` (``round i``); a participant that was redone counts with its last run only (the flattening is
+the store's :func:`~mindmeld_lfd.store.rounds.rounds_table`, what the export writes as ``rounds.parquet``). On it:
 
 * :func:`epsilon_first_vs_last`: per condition, ``|epsilon|`` at round 1 vs the last round, by
   :func:`~mindmeld_lfd.analysis.repeated.repeated_measures` (Shapiro-Wilk, the repeated-measures ANOVA
@@ -20,7 +21,6 @@ Each returns a tidy frame (:data:`~mindmeld_lfd.analysis.results.RESULT_COLUMNS`
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
@@ -30,12 +30,12 @@ import pingouin as pg
 from mindmeld_lfd.analysis.repeated import repeated_measures
 from mindmeld_lfd.analysis.results import MIN_SUBJECTS, result_frame, result_row
 from mindmeld_lfd.errors import AnalysisError
+from mindmeld_lfd.store.rounds import ROUND_EVENT, current_round_events, rounds_table
 
 CONDITIONS = ("cooperative", "adversarial", "none")
 """The paper's conditions, in its order."""
 FROM_STORE = {"cooperative": "cooperative", "adversarial": "adversarial", "no_feedback": "none"}
 """The store's condition name -> the paper's."""
-ROUND_EVENT = "reciprocal_round"
 DIMENSIONS = ("over_under", "delay")
 MEASURE = {"over_under": "dtw_over_under", "delay": "dtw_delay"}
 TRUE_CHANGE = {"over_under": "true_log_gain", "delay": "true_delay"}
@@ -43,31 +43,24 @@ TRUE_CHANGE = {"over_under": "true_log_gain", "delay": "true_delay"}
 
 def rounds_frame(participants: pd.DataFrame, events: pd.DataFrame, embeddings: pd.DataFrame) -> pd.DataFrame:
     """One row per participant and round: ``participant``, ``condition`` (the paper's name), ``round``, the
-    event payload's fields and ``w`` (that round's embedding, when stored)."""
+    event payload's fields and ``w`` (that round's embedding, when stored): the store's
+    :func:`~mindmeld_lfd.store.rounds.rounds_table` (each participant's last run) with the condition added."""
     condition = feedback_conditions(participants)
-    rows = []
-    for row in _current_round_events(events).itertuples(index=False):
-        if row.participant not in condition:
+    current = current_round_events(events)
+    for participant in current["participant"]:
+        if participant not in condition:
             raise AnalysisError(
-                f"participant {row.participant!r} has a {ROUND_EVENT} event but no feedback condition "
+                f"participant {participant!r} has a {ROUND_EVENT} event but no feedback condition "
                 f"(condition_order should be one of {', '.join(FROM_STORE)})"
             )
-        payload = json.loads(row.payload) if isinstance(row.payload, str) else dict(row.payload)
-        rows.append({"participant": row.participant, "condition": condition[row.participant], **payload})
-    frame = pd.DataFrame(rows)
+    frame = rounds_table(current, embeddings)  # filtering the current events again keeps them all
     if frame.empty:
         raise AnalysisError(f"the study has no {ROUND_EVENT} events: no round of the reciprocal study was stored")
+    frame.insert(1, "condition", [condition[p] for p in frame["participant"]])
     for column in frame.columns:
-        if column not in ("participant", "condition", "message"):
+        if column not in ("participant", "condition", "message", "w"):
             frame[column] = pd.to_numeric(frame[column], errors="coerce")
-    frame["round"] = frame["round"].astype(int)
-    vectors = {
-        (r.participant, int(r.source.split()[1])): list(r.vector)
-        for r in embeddings.itertuples(index=False)
-        if r.source.startswith("round ") and r.source.split()[1].isdigit() and len(r.source.split()) == 2
-    }
-    frame["w"] = [vectors.get((p, r)) for p, r in zip(frame["participant"], frame["round"], strict=True)]
-    return frame.sort_values(["participant", "round"]).reset_index(drop=True)
+    return frame
 
 
 def feedback_conditions(participants: pd.DataFrame) -> dict[str, str]:
@@ -78,17 +71,6 @@ def feedback_conditions(participants: pd.DataFrame) -> dict[str, str]:
         if len(order) == 1 and order[0] in FROM_STORE:
             condition[row.participant] = FROM_STORE[order[0]]
     return condition
-
-
-def _current_round_events(events: pd.DataFrame) -> pd.DataFrame:
-    """The round events of each participant's last run: events survive a participant's reset (they are the
-    study's history), so those before its last ``begin`` event belong to a run that was redone."""
-    keep = []
-    for _, part in events.groupby("participant", sort=False):
-        begins = [i for i, kind in enumerate(part["kind"]) if kind == "begin"]
-        tail = part.iloc[begins[-1] + 1 :] if begins else part
-        keep.append(tail[tail["kind"] == ROUND_EVENT])
-    return pd.concat(keep) if keep else events.iloc[:0]
 
 
 def first_and_last(rounds: pd.DataFrame, column: str) -> pd.DataFrame:

@@ -128,7 +128,8 @@ def round_dataset(store: StudyStore, study: str, round_: int, synthetic: bool | 
     practice tasks dropped; ``synthetic`` as in :func:`study_dataset`. ``mindmeld-lfd coach MODEL FILE`` then gives
     each one's epsilon and quartile of that round from the study's model and coach (not the message, which also
     depends on the person's condition and previous round)."""
-    from mindmeld_lfd.analysis.reciprocal import ROUND_EVENT, rounds_frame
+    from mindmeld_lfd.analysis.reciprocal import rounds_frame
+    from mindmeld_lfd.store.rounds import ROUND_EVENT
 
     record = store.study(study)
     rounds = record.config.get("rounds")

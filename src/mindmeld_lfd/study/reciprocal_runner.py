@@ -10,9 +10,10 @@ What the store holds (the same tables as the MIND MELD study; no table of its ow
 * per round ``i`` and calibration task one trial (kind ``calibration``, condition as above, ``iteration = i``)
   with every tick's label ``a_t`` and optimal label ``o_t``;
 * per round the re-estimated embedding (``embeddings``, source ``round i``, and ``round i amortized``);
-* per round one event (kind :data:`ROUND_EVENT`): ``epsilon`` per dimension (gradient and amortised),
-  the quartile, the message the robot spoke (None after the last round and in None), the DTW measures
-  of that round's labels and the synthetic person's true log gain and delay in that round.
+* per round one event (kind :data:`~mindmeld_lfd.store.rounds.ROUND_EVENT`): ``epsilon`` per dimension
+  (gradient and amortised), the quartile, the message the robot spoke (None after the last round and in None),
+  the DTW measures of that round's labels and the synthetic person's true log gain and delay in that round
+  (``store.rounds.rounds_table`` flattens them; the export's ``rounds.parquet``).
 
 Participants are independent; with ``jobs > 1`` they are fanned out over processes and each one is
 written, in the parent, as it finishes: begun, its trials, embeddings and events, marked complete.
@@ -38,6 +39,7 @@ from mindmeld_lfd.store import (
     StudyRecord,
     StudyStore,
 )
+from mindmeld_lfd.store.rounds import ROUND_EVENT
 from mindmeld_lfd.study.calibration import trial_record
 from mindmeld_lfd.study.reciprocal_study import (
     STUDY,
@@ -52,7 +54,6 @@ from mindmeld_lfd.study.reciprocal_study import (
 from mindmeld_lfd.study.study_folder import kept_error, write_or_check_config
 
 STORE_FILE = "study.db"
-ROUND_EVENT = "reciprocal_round"
 STORE_CONDITIONS = {"cooperative": "cooperative", "adversarial": "adversarial", "none": "no_feedback"}
 """The paper's condition -> the store's name for it (``none`` there means "outside any condition")."""
 PAYLOAD_FIELDS = tuple(c for c in ROUND_COLUMNS if c not in ("participant", "condition", "w", "amortized_w"))
