@@ -112,6 +112,10 @@ def test_status_summary_counts(store):
             "calibration": {"pending": 1, "in_progress": 0, "complete": 0},
             "test": {"pending": 1, "in_progress": 1, "complete": 1},
         },
+        "by_condition": {
+            "dagger,mindmeld,bc": {"pending": 1, "in_progress": 1, "complete": 1, "synthetic": 0},
+            "none": {"pending": 1, "in_progress": 0, "complete": 0, "synthetic": 0},
+        },
     }
     assert summary["trials"] == {"calibration": 0, "demonstration": 2, "rollout": 12, "evaluation": 12}
     # trial(name, i).goal_reached is i % 3 == 0: iteration 3 of each participant.

@@ -111,12 +111,52 @@ def test_the_experimenter_page_creates_participants_and_shows_their_progress(tas
                 links = page.eval_on_selector_all("#links a", "as => as.map(a => a.getAttribute('href'))")
                 page.wait_for_function("document.querySelectorAll('#rows tr').length === 2", timeout=10_000)
                 rows = page.inner_text("#rows")
+                conditions = page.eval_on_selector_all("#rows tr", "trs => trs.map(tr => tr.cells[2].textContent)")
+                counts = page.inner_text("#conditions")
             finally:
                 browser.close()
         assert len(links) == 2 and all(link.startswith("/?token=") and len(link) >= 51 for link in links)
         assert "p001" in rows and "p002" in rows and "0 / 16" in rows and "pending" in rows
+        # the calibration protocol gives nobody a condition: the column says so, and no counts line is shown
+        assert conditions == ["none", "none"] and counts.strip() == ""
         response = httpx.get(server.url + "/api/participants", headers=AUTH, timeout=10, trust_env=False).json()
         assert [p["participant"] for p in response["participants"]] == ["p001", "p002"]
+    finally:
+        server.stop()
+
+
+def test_the_experimenter_page_shows_each_participants_condition_and_the_count_per_condition(task_dir, tmp_path):
+    """The MIND MELD study: a calibration participant and three test participants, whose counterbalanced orders
+    (seed 0: bc,mindmeld,dagger; dagger,bc,mindmeld; bc,dagger,mindmeld) the page shows, with a line of counts."""
+    playwright = pytest.importorskip("playwright.sync_api")
+    db = tmp_path / "study.db"
+    server = Server(db, task_dir, 1.0)
+    server.args = (*server.args, "--protocol", "mindmeld-study", "--practice-seconds", 3)
+    server.start()
+    try:
+        for body in ({"count": 1, "group": "calibration"}, {"count": 3, "group": "test"}):
+            made = httpx.post(server.url + "/api/participants", json=body, headers=AUTH, timeout=10, trust_env=False)
+            assert made.status_code == 201, made.text
+        with StudyStore.open(db) as store:  # p002 finished (as a person who took part would have)
+            store.begin_participant("mindmeld-study", "p002")
+            store.mark_complete("mindmeld-study", "p002")
+        with playwright.sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+            try:
+                page = browser.new_page()
+                page.goto(server.url + "/experimenter.html", timeout=20_000)
+                page.fill("#token", AUTH["Authorization"].split()[1])
+                page.click("#connect")
+                page.wait_for_function("document.querySelectorAll('#rows tr').length === 4", timeout=10_000)
+                cells = page.eval_on_selector_all("#rows tr", "trs => trs.map(tr => tr.cells[2].textContent)")
+                counts = page.inner_text("#conditions")
+            finally:
+                browser.close()
+        listing = httpx.get(server.url + "/api/participants", headers=AUTH, timeout=10, trust_env=False).json()
+        orders = [p["condition_order"] for p in listing["participants"]]
+        assert orders == ["", "bc,mindmeld,dagger", "dagger,bc,mindmeld", "bc,dagger,mindmeld"]
+        assert cells == ["none", *orders[1:]]
+        assert counts == "bc,dagger,mindmeld 1 · bc,mindmeld,dagger 1 (1 complete) · dagger,bc,mindmeld 1 · none 1"
     finally:
         server.stop()
 

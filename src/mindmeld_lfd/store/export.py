@@ -7,6 +7,8 @@
     participants.parquet  one row per participant (``synthetic``: a synthetic teacher, not a person)
     ticks.parquet         one row per tick of every trial
     embeddings.parquet, policies.parquet, events.parquet, surveys.parquet
+    rounds.parquet        a Reciprocal study only (kind "reciprocal"), always: one row per participant and round
+                          of each one's current run (``store.rounds.rounds_table``), empty before the first round
     study.json            the study's config, seed, code version, schema revision and the files above
 
 All tables are read from one snapshot of the database. Each file is written under
@@ -24,6 +26,7 @@ from typing import TYPE_CHECKING
 
 from mindmeld_lfd.errors import StoreError
 from mindmeld_lfd.store.records import GROUPS, PARTICIPANT_STATUSES, TRIAL_KINDS
+from mindmeld_lfd.store.rounds import rounds_table
 
 if TYPE_CHECKING:
     from mindmeld_lfd.store.store import StudyStore
@@ -42,21 +45,36 @@ EVALUATION_COLUMNS = (
     "task",
 )
 """The columns of ``trials.parquet``, one row per evaluated policy per iteration."""
+ROUNDS_TABLE = "rounds"
+"""A Reciprocal study's table (``rounds.parquet``, :func:`~mindmeld_lfd.store.rounds.rounds_table`); a MIND MELD
+study's export does not have it."""
+
+NO_CONDITION = "none"
+"""``status_summary``'s ``by_condition`` key of the participants with no condition order (the store's ``none``:
+outside a condition; never a participant's stored condition, so never the Reciprocal study's None, ``no_feedback``)."""
 
 
 def status_summary(store: StudyStore, study: str) -> dict:
     """Where ``study`` stands, as plain JSON-able counts.
 
     ``{"study", "kind", "participants": {"total", "synthetic", "pending", "in_progress", "complete",
-    "by_group": {group: {status: n}}}, "trials": {kind: n}, "evaluations": {condition:
-    {"participants", "trials", "goal_reached", "last_iteration"}}}``; ``synthetic``: how many of the participants
-    are bots (``mindmeld-lfd bot``) or simulated teachers.
+    "by_group": {group: {status: n}}, "by_condition": {order: {status: n, "synthetic": n}}}, "trials": {kind: n},
+    "evaluations": {condition: {"participants", "trials", "goal_reached", "last_iteration"}}}``; ``synthetic``: how
+    many of the participants are bots (``mindmeld-lfd bot``) or simulated teachers.
+
+    ``by_condition``: how the participants are spread over a between-subjects study's conditions, keyed by the
+    stored ``condition_order`` as it is (comma-separated: ``"dagger,bc,mindmeld"`` in the MIND MELD study, one
+    name such as ``"cooperative"`` or ``"no_feedback"`` in the Reciprocal study), sorted; the participants without
+    one (the calibration group, the calibration protocol: an order is given at enrolment or never) under
+    :data:`NO_CONDITION`, last. Only the orders someone has are listed.
     """
     with store.snapshot():
         record = store.study(study)
         participants = store.participants(study)
         trials = store.trials(study)
     by_status = participants["status"].value_counts()
+    orders = participants["condition_order"].where(participants["condition_order"] != "", NO_CONDITION)
+    keys = sorted(set(orders) - {NO_CONDITION}) + ([NO_CONDITION] if (orders == NO_CONDITION).any() else [])
     summary = {
         "study": record.name,
         "kind": record.kind,
@@ -70,6 +88,16 @@ def status_summary(store: StudyStore, study: str) -> dict:
                     for status in PARTICIPANT_STATUSES
                 }
                 for group in GROUPS
+            },
+            "by_condition": {
+                key: {
+                    **{
+                        status: int(((orders == key) & (participants["status"] == status)).sum())
+                        for status in PARTICIPANT_STATUSES
+                    },
+                    "synthetic": int(((orders == key) & participants["synthetic"]).sum()),
+                }
+                for key in keys
             },
         },
         "trials": {kind: int((trials["kind"] == kind).sum()) for kind in TRIAL_KINDS},
@@ -106,8 +134,12 @@ def export_study(store: StudyStore, study: str, out_dir: str | Path) -> dict[str
             "events": store.events(study),
             "surveys": store.surveys(study),
         }
+        if record.kind == "reciprocal":  # every export of a Reciprocal study has it, empty before the first round
+            tables[ROUNDS_TABLE] = rounds_table(tables["events"], tables["embeddings"])
     out.mkdir(parents=True, exist_ok=True)
     (out / STUDY_FILE).unlink(missing_ok=True)  # an export interrupted from here on has no study.json
+    if ROUNDS_TABLE not in tables:  # a Reciprocal study's, left by an earlier export into this folder
+        (out / f"{ROUNDS_TABLE}.parquet").unlink(missing_ok=True)
     paths = {}
     for name, frame in tables.items():
         path = out / f"{name}.parquet"
