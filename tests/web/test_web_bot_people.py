@@ -107,9 +107,10 @@ def test_the_bots_answers_follow_the_seed_and_the_pseudonym(live_server, task_di
     url, _ = live_server
     assert _bot(url, task_dir, "--participants", 3) == 0
     assert _bot(url, task_dir, "--participants", 3) == 0  # a rerun: p004..p006
-    assert _bot(url, task_dir, "--resume", "p001,p002,p003", "--seed", 5) == 0  # the same pseudonyms, --seed 5
     assert sorted(handed) == ["p001", "p002", "p003", "p004", "p005", "p006"]
     seed0 = {p: handed[p][0] for p in handed}
+    with serving(tmp_path / "seed5.db", task_set) as (seed5_url, _):  # the same pseudonyms, --seed 5
+        assert _bot(seed5_url, task_dir, "--participants", 3, "--seed", 5) == 0
     seed5 = {p: handed[p][1] for p in ("p001", "p002", "p003")}
     for index, participant in enumerate(sorted(handed)):
         expected = _answers(SyntheticRespondent.person(0, index))
@@ -144,17 +145,26 @@ async def _drive_part(url, token, person, trials, ticks, limit=60_000):
     raise AssertionError(f"{person.participant}: {trials} trials not saved within {limit} messages")
 
 
-def _link_events(store) -> int:
-    events = store.events(STUDY)
+def _link_events(store, study=STUDY) -> int:
+    events = store.events(study)
     return int((events["kind"] == "participant_link").sum())
+
+
+def _synthetic_events(study, store) -> dict:
+    """participant -> the payload of its ``synthetic`` event (the test fails if one has two)."""
+    events = store.events(study)
+    rows = events[events["kind"] == "synthetic"]
+    assert rows["participant"].is_unique, rows
+    return {p: json.loads(payload) for p, payload in zip(rows["participant"], rows["payload"], strict=True)}
 
 
 def test_a_killed_bot_is_resumed_by_the_same_person_and_bad_resumes_change_nothing(live_server, task_dir, task_set,
                                                                                     capsys):  # fmt: skip
     url, state = live_server
     experimenter = Experimenter(url, EXPERIMENTER)
-    links = experimenter.create_participants(2)  # as `bot --participants 2 --seed 3` makes them
+    links = experimenter.create_participants(2, population_seed=3)  # as `bot --participants 2 --seed 3` makes them
     experimenter.close()
+    assert [state.store.population_seed(STUDY, p) for p in ("p001", "p002")] == [3, 3]
     person = bot_person(3, "p002", bot_truth(task_set))
     cut = asyncio.run(_drive_part(url, links[1]["token"], person, trials=3, ticks=20))
     assert cut.trials_saved == 3 and cut.ticks > 3 * 50
@@ -230,8 +240,12 @@ def test_resume_keeps_each_participants_stored_group_and_takes_over_a_person_not
         people = state.store.participants("mindmeld-study").set_index("participant")
         assert people["synthetic"].to_dict() == {"p001": True, "p002": True, "p003": True}
         assert people["group"].to_dict() == {"p001": "test", "p002": "calibration", "p003": "calibration"}
-        events = state.store.events("mindmeld-study")
-        assert events.loc[events["kind"] == "synthetic", "participant"].tolist() == ["p003"]
+        # p001, p002: bots created without a seed (as before seeds were recorded), resumed: --seed 4 recorded now;
+        # p003 taken over: stored as a bot with --seed 4, one event each
+        assert _synthetic_events("mindmeld-study", state.store) == {p: {"population_seed": 4} for p in people.index}
+        assert {p: state.store.population_seed("mindmeld-study", p) for p in people.index} == dict.fromkeys(
+            people.index, 4
+        )
         # the link API itself: a person who has begun is a 409 and keeps their link; a flag not a boolean a 422
         create(1, "test", False)  # p004
         state.store.begin_participant("mindmeld-study", "p004")
@@ -242,3 +256,79 @@ def test_resume_keeps_each_participants_stored_group_and_takes_over_a_person_not
                     "--calibration-participants", 2) == 2  # fmt: skip
         assert "--resume keeps each one's stored group" in _one_error_line(capsys)
     capsys.readouterr()
+
+
+def test_resume_with_another_seed_than_the_recorded_one_is_refused_and_changes_nothing(live_server, task_dir,
+                                                                                     monkeypatch, capsys):  # fmt: skip
+    """The store records each bot's population seed (``bot --seed``); ``bot --resume`` with another one is one line,
+    status 2, naming the participant and its seed, and nothing in the store changes; with the recorded seed (or
+    none recorded) it runs, recording the seed of a person it takes over (``run_bots`` replaced: nothing drives)."""
+    import httpx
+
+    batches = []
+
+    async def run_bots(url, links, seed, task_set, oracle=None, **options):
+        batches.append(([link["participant"] for link in links], seed))
+        return [BotResult(link["participant"], complete=False) for link in links]  # left as killed bots leave them
+
+    monkeypatch.setattr(bot_module, "run_bots", run_bots)
+    url, state = live_server
+    store = state.store
+    assert _bot(url, task_dir, "--participants", 2, "--seed", 3) == 1  # p001, p002 (not complete: nothing drove)
+    assert _bot(url, task_dir, "--participants", 1, "--seed", 4) == 1  # p003
+    (person,) = store.enrol(STUDY, 1, lambda names: state.protocol.add(names, None))  # p004: the page's, not begun
+    capsys.readouterr()
+    assert _synthetic_events(STUDY, store) == {"p001": {"population_seed": 3}, "p002": {"population_seed": 3},
+                                               "p003": {"population_seed": 4}}  # fmt: skip
+    assert [store.population_seed(STUDY, p) for p in ("p001", "p002", "p003", person)] == [3, 3, 4, None]
+
+    def snapshot():
+        return store.events(STUDY).to_dict(), store.participants(STUDY).to_dict(), _link_events(store)
+
+    before = snapshot()
+    assert before[2] == 3 and batches == [(["p001", "p002"], 3), (["p003"], 4)]
+    # every participant is checked against the listing's recorded seeds before any link is asked for
+    assert _bot(url, task_dir, "--resume", "p004,p002,p001", "--seed", 5) == 2
+    line = _one_error_line(capsys)
+    assert line == ("mindmeld-lfd: error: --resume: p002 is the bot of population seed 3, not 5 (rerun with --seed 3); p001 is the "
+                    "bot of population seed 3, not 5 (rerun with --seed 3); nothing was changed")  # fmt: skip
+    assert snapshot() == before and len(batches) == 2  # the same events, links, participants; no bot ran
+    assert not store.participants(STUDY).set_index("participant").loc[person, "synthetic"]  # still a person
+    assert _bot(url, task_dir, "--resume", "p001,p003", "--seed", 3) == 2  # p001 is right, p003 is not: no link
+    assert "p003 is the bot of population seed 4, not 3 (rerun with --seed 4); nothing was changed" in _one_error_line(
+        capsys
+    )
+    assert snapshot() == before and len(batches) == 2
+
+    # the recorded seed: runs; the person taken over gets --seed 3 recorded, in the take-over
+    assert _bot(url, task_dir, "--resume", "p004,p002,p001", "--seed", 3) == 1
+    capsys.readouterr()
+    assert batches[2] == (["p004", "p002", "p001"], 3) and _link_events(store) == before[2] + 3
+    assert store.participants(STUDY).set_index("participant").loc[person, "synthetic"]
+    assert _synthetic_events(STUDY, store) == {**{p: {"population_seed": 3} for p in ("p001", "p002", person)},
+                                               "p003": {"population_seed": 4}}  # fmt: skip
+    assert _bot(url, task_dir, "--resume", person, "--seed", 0) == 2  # now a bot of seed 3
+    assert "p004 is the bot of population seed 3, not 0 (rerun with --seed 3)" in _one_error_line(capsys)
+
+    # the API: the link refused (409, no link), a seed without "synthetic" or out of range a 422 naming it
+    post = lambda path, body: httpx.post(url + path, json=body, headers=AUTH, trust_env=False)  # noqa: E731
+    links = _link_events(store)
+    refused = post("/api/participants/p003/link", {"synthetic": True, "population_seed": 3})
+    assert refused.status_code == 409 and "population seed 4, not 3" in refused.json()["detail"]
+    for body in ({"population_seed": 4}, {"synthetic": False, "population_seed": 4}):
+        for path in ("/api/participants/p003/link", "/api/participants"):
+            response = post(path, {**body, "count": 1} if path == "/api/participants" else body)
+            assert response.status_code == 422, (path, response.text)
+            (problem,) = response.json()["detail"]
+            assert problem == {"loc": ["body"], "msg": "Value error, population_seed is the seed of a bot's population: "
+                               'it needs "synthetic": true'}  # fmt: skip
+    for seed in (-1, 2**32, True, "4", 4.0):
+        for path in ("/api/participants/p003/link", "/api/participants"):
+            body = {"synthetic": True, "population_seed": seed, **({"count": 1} if path == "/api/participants" else {})}
+            response = post(path, body)
+            assert response.status_code == 422 and response.json()["detail"][0]["loc"] == ["body", "population_seed"]
+    assert _link_events(store) == links and len(store.participants(STUDY)) == 4  # nothing made
+    made = post("/api/participants", {"count": 1, "synthetic": True, "population_seed": 2**32 - 1})
+    assert made.status_code == 201 and store.population_seed(STUDY, "p005") == 2**32 - 1
+    assert post("/api/participants/p003/link", {"synthetic": True, "population_seed": 4}).status_code == 200
+    assert _link_events(store) == links + 2  # p005's link and p003's new one

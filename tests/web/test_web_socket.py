@@ -36,6 +36,8 @@ def test_a_synthetic_teacher_over_the_socket_records_what_the_simulation_records
     assert progress == {
         "participant": "p001",
         "group": "calibration",
+        "condition_order": "",  # the calibration protocol gives nobody a condition
+        "population_seed": None,  # a person: no synthetic population
         "status": "complete",
         "done": 16,
         "total": 16,

@@ -36,7 +36,8 @@ def _options(p) -> None:
         metavar="P[,P...]",
         help="instead of new bots, finish these participants of the server's study (say p004,p005: a killed bot "
         "run's, or created on the experimenter page): each gets a new link and the person its pseudonym and --seed "
-        "give; give the --seed they were started with",
+        "give; give the --seed they were started with: the store records each bot's seed, and a participant "
+        "recorded with another one is refused (status 2, nothing changed; one with none recorded gets this one)",
     )
     p.add_argument("--tasks", default=None, help="task-set folder (default: build it from the server's task seed)")
     p.add_argument(
@@ -98,15 +99,17 @@ def _bot(args) -> int:
         if study["protocol"] != args.protocol:
             raise ConfigError(f"the server runs --protocol {study['protocol']}, not {args.protocol}")
         if resumed is not None:
-            groups = _resume(experimenter, study["study"], resumed)
-        # the participants are stored as synthetic teachers: a study that people take part in too tells them apart
+            groups = _resume(experimenter, study["study"], resumed, args.seed)
+        # the participants are stored as synthetic teachers, with their population's seed: a study that people take
+        # part in too tells them apart, and a later --resume with another --seed is refused
         elif args.protocol != "mindmeld-study":
-            groups = [experimenter.create_participants(participants, synthetic=True)]
+            groups = [experimenter.create_participants(participants, synthetic=True, population_seed=args.seed)]
         else:
-            groups = (
-                [experimenter.create_participants(calibrators, "calibration", synthetic=True)] if calibrators else []
-            )
-            groups.append(experimenter.create_participants(participants, "test", synthetic=True))
+            groups = [
+                experimenter.create_participants(n, group, synthetic=True, population_seed=args.seed)
+                for n, group in ((calibrators, "calibration"), (participants, "test"))
+                if n
+            ]
     finally:
         experimenter.close()
     started = time.monotonic()
@@ -166,11 +169,14 @@ def _resume_names(text: str) -> list[str]:
     return names
 
 
-def _resume(experimenter, study: str, names: list[str]) -> list[list[dict]]:
+def _resume(experimenter, study: str, names: list[str], seed: int) -> list[list[dict]]:
     """New links for the participants of ``--resume``, in groups to run one after the other (the MIND MELD study's
     calibration group first, as each participant is stored). Every participant is checked before any link is made:
-    one unknown to the study, complete, or a person who has begun is one ConfigError naming each such, nothing
-    changed. A person who has not begun (the experimenter page's) is stored as a bot by the link request."""
+    one unknown to the study, complete, a person who has begun, or a bot whose recorded population seed (the
+    listing's ``population_seed``) is not ``seed`` is one ConfigError naming each such, nothing changed. Each link request carries ``--seed`` (``population_seed``): the server refuses a bot recorded with
+    another seed (a 409 naming it, that participant unchanged) and records the seed where none is; a person who has
+    not begun (the experimenter page's) is stored as a bot in the transaction that makes the link. The bots are asked
+    for first, the people after: a refused seed stops the run before any person is taken over."""
     from mindmeld_lfd.errors import ConfigError
 
     rows = {row["participant"]: row for row in experimenter.progress()["participants"]}
@@ -183,12 +189,23 @@ def _resume(experimenter, study: str, names: list[str]) -> list[list[dict]]:
             problems.append(f"{name} is complete")
         elif not row.get("synthetic", False) and row["status"] != "pending":
             problems.append(f"{name} is a person who has begun ({row['status']}); a bot does not take over their data")
+        elif (recorded := row.get("population_seed")) is not None and recorded != seed:
+            problems.append(
+                f"{name} is the bot of population seed {recorded}, not {seed} (rerun with --seed {recorded})"
+            )
     if problems:
         raise ConfigError(f"--resume: {'; '.join(problems)}; nothing was changed")
+    links: dict[str, dict] = {}
+    for name in sorted(names, key=lambda name: not rows[name].get("synthetic", False)):  # bots first, then people
+        try:
+            links[name] = experimenter.new_link(name, synthetic=True, population_seed=seed)
+        except ConfigError as error:
+            if not links:
+                raise
+            given = ", ".join(links)
+            raise ConfigError(f"{error}; {given} had been given a new link first (the old one stops working)") from None
     order = {"calibration": 0}  # MIND MELD is fitted on the calibration group: it runs first, then the rest
     groups: dict[int, list[dict]] = {}
     for name in names:
-        row = rows[name]
-        link = experimenter.new_link(name, synthetic=not row.get("synthetic", False))
-        groups.setdefault(order.get(row["group"], 1), []).append(link)
+        groups.setdefault(order.get(rows[name]["group"], 1), []).append(links[name])
     return [groups[key] for key in sorted(groups)]

@@ -84,9 +84,14 @@ def create_participants(body: CreateParticipants, state: AppState = Depends(requ
 
     The names are taken and the participants added in one write transaction (``StudyStore.enrol``), so two
     requests at once -- to this server or to another one on the same database -- never get the same name.
-    ``"synthetic": true`` (``mindmeld-lfd bot``) marks them as synthetic teachers, in the same transaction."""
+    ``"synthetic": true`` (``mindmeld-lfd bot``) marks them as synthetic teachers, in the same transaction, with
+    the bots' ``population_seed`` (``bot --seed``) when given."""
     names = state.store.enrol(
-        state.study, body.count, lambda names: state.protocol.add(names, body.group), synthetic=body.synthetic
+        state.study,
+        body.count,
+        lambda names: state.protocol.add(names, body.group),
+        synthetic=body.synthetic,
+        population_seed=body.population_seed,
     )
     links = []
     for name in names:
@@ -103,23 +108,34 @@ def new_link(
 ) -> ParticipantLink:
     """A new link for a participant (to resume on another device); the old link stops working: a session open on
     it is closed (4401, the trial in progress not saved). ``{"synthetic": true}``: a bot takes the participant over
-    (``mindmeld-lfd bot --resume``), so a person not yet begun is stored as a bot first; one who has begun is a 409."""
+    (``mindmeld-lfd bot --resume``), so a person not yet begun is stored as a bot first; one who has begun is a 409.
+    ``"population_seed": S`` (the bot's ``--seed``): a bot recorded with another seed is a 409 naming it; none
+    recorded, S is. The take-over and the new link are one transaction (``StudyStore.hand_to_bot``): a refusal
+    changes nothing."""
     if participant not in set(state.store.participants(state.study)["participant"]):
         raise HTTPException(404, f"no participant {participant!r} in study {state.study!r}")
     if body is not None and body.synthetic:
         try:
-            state.store.mark_synthetic(state.study, participant)
+            token = state.store.hand_to_bot(
+                state.study,
+                participant,
+                lambda: state.registry.issue(participant),
+                population_seed=body.population_seed,
+            )
         except StoreError as error:
             raise HTTPException(409, str(error)) from None
-    token = state.registry.issue(participant)
+    else:
+        token = state.registry.issue(participant)
     state.hub.revoke(participant)
     return ParticipantLink(participant=participant, token=token, link=f"/?token={token}")
 
 
 @experimenter.get("/participants", response_model=StudyProgress)
 def get_progress(state: AppState = Depends(require_experimenter)) -> StudyProgress:
-    """Every participant's status, trials done, whether a bot, and (when connected) the task and tick shown now."""
+    """Every participant's condition order, status, trials done, whether a bot (and its recorded population seed),
+    and (when connected) the task and tick shown now."""
     people = state.store.participants(state.study)
+    seeds = state.store.population_seeds(state.study)
     totals = state.protocol.totals()
     live = state.hub.live()
     rows = []
@@ -129,7 +145,9 @@ def get_progress(state: AppState = Depends(require_experimenter)) -> StudyProgre
             ParticipantProgress(
                 participant=row.participant,
                 group=row.group,
+                condition_order=row.condition_order,
                 synthetic=bool(row.synthetic),
+                population_seed=seeds.get(row.participant),
                 status=row.status,
                 done=totals[row.participant][0],
                 total=totals[row.participant][1],

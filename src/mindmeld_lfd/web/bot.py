@@ -12,7 +12,9 @@ uninterrupted one would have.
 population ``--seed`` (:func:`bot_person`): its teacher is ``Population(NNN, seed).teacher(NNN - 1)`` and its
 respondent ``SyntheticRespondent.person(seed, NNN - 1)``. So a second run against the same study (new pseudonyms)
 adds new people, the same seed and pseudonym on a fresh store are the same person, and a participant resumed by
-``bot --resume`` is driven by the person it had.
+``bot --resume`` is driven by the person it had. The store records the seed with each bot (created with
+``"population_seed"``, or taken over with it: a ``synthetic`` event), and the server refuses a resume with another
+one (``StudyStore.mark_synthetic``), so a bot's labels never mix two people.
 """
 
 from __future__ import annotations
@@ -111,20 +113,34 @@ class Experimenter:
     def progress(self) -> dict:
         return self._request("GET", "/api/participants", expect=("participants",))
 
-    def create_participants(self, count: int, group: str | None = None, *, synthetic: bool = True) -> list[dict]:
+    def create_participants(
+        self, count: int, group: str | None = None, *, synthetic: bool = True, population_seed: int | None = None
+    ) -> list[dict]:
         """``count`` new participants (``group``: the MIND MELD study's), stored as synthetic teachers: this is the
-        bots' client, so the participants it makes are bots unless ``synthetic=False``."""
+        bots' client, so the participants it makes are bots unless ``synthetic=False``. ``population_seed``: the
+        bots' ``--seed``, recorded with them (``bot --resume`` with another one is then refused)."""
         body = {"count": count} if group is None else {"count": count, "group": group}
         if synthetic:  # a server without the flag refuses it (422): better than storing bots as people
             body["synthetic"] = True
+            if population_seed is not None:
+                body["population_seed"] = int(population_seed)
+        elif population_seed is not None:
+            raise ConfigError("a population seed is a bot's: create_participants(..., synthetic=True)")
         return self._request("POST", "/api/participants", expect=("participants",), json=body)["participants"]
 
-    def new_link(self, participant: str, *, synthetic: bool = False) -> dict:
+    def new_link(self, participant: str, *, synthetic: bool = False, population_seed: int | None = None) -> dict:
         """A new link for ``participant`` (its old token stops working); ``synthetic``: a bot takes it over, so a
-        person who has not begun (created on the experimenter page) is stored as a bot first."""
+        person who has not begun (created on the experimenter page) is stored as a bot first, in the transaction
+        that makes the link. ``population_seed``: the bot's ``--seed``; the server refuses (a ConfigError naming the
+        seed, nothing changed) a participant recorded with another one, and records it where none is."""
         path = f"/api/participants/{participant}/link"
         if synthetic:
-            return self._request("POST", path, expect=("participant", "token"), json={"synthetic": True})
+            body = {"synthetic": True}
+            if population_seed is not None:
+                body["population_seed"] = int(population_seed)
+            return self._request("POST", path, expect=("participant", "token"), json=body)
+        if population_seed is not None:
+            raise ConfigError("a population seed is a bot's: new_link(..., synthetic=True)")
         return self._request(
             "POST", path, expect=("participant", "token"), content=b"", headers={"Content-Length": "0"}
         )

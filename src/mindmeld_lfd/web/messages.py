@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, model_validator
 
 WHEEL_LIMIT = 540.0
 MAX_MESSAGE_BYTES = 1024
@@ -18,6 +18,8 @@ MAX_MESSAGE_BYTES = 1024
 MAX_BODY_BYTES = 16 * 1024
 """Largest HTTP request body."""
 PSEUDONYM_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
+SEED_MAX = 2**32 - 1
+"""The largest population seed (``bot --seed`` takes 0..2**32-1)."""
 
 
 class Strict(BaseModel):
@@ -183,6 +185,13 @@ class CreateParticipants(Strict):
     synthetic: bool = False
     """Synthetic teachers (``mindmeld-lfd bot``), not people: stored so, so that their data is never taken for
     people's (the export's ``synthetic`` column, ``report --participants``)."""
+    population_seed: int | None = Field(default=None, ge=0, le=SEED_MAX)
+    """Only with ``synthetic``: the seed of the bots' synthetic population (``bot --seed``), recorded with each in
+    the same transaction (a ``synthetic`` event), so that ``bot --resume`` with another seed is refused."""
+
+    @model_validator(mode="after")
+    def _seed_is_a_bots(self):
+        return _seed_needs_synthetic(self)
 
 
 class NewLink(Strict):
@@ -191,6 +200,20 @@ class NewLink(Strict):
     synthetic: bool = False
     """A bot takes the participant over (``mindmeld-lfd bot --resume``): a person who has not begun is first stored
     as a synthetic teacher (``StudyStore.mark_synthetic``); a person who has begun is a 409."""
+    population_seed: int | None = Field(default=None, ge=0, le=SEED_MAX)
+    """Only with ``synthetic``: the seed of the taking bot's population (``bot --seed``). A participant whose
+    recorded seed is another one is a 409 naming it, nothing changed; one with none recorded gets this one recorded,
+    in the transaction that makes the link (``StudyStore.hand_to_bot``)."""
+
+    @model_validator(mode="after")
+    def _seed_is_a_bots(self):
+        return _seed_needs_synthetic(self)
+
+
+def _seed_needs_synthetic(body):
+    if body.population_seed is not None and not body.synthetic:
+        raise ValueError('population_seed is the seed of a bot\'s population: it needs "synthetic": true')
+    return body
 
 
 class ParticipantLink(BaseModel):
@@ -208,8 +231,13 @@ class ParticipantLinks(BaseModel):
 class ParticipantProgress(BaseModel):
     participant: str
     group: str
+    condition_order: str
+    """The stored condition order, comma-separated (``dagger,bc,mindmeld``; the Reciprocal study's one condition,
+    ``cooperative``); empty for a participant without one (the calibration group)."""
     synthetic: bool
     """A bot (``mindmeld-lfd bot``), not a person."""
+    population_seed: int | None = None
+    """A bot's synthetic population seed (``bot --seed``) as the store records it; None: a person, or none recorded."""
     status: str
     done: int
     total: int
