@@ -12,6 +12,7 @@ from store_fixtures import study_record
 
 from mindmeld_lfd.analysis.reciprocal import rounds_frame
 from mindmeld_lfd.analysis.study import from_export
+from mindmeld_lfd.errors import AnalysisError
 from mindmeld_lfd.store import ParticipantRecord, StudyRecord, StudyStore, export_study
 from mindmeld_lfd.store.rounds import EMPTY_COLUMNS, ROUND_EVENT, rounds_table
 from mindmeld_lfd.study.reciprocal_runner import PAYLOAD_FIELDS, round_embeddings, round_events
@@ -182,3 +183,34 @@ def test_rounds_table_keeps_the_events_after_each_participants_last_begin_or_res
         {"participant": "b", "round": 1, "epsilon_over_under": 9.0, "message": "old", "w": None},
     ]
     assert rounds_table(events[events["kind"] != ROUND_EVENT], embeddings).columns.tolist() == list(EMPTY_COLUMNS)
+
+
+def test_rounds_table_of_odd_payloads_is_still_written_and_drops_events_without_a_round(tmp_path):
+    """Text beside numbers or a list in one field becomes text (JSON per value), so the export never fails on a
+    payload; an event with no whole-number round is no row (the event itself stays in events.parquet)."""
+    payloads = [
+        {"round": 1, "x": 1.5, "note": "hi", "extra": [1, 2]},
+        {"round": "2", "x": "odd", "note": 3},
+        {"x": 5.0},  # no round
+        {"round": 2.5},  # not a whole round
+    ]
+    events = pd.DataFrame([{"participant": "a", "kind": ROUND_EVENT, "payload": json.dumps(p)} for p in payloads])
+    embeddings = pd.DataFrame({"participant": [], "source": [], "dimension": [], "vector": []})
+    table = rounds_table(events, embeddings)
+    assert table["round"].tolist() == [1, 2] and table["x"].tolist() == ["1.5", "odd"]
+    assert (
+        table["note"].tolist() == ["hi", "3"] and table["extra"].iloc[0] == "[1, 2]" and pd.isna(table["extra"].iloc[1])
+    )
+    table.to_parquet(tmp_path / "rounds.parquet")
+    assert pd.read_parquet(tmp_path / "rounds.parquet")["x"].tolist() == ["1.5", "odd"]
+
+
+def test_rounds_frame_says_when_every_stored_round_belongs_to_a_reset_run():
+    participants = pd.DataFrame({"participant": ["a"], "condition_order": ["cooperative"]})
+    payload = json.dumps({"round": 1, "epsilon_over_under": 1.0})
+    events = pd.DataFrame(
+        {"participant": ["a"] * 3, "kind": ["begin", ROUND_EVENT, "reset"], "payload": ["{}", payload, "{}"]}
+    )
+    embeddings = pd.DataFrame({"participant": [], "source": [], "dimension": [], "vector": []})
+    with pytest.raises(AnalysisError, match=r"no participant's current run has a round yet \(the study's 1 "):
+        rounds_frame(participants, events, embeddings)

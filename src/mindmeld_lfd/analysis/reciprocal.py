@@ -30,7 +30,7 @@ import pingouin as pg
 from mindmeld_lfd.analysis.repeated import repeated_measures
 from mindmeld_lfd.analysis.results import MIN_SUBJECTS, result_frame, result_row
 from mindmeld_lfd.errors import AnalysisError
-from mindmeld_lfd.store.rounds import ROUND_EVENT, current_round_events, rounds_table
+from mindmeld_lfd.store.rounds import ROUND_EVENT, rounds_table
 
 CONDITIONS = ("cooperative", "adversarial", "none")
 """The paper's conditions, in its order."""
@@ -46,16 +46,21 @@ def rounds_frame(participants: pd.DataFrame, events: pd.DataFrame, embeddings: p
     event payload's fields and ``w`` (that round's embedding, when stored): the store's
     :func:`~mindmeld_lfd.store.rounds.rounds_table` (each participant's last run) with the condition added."""
     condition = feedback_conditions(participants)
-    current = current_round_events(events)
-    for participant in current["participant"]:
+    frame = rounds_table(events, embeddings)
+    for participant in frame["participant"]:
         if participant not in condition:
             raise AnalysisError(
                 f"participant {participant!r} has a {ROUND_EVENT} event but no feedback condition "
                 f"(condition_order should be one of {', '.join(FROM_STORE)})"
             )
-    frame = rounds_table(current, embeddings)  # filtering the current events again keeps them all
     if frame.empty:
-        raise AnalysisError(f"the study has no {ROUND_EVENT} events: no round of the reciprocal study was stored")
+        stale = int((events["kind"] == ROUND_EVENT).sum())
+        raise AnalysisError(
+            f"the study has no {ROUND_EVENT} events: no round of the reciprocal study was stored"
+            if not stale
+            else f"no participant's current run has a round yet (the study's {stale} {ROUND_EVENT} events belong "
+            "to runs that were reset or redone)"
+        )
     frame.insert(1, "condition", [condition[p] for p in frame["participant"]])
     for column in frame.columns:
         if column not in ("participant", "condition", "message", "w"):

@@ -37,7 +37,7 @@ def _options(p) -> None:
         help="instead of new bots, finish these participants of the server's study (say p004,p005: a killed bot "
         "run's, or created on the experimenter page): each gets a new link and the person its pseudonym and --seed "
         "give; give the --seed they were started with: the store records each bot's seed, and a participant "
-        "recorded with another one is refused (status 2, nothing changed; one with none recorded gets this one)",
+        "recorded with another one is refused (status 2, before any link; one with none recorded gets this one)",
     )
     p.add_argument("--tasks", default=None, help="task-set folder (default: build it from the server's task seed)")
     p.add_argument(
@@ -176,7 +176,9 @@ def _resume(experimenter, study: str, names: list[str], seed: int) -> list[list[
     listing's ``population_seed``) is not ``seed`` is one ConfigError naming each such, nothing changed. Each link request carries ``--seed`` (``population_seed``): the server refuses a bot recorded with
     another seed (a 409 naming it, that participant unchanged) and records the seed where none is; a person who has
     not begun (the experimenter page's) is stored as a bot in the transaction that makes the link. The bots are asked
-    for first, the people after: a refused seed stops the run before any person is taken over."""
+    for first, the people after, so a seed recorded between the listing and the requests (another client) is
+    refused for a bot before any person is taken over; the links given before a refusal are not taken back (the
+    error names them)."""
     from mindmeld_lfd.errors import ConfigError
 
     rows = {row["participant"]: row for row in experimenter.progress()["participants"]}

@@ -22,7 +22,8 @@ SYNTHETIC_EVENT = "synthetic"
 SEED_FIELD = "population_seed"
 """The field of a ``synthetic`` event's payload that holds the seed of the bot's synthetic population (``bot --seed``):
 the bot of ``pNNN`` is person NNN of that population, so a bot resumed with another seed would be another person."""
-_SEED_LIMIT = 2**32
+SEED_LIMIT = 2**32
+"""A population seed is a whole number in ``0..SEED_LIMIT - 1``, as ``bot --seed`` takes."""
 T = TypeVar("T")
 
 
@@ -158,24 +159,17 @@ class StoreEnrolment(frames.StoreReads):
                 .where(Participant.study_id == study_row.id, Event.kind == SYNTHETIC_EVENT)
                 .order_by(Event.id)
             )
-            seeds: dict[str, int] = {}
-            for name, payload in rows:
-                if name not in seeds and (seed := _seed_of(payload)) is not None:
-                    seeds[name] = seed
-            return seeds
+            return _first_seeds(rows)
 
     @staticmethod
     def _recorded_seed(session: Session, participant_id: int) -> int | None:
         """The population seed of the participant's first ``synthetic`` event that holds one (at most one does)."""
-        payloads = session.scalars(
-            select(Event.payload)
+        rows = session.execute(
+            select(Event.participant_id, Event.payload)
             .where(Event.participant_id == participant_id, Event.kind == SYNTHETIC_EVENT)
             .order_by(Event.id)
         )
-        for payload in payloads:
-            if (seed := _seed_of(payload)) is not None:
-                return seed
-        return None
+        return _first_seeds(rows).get(participant_id)
 
     def _mark_synthetic(self, session: Session, study: str, names: list[str], population_seed: int | None) -> None:
         study_row = self._study_row(session, study)
@@ -204,14 +198,19 @@ class StoreEnrolment(frames.StoreReads):
 
 def _check_seed(seed) -> None:
     """A population seed is None (not recorded) or a whole number in 0..2**32-1, as ``bot --seed`` takes."""
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < _SEED_LIMIT):
-        raise StoreError(f"a population seed is a whole number in 0..{_SEED_LIMIT - 1} or None, got {seed!r}")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < SEED_LIMIT):
+        raise StoreError(f"a population seed is a whole number in 0..{SEED_LIMIT - 1} or None, got {seed!r}")
 
 
-def _seed_of(payload) -> int | None:
-    """The population seed a ``synthetic`` event's payload holds, or None."""
-    seed = payload.get(SEED_FIELD) if isinstance(payload, dict) else None
-    return seed if isinstance(seed, int) and not isinstance(seed, bool) else None
+def _first_seeds(rows) -> dict:
+    """participant -> the seed of its first ``synthetic`` event that holds one, from ``(participant, payload)`` rows
+    in event order (a participant none of whose events holds one is left out)."""
+    seeds = {}
+    for participant, payload in rows:
+        seed = payload.get(SEED_FIELD) if isinstance(payload, dict) else None
+        if participant not in seeds and isinstance(seed, int) and not isinstance(seed, bool):
+            seeds[participant] = seed
+    return seeds
 
 
 def _synthetic_event(participant_id: int, payload: dict) -> Event:

@@ -47,7 +47,9 @@ def rounds_table(events: pd.DataFrame, embeddings: pd.DataFrame) -> pd.DataFrame
     by participant and round: ``participant``, ``round`` (int), the other fields of the event's payload (a field
     whose values are all numbers or null is a number column, null = NaN; ``message`` stays text, null where the
     robot said nothing) and ``w``, that round's embedding (source ``round i``) as a list of floats, None when it is
-    not stored. No round events: an empty table with the columns :data:`EMPTY_COLUMNS`."""
+    not stored. A field holding anything else (text beside numbers, a list) is text, each value as JSON, so the table
+    is always Parquet-writable; an event with no whole-number ``round`` is no row (``events.parquet`` keeps it). No
+    round events: an empty table with the columns :data:`EMPTY_COLUMNS`."""
     rows = []
     for row in current_round_events(events).itertuples(index=False):
         payload = json.loads(row.payload) if isinstance(row.payload, str) else dict(row.payload)
@@ -56,10 +58,17 @@ def rounds_table(events: pd.DataFrame, embeddings: pd.DataFrame) -> pd.DataFrame
         return pd.DataFrame({"participant": pd.Series(dtype=object), "round": pd.Series(dtype="int64"),
                              "w": pd.Series(dtype=object)})  # fmt: skip
     frame = pd.DataFrame(rows)
+    if "round" not in frame:
+        frame["round"] = float("nan")
     for column in frame.columns:
-        if column not in TEXT_FIELDS and all(_is_number(v) for v in frame[column].dropna()):
+        values = frame[column].dropna()
+        if column not in TEXT_FIELDS and all(_is_number(v) for v in values):
             frame[column] = pd.to_numeric(frame[column], errors="coerce")
-    frame["round"] = pd.to_numeric(frame["round"], errors="coerce").astype(int)
+        elif column != "participant" and not all(isinstance(v, str) for v in values):  # a written table never fails
+            frame[column] = frame[column].map(_as_text)
+    frame["round"] = pd.to_numeric(frame["round"], errors="coerce")
+    frame = frame[frame["round"].notna() & (frame["round"] % 1 == 0)]  # an event without a round number: not a row
+    frame["round"] = frame["round"].astype(int)
     vectors = {
         (r.participant, int(r.source.split()[1])): list(r.vector)
         for r in embeddings.itertuples(index=False)
@@ -73,3 +82,11 @@ def rounds_table(events: pd.DataFrame, embeddings: pd.DataFrame) -> pd.DataFrame
 
 def _is_number(value) -> bool:
     return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def _as_text(value):
+    """A payload value of a text column: text as it is, null (None or NaN, a field the event lacks) as None, anything
+    else as its JSON."""
+    if value is None or isinstance(value, str) or (isinstance(value, float) and value != value):
+        return None if not isinstance(value, str) else value
+    return json.dumps(value)

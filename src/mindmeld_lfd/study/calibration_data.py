@@ -128,8 +128,7 @@ def round_dataset(store: StudyStore, study: str, round_: int, synthetic: bool | 
     practice tasks dropped; ``synthetic`` as in :func:`study_dataset`. ``mindmeld-lfd coach MODEL FILE`` then gives
     each one's epsilon and quartile of that round from the study's model and coach (not the message, which also
     depends on the person's condition and previous round)."""
-    from mindmeld_lfd.analysis.reciprocal import rounds_frame
-    from mindmeld_lfd.store.rounds import ROUND_EVENT
+    from mindmeld_lfd.store.rounds import rounds_table
 
     record = store.study(study)
     rounds = record.config.get("rounds")
@@ -141,10 +140,8 @@ def round_dataset(store: StudyStore, study: str, round_: int, synthetic: bool | 
             people = people[people["synthetic"] == synthetic]
         events = store.events(study)
         events = events[events["participant"].isin(set(people["participant"]))]
-        chosen = []
-        if (events["kind"] == ROUND_EVENT).any():
-            finished = rounds_frame(people, events, store.embeddings(study))
-            chosen = sorted(set(finished.loc[finished["round"] == round_, "participant"]))
+        finished = rounds_table(events, store.embeddings(study))  # each one's current run: a reset run has none
+        chosen = sorted(set(finished.loc[finished["round"] == round_, "participant"]))
         # only the chosen people's ticks are read and decoded (every round of theirs: the store reads by trial kind)
         ticks = store.ticks(study, participant=chosen, kind="calibration") if chosen else None
     what = f"participants who finished round {round_}" + (

@@ -34,10 +34,11 @@ import pandas as pd
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.reciprocal.rounds import ROUND_COLUMNS, measure_round
 from mindmeld_lfd.store import EventRecord, ParticipantRecord, StudyRecord, StudyStore
+from mindmeld_lfd.store.rounds import ROUND_EVENT
 from mindmeld_lfd.study import calibration, surveys
 from mindmeld_lfd.study.counterbalance import condition_orders
 from mindmeld_lfd.study.person_study import Person, begin_person
-from mindmeld_lfd.study.reciprocal_runner import ROUND_EVENT, STORE_CONDITIONS, round_embeddings, round_events
+from mindmeld_lfd.study.reciprocal_runner import STORE_CONDITIONS, round_embeddings, round_events
 from mindmeld_lfd.tasks.dataset import from_frame, task_rows
 
 PROTOCOL = "reciprocal-study"

@@ -134,8 +134,9 @@ def new_link(
 def get_progress(state: AppState = Depends(require_experimenter)) -> StudyProgress:
     """Every participant's condition order, status, trials done, whether a bot (and its recorded population seed),
     and (when connected) the task and tick shown now."""
-    people = state.store.participants(state.study)
-    seeds = state.store.population_seeds(state.study)
+    with state.store.snapshot():  # one read: the listing's participants and their seeds agree
+        people = state.store.participants(state.study)
+        seeds = state.store.population_seeds(state.study)
     totals = state.protocol.totals()
     live = state.hub.live()
     rows = []

@@ -12,13 +12,15 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, model_validator
 
+from mindmeld_lfd.store.enrolment import SEED_LIMIT
+
 WHEEL_LIMIT = 540.0
 MAX_MESSAGE_BYTES = 1024
 """Largest socket message a client may send (a wheel message is about 50 bytes)."""
 MAX_BODY_BYTES = 16 * 1024
 """Largest HTTP request body."""
 PSEUDONYM_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
-SEED_MAX = 2**32 - 1
+SEED_MAX = SEED_LIMIT - 1
 """The largest population seed (``bot --seed`` takes 0..2**32-1)."""
 
 
