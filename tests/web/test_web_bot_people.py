@@ -332,3 +332,31 @@ def test_resume_with_another_seed_than_the_recorded_one_is_refused_and_changes_n
     assert made.status_code == 201 and store.population_seed(STUDY, "p005") == 2**32 - 1
     assert post("/api/participants/p003/link", {"synthetic": True, "population_seed": 4}).status_code == 200
     assert _link_events(store) == links + 2  # p005's link and p003's new one
+
+
+def test_bot_takes_the_servers_protocol_unless_told_and_refuses_another(tmp_path, task_set, task_dir, monkeypatch,
+                                                                        capsys):  # fmt: skip
+    """Without ``--protocol`` the bots take part in what the server runs (a MIND MELD study: 2 calibration bots by
+    default, then the test bots); a ``--protocol`` the server does not run, or ``--calibration-participants``
+    outside the MIND MELD study, is one line, status 2, and nobody is created (``run_bots`` replaced)."""
+    batches = []
+
+    async def run_bots(url, links, seed, task_set, oracle=None, **options):
+        batches.append([link["participant"] for link in links])
+        return [BotResult(link["participant"], complete=True) for link in links]
+
+    monkeypatch.setattr(bot_module, "run_bots", run_bots)
+    with serving(tmp_path / "mm.db", task_set, protocol="mindmeld-study", study="mindmeld-study") as (url, state):
+        assert _bot(url, task_dir, "--protocol", "mindmeld-calibration", "--participants", 1) == 2
+        assert _one_error_line(capsys).endswith("the server runs --protocol mindmeld-study, not mindmeld-calibration")
+        assert state.store.participants("mindmeld-study").empty and batches == []
+        assert _bot(url, task_dir, "--participants", 1) == 0  # the server's protocol: 2 calibration bots, then 1 test
+        capsys.readouterr()
+        assert batches == [["p001", "p002"], ["p003"]]
+        groups = state.store.participants("mindmeld-study").set_index("participant")["group"].to_dict()
+        assert groups == {"p001": "calibration", "p002": "calibration", "p003": "test"}
+    with serving(tmp_path / "cal.db", task_set) as (url, state):  # the calibration protocol
+        assert _bot(url, task_dir, "--participants", 1, "--calibration-participants", 1) == 2
+        assert _one_error_line(capsys).endswith("--calibration-participants is for --protocol mindmeld-study, not "
+                                                "mindmeld-calibration")  # fmt: skip
+        assert state.store.participants(STUDY).empty

@@ -18,7 +18,12 @@ def _options(p) -> None:
 
     p.add_argument("--url", required=True, help="the server, e.g. http://127.0.0.1:8000")
     p.add_argument("--participants", type=int, default=None, help="how many new bots (default: 1)")
-    p.add_argument("--protocol", default=PROTOCOLS[0], choices=PROTOCOLS, help="what they take part in")
+    p.add_argument(
+        "--protocol",
+        default=None,
+        choices=PROTOCOLS,
+        help="what they take part in (default: the protocol the server runs; given, it must be that one)",
+    )
     p.add_argument(
         "--token",
         required=True,
@@ -74,18 +79,15 @@ def _bot(args) -> int:
     for option, value in (("--timeout", args.timeout), ("--reconnect-for", args.reconnect_for)):
         if not (math.isfinite(value) and value > 0):
             raise ConfigError(f"{option} must be a positive, finite number of seconds, got {value}")
-    calibrators = args.calibration_participants
-    if args.protocol != "mindmeld-study":
-        if calibrators:
-            raise ConfigError("--calibration-participants is for --protocol mindmeld-study")
-        calibrators = 0
-    elif calibrators is None:
-        calibrators = 2
-    if not 0 <= calibrators <= 200:
-        raise ConfigError(f"--calibration-participants must be in 0..200, got {calibrators}")
+    if args.protocol is not None:  # else checked once the server says its protocol (a read: nothing is created)
+        _calibrators(args.protocol, args.calibration_participants)
     experimenter = Experimenter(args.url, args.token)
     try:
         study = experimenter.study()
+        protocol = study["protocol"] if args.protocol is None else args.protocol
+        if study["protocol"] != protocol:
+            raise ConfigError(f"the server runs --protocol {study['protocol']}, not {protocol}")
+        calibrators = _calibrators(protocol, args.calibration_participants)
         if args.tasks is not None:
             from mindmeld_lfd.tasks.io import load_task_set
 
@@ -96,13 +98,11 @@ def _bot(args) -> int:
             task_set = build_task_set(CalibrationConfig(seed=study["task_seed"]), cache_dir=args.cache_dir)
         if [t.name for t in task_set.tasks] != study["tasks"] or task_set.config.seed != study["task_seed"]:
             raise ConfigError(f"the task set does not match the server's (task seed {study['task_seed']})")
-        if study["protocol"] != args.protocol:
-            raise ConfigError(f"the server runs --protocol {study['protocol']}, not {args.protocol}")
         if resumed is not None:
             groups = _resume(experimenter, study["study"], resumed, args.seed)
         # the participants are stored as synthetic teachers, with their population's seed: a study that people take
         # part in too tells them apart, and a later --resume with another --seed is refused
-        elif args.protocol != "mindmeld-study":
+        elif protocol != "mindmeld-study":
             groups = [experimenter.create_participants(participants, synthetic=True, population_seed=args.seed)]
         else:
             groups = [
@@ -148,6 +148,21 @@ def _bot(args) -> int:
         print(f"mindmeld-lfd: {len(results) - summary['complete']} bot(s) not complete within --timeout "
               f"{args.timeout:g} s", file=sys.stderr)  # fmt: skip
     return 0 if summary["complete"] == len(results) else 1
+
+
+def _calibrators(protocol: str, given: int | None) -> int:
+    """How many calibration-group bots to create: ``--calibration-participants`` (default 2) in the MIND MELD study,
+    none in the other protocols (a ConfigError when given there or outside 0..200)."""
+    from mindmeld_lfd.errors import ConfigError
+
+    if protocol != "mindmeld-study":
+        if given:
+            raise ConfigError(f"--calibration-participants is for --protocol mindmeld-study, not {protocol}")
+        return 0
+    calibrators = 2 if given is None else given
+    if not 0 <= calibrators <= 200:
+        raise ConfigError(f"--calibration-participants must be in 0..200, got {calibrators}")
+    return calibrators
 
 
 def _resume_names(text: str) -> list[str]:
