@@ -125,14 +125,20 @@ def test_the_experimenter_page_creates_participants_and_shows_their_progress(tas
         server.stop()
 
 
+def _mindmeld_study_server(db, task_dir) -> Server:
+    """A started server process of the MIND MELD study protocol on ``db`` (a 3 s practice drive)."""
+    server = Server(db, task_dir, 1.0)
+    server.args = (*server.args, "--protocol", "mindmeld-study", "--practice-seconds", 3)
+    server.start()
+    return server
+
+
 def test_the_experimenter_page_shows_each_participants_condition_and_the_count_per_condition(task_dir, tmp_path):
     """The MIND MELD study: a calibration participant and three test participants, whose counterbalanced orders
     (seed 0: bc,mindmeld,dagger; dagger,bc,mindmeld; bc,dagger,mindmeld) the page shows, with a line of counts."""
     playwright = pytest.importorskip("playwright.sync_api")
     db = tmp_path / "study.db"
-    server = Server(db, task_dir, 1.0)
-    server.args = (*server.args, "--protocol", "mindmeld-study", "--practice-seconds", 3)
-    server.start()
+    server = _mindmeld_study_server(db, task_dir)
     try:
         for body in ({"count": 1, "group": "calibration"}, {"count": 3, "group": "test"}):
             made = httpx.post(server.url + "/api/participants", json=body, headers=AUTH, timeout=10, trust_env=False)
@@ -244,9 +250,7 @@ def test_a_double_click_sends_answers_once_and_0_participants_are_refused_with_a
     (Headless Chromium asks for no icon: test_every_page_names_an_icon_the_server_serves checks it.)"""
     playwright = pytest.importorskip("playwright.sync_api")
     db = tmp_path / "study.db"
-    server = Server(db, task_dir, 1.0)
-    server.args = (*server.args, "--protocol", "mindmeld-study", "--practice-seconds", 3)
-    server.start()
+    server = _mindmeld_study_server(db, task_dir)
     try:
         link = httpx.post(server.url + "/api/participants", json={"count": 1, "group": "calibration"}, headers=AUTH,
                           timeout=10, trust_env=False).json()["participants"][0]  # fmt: skip
