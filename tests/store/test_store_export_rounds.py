@@ -103,8 +103,11 @@ def test_rounds_parquet_holds_each_participants_last_run_as_the_rounds_frame_doe
         "",
     ]
     assert [list(w) for w in exported["w"]] == [list(w) for w in expected["w"]]
-    assert set(PAYLOAD_FIELDS) | {"participant", "w"} == set(exported.columns)
-    assert list(exported.columns[:2]) == ["participant", "round"] and exported["round"].dtype == np.int64
+    assert set(PAYLOAD_FIELDS) | {"participant", "condition", "w"} == set(exported.columns)
+    assert list(exported.columns[:3]) == ["participant", "condition", "round"] and exported["round"].dtype == np.int64
+    # the stored condition, beside each round: no join with participants.parquet needed
+    assert exported["condition"].tolist() == ["cooperative"] * 2 + ["adversarial"] * 2 + ["no_feedback"] * 2
+    exported = exported.drop(columns="condition")
 
     # the same rows as the report's rounds frame, column by column (its condition aside)
     with reciprocal.snapshot():
@@ -131,7 +134,8 @@ def test_a_reciprocal_study_without_rounds_exports_an_empty_rounds_table(tmp_pat
         store.begin_participant(STUDY, "r001")
         paths = export_study(store, STUDY, tmp_path / "export")
     rounds = pd.read_parquet(paths["rounds"])
-    assert list(rounds.columns) == list(EMPTY_COLUMNS) == ["participant", "round", "w"] and len(rounds) == 0
+    assert list(rounds.columns) == ["participant", "condition", "round", "w"] and len(rounds) == 0
+    assert list(EMPTY_COLUMNS) == ["participant", "round", "w"]
     assert json.loads(paths["study"].read_text())["tables"]["rounds"] == {"file": "rounds.parquet", "rows": 0}
 
 

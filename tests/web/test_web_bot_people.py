@@ -236,6 +236,7 @@ def test_resume_keeps_each_participants_stored_group_and_takes_over_a_person_not
         create(1, "calibration", True)  # p002
         create(1, "calibration", False)  # p003: a person, not begun
         assert _bot(url, task_dir, "--protocol", "mindmeld-study", "--resume", "p001,p002,p003", "--seed", 4) == 0
+        capsys.readouterr()
         assert batches == [(["p002", "p003"], 4), (["p001"], 4)]
         people = state.store.participants("mindmeld-study").set_index("participant")
         assert people["synthetic"].to_dict() == {"p001": True, "p002": True, "p003": True}
@@ -290,8 +291,8 @@ def test_resume_with_another_seed_than_the_recorded_one_is_refused_and_changes_n
     # every participant is checked against the listing's recorded seeds before any link is asked for
     assert _bot(url, task_dir, "--resume", "p004,p002,p001", "--seed", 5) == 2
     line = _one_error_line(capsys)
-    assert line == ("mindmeld-lfd: error: --resume: p002 is the bot of population seed 3, not 5 (rerun with --seed 3); p001 is the "
-                    "bot of population seed 3, not 5 (rerun with --seed 3); nothing was changed")  # fmt: skip
+    assert line == ("mindmeld-lfd: error: --resume: p002, p001 are bots of population seed 3, not 5 (rerun with "
+                    "--seed 3); nothing was changed")  # fmt: skip
     assert snapshot() == before and len(batches) == 2  # the same events, links, participants; no bot ran
     assert not store.participants(STUDY).set_index("participant").loc[person, "synthetic"]  # still a person
     assert _bot(url, task_dir, "--resume", "p001,p003", "--seed", 3) == 2  # p001 is right, p003 is not: no link
@@ -351,7 +352,11 @@ def test_bot_takes_the_servers_protocol_unless_told_and_refuses_another(tmp_path
         assert _one_error_line(capsys).endswith("the server runs --protocol mindmeld-study, not mindmeld-calibration")
         assert state.store.participants("mindmeld-study").empty and batches == []
         assert _bot(url, task_dir, "--participants", 1) == 0  # the server's protocol: 2 calibration bots, then 1 test
-        capsys.readouterr()
+        said = capsys.readouterr().err.splitlines()  # first, before any bot runs: what to --resume if cut off
+        assert said[0] == (
+            f"mindmeld-lfd: bots p001, p002, p003 (population seed 0); if this run is cut off, "
+            f"`mindmeld-lfd bot --url {url} --token T --resume p001,p002,p003 --seed 0` finishes them"
+        )
         assert batches == [["p001", "p002"], ["p003"]]
         groups = state.store.participants("mindmeld-study").set_index("participant")["group"].to_dict()
         assert groups == {"p001": "calibration", "p002": "calibration", "p003": "test"}

@@ -112,6 +112,11 @@ def _bot(args) -> int:
             ]
     finally:
         experimenter.close()
+    made = [link["participant"] for links in groups for link in links]
+    # at once, before the bots run: which participants to give --resume if this run is cut off (killed, a lost machine)
+    print(f"mindmeld-lfd: bots {', '.join(made)} (population seed {args.seed}); if this run is cut off, "
+          f"`mindmeld-lfd bot --url {args.url} --token T --resume {','.join(made)} --seed {args.seed}` finishes "
+          "them", file=sys.stderr, flush=True)  # fmt: skip
     started = time.monotonic()
     results, oracle = [], scene_oracles()
     for links in groups:  # the calibration group first: MIND MELD is fitted on it
@@ -197,7 +202,7 @@ def _resume(experimenter, study: str, names: list[str], seed: int) -> list[list[
     from mindmeld_lfd.errors import ConfigError
 
     rows = {row["participant"]: row for row in experimenter.progress()["participants"]}
-    problems = []
+    problems, other_seed = [], {}
     for name in names:
         row = rows.get(name)
         if row is None:
@@ -207,9 +212,10 @@ def _resume(experimenter, study: str, names: list[str], seed: int) -> list[list[
         elif not row.get("synthetic", False) and row["status"] != "pending":
             problems.append(f"{name} is a person who has begun ({row['status']}); a bot does not take over their data")
         elif (recorded := row.get("population_seed")) is not None and recorded != seed:
-            problems.append(
-                f"{name} is the bot of population seed {recorded}, not {seed} (rerun with --seed {recorded})"
-            )
+            other_seed.setdefault(recorded, []).append(name)
+    for recorded, them in other_seed.items():  # one clause per seed: "p001, p002 are bots of population seed 7"
+        what = f"{them[0]} is the bot" if len(them) == 1 else f"{', '.join(them)} are bots"
+        problems.append(f"{what} of population seed {recorded}, not {seed} (rerun with --seed {recorded})")
     if problems:
         raise ConfigError(f"--resume: {'; '.join(problems)}; nothing was changed")
     links: dict[str, dict] = {}

@@ -8,7 +8,8 @@
     ticks.parquet         one row per tick of every trial
     embeddings.parquet, policies.parquet, events.parquet, surveys.parquet
     rounds.parquet        a Reciprocal study only (kind "reciprocal"), always: one row per participant and round
-                          of each one's current run (``store.rounds.rounds_table``), empty before the first round
+                          of each one's current run (``store.rounds.rounds_table`` with the participant's stored
+                          ``condition``: cooperative, adversarial or no_feedback), empty before the first round
     study.json            the study's config, seed, code version, schema revision and the files above
 
 All tables are read from one snapshot of the database. Each file is written under
@@ -135,7 +136,11 @@ def export_study(store: StudyStore, study: str, out_dir: str | Path) -> dict[str
             "surveys": store.surveys(study),
         }
         if record.kind == "reciprocal":  # every export of a Reciprocal study has it, empty before the first round
-            tables[ROUNDS_TABLE] = rounds_table(tables["events"], tables["embeddings"])
+            rounds = rounds_table(tables["events"], tables["embeddings"])
+            people = tables["participants"]
+            condition = dict(zip(people["participant"], people["condition_order"], strict=True))
+            rounds.insert(1, "condition", [condition.get(p, "") for p in rounds["participant"]])  # no join needed
+            tables[ROUNDS_TABLE] = rounds
     out.mkdir(parents=True, exist_ok=True)
     (out / STUDY_FILE).unlink(missing_ok=True)  # an export interrupted from here on has no study.json
     if ROUNDS_TABLE not in tables:  # a Reciprocal study's, left by an earlier export into this folder
