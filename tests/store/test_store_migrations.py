@@ -96,7 +96,9 @@ def test_a_store_from_a_newer_version_is_refused_and_left_alone(tmp_path):
 def test_an_empty_database_needs_create(tmp_path):
     path = tmp_path / "empty.db"
     path.touch()
-    with pytest.raises(StoreError, match="has no study schema yet; StudyStore.create"):
+    with pytest.raises(
+        StoreError, match=r"has no study schema yet \(an empty database\): `mindmeld-lfd serve --db` or"
+    ):
         StudyStore.open(path)
     with StudyStore.create(path) as store:
         assert store.revision == HEAD

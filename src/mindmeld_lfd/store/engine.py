@@ -213,7 +213,10 @@ def migrate(engine: Engine, *, create: bool) -> str:
                         f"{', '.join(tables[:5])} and no schema revision); give another path or URL"
                     )
                 if not create:
-                    raise StoreError(f"{shown} has no study schema yet; StudyStore.create(...) sets one up")
+                    raise StoreError(
+                        f"{shown} has no study schema yet (an empty database): `mindmeld-lfd serve --db` or a "
+                        "`simulate` command sets one up (StudyStore.create(...) in Python)"
+                    )
             for revision in current:
                 try:
                     script.get_revision(revision)
