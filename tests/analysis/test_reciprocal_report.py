@@ -82,13 +82,16 @@ def test_the_report_says_which_sign_of_delta_epsilon_is_closer_to_w_star(written
 def test_too_few_people_for_the_anova_are_counted_in_words(written):
     _, summary, _ = written
     message = next(m for m in summary["could_not_run"] if m.startswith("ANOVA of delta eps_over_under"))
-    assert message.endswith(
-        "needs at least 2 conditions with 2 participants each; got 1 cooperative, 1 adversarial, 1 none"
+    assert message.endswith(  # MIN_SUBJECTS per condition, as the repeated-measures ANOVA
+        "needs at least 4 participants with both rounds in every condition; cooperative has 1 (1 cooperative, "
+        "1 adversarial, 1 none)"
     )
     rounds = pd.DataFrame({"participant": ["a", "a", "b", "b"], "condition": ["cooperative"] * 2 + ["none"] * 2,
                            "round": [1, 2, 1, 2], "epsilon_over_under": [0.5, 0.2, 0.3, 0.3]})  # fmt: skip
-    with pytest.raises(AnalysisError, match=r"; got 1 cooperative, 1 none$"):
+    with pytest.raises(AnalysisError, match=r"; cooperative has 1 \(1 cooperative, 1 none\)$"):
         one_way_anova_tukey(delta_epsilon(rounds), "delta_epsilon", "delta eps_over_under")
+    with pytest.raises(AnalysisError, match=r"needs at least 2 conditions; got 2 cooperative$"):
+        one_way_anova_tukey(delta_epsilon(rounds.assign(condition="cooperative")), "delta_epsilon", "d")
 
 
 STANDARDIZED_ROW = "| delta eps_over_under / pooled SD |"
@@ -123,7 +126,7 @@ def test_the_pooled_sd_row_is_blank_for_a_condition_of_one_and_pools_the_others(
     assert standardized["adversarial"] == pytest.approx(-0.2 / pooled, rel=1e-9)
     assert standardized["none"] is None
     assert _standardized_row(markdown) == ["1.73", "-1.73", "-", "-"]
-    # the ANOVA needs 2 values in every condition: it did not run, and the mean (SD) row is '-' for None too
+    # the ANOVA needs 4 values in every condition: it did not run, and the mean (SD) row is '-' for None too
     assert any(m.startswith("ANOVA of delta eps_over_under") for m in summary["could_not_run"])
     tables = _tables(UNEVEN)
     _, rows = table_two(rounds_frame(tables.participants, tables.events, tables.embeddings))

@@ -16,8 +16,9 @@ from mindmeld_lfd.cli import main
 from mindmeld_lfd.store import StudyStore
 from mindmeld_lfd.study.reciprocal_runner import STORE_FILE, STUDY
 
-# person: (condition, eps_over_under round 1 and 2, eps_delay round 1 and 2); two people per condition
-PEOPLE = {
+# person: (condition, eps_over_under round 1 and 2, eps_delay round 1 and 2); two people per condition, each twice
+# (r1 and r1b: the same values), so that every condition has the MIN_SUBJECTS (4) the ANOVA of delta eps needs
+PAIRS = {
     "r1": ("cooperative", (0.50, 0.45), (0.90, 0.20)),
     "r2": ("cooperative", (-0.30, -0.32), (-0.70, -0.10)),
     "r3": ("adversarial", (0.20, 0.22), (0.30, 0.80)),
@@ -25,7 +26,8 @@ PEOPLE = {
     "r5": ("no_feedback", (0.10, 0.12), (0.40, 0.35)),
     "r6": ("no_feedback", (-0.60, -0.58), (0.50, 0.60)),
 }
-# delta eps = |eps_1| - |eps_2| per condition, the mean of its two people
+PEOPLE = {**PAIRS, **{f"{p}b": values for p, values in PAIRS.items()}}
+# delta eps = |eps_1| - |eps_2| per condition, the mean of its two people (each counted twice)
 DELAY = {"cooperative": (0.70 + 0.60) / 2, "adversarial": (-0.50 - 0.70) / 2, "none": (0.05 - 0.10) / 2}
 OVER_UNDER = {"cooperative": (0.05 - 0.02) / 2, "adversarial": (-0.02 + 0.05) / 2, "none": (-0.02 + 0.02) / 2}
 

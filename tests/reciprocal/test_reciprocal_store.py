@@ -192,7 +192,7 @@ def test_a_round_event_without_a_condition_is_refused():
     embeddings = pd.DataFrame(columns=["participant", "source", "dimension", "vector"])
     with pytest.raises(AnalysisError, match="participant 'a' has a reciprocal_round event but no feedback condition"):
         rounds_frame(participants, events, embeddings)
-    with pytest.raises(AnalysisError, match="no reciprocal_round events"):
+    with pytest.raises(AnalysisError, match="^no participant has finished a round yet$"):
         rounds_frame(participants, events.iloc[:0], embeddings)
 
 

@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 import pingouin as pg
 
-from mindmeld_lfd.analysis.repeated import repeated_measures
+from mindmeld_lfd.analysis.repeated import TooFewParticipants, repeated_measures
 from mindmeld_lfd.analysis.results import MIN_SUBJECTS, result_frame, result_row
 from mindmeld_lfd.errors import AnalysisError
 from mindmeld_lfd.store.rounds import ROUND_EVENT, rounds_table
@@ -56,7 +56,7 @@ def rounds_frame(participants: pd.DataFrame, events: pd.DataFrame, embeddings: p
     if frame.empty:
         stale = int((events["kind"] == ROUND_EVENT).sum())
         raise AnalysisError(
-            f"the study has no {ROUND_EVENT} events: no round of the reciprocal study was stored"
+            "no participant has finished a round yet"
             if not stale
             else f"no participant's current run has a round yet (the study's {stale} {ROUND_EVENT} events belong "
             "to runs that were reset or redone)"
@@ -147,22 +147,41 @@ def epsilon_first_vs_last(rounds: pd.DataFrame, dimension: str = "over_under", c
 
 
 def delta_epsilon_anova(rounds: pd.DataFrame, dimension: str = "over_under") -> pd.DataFrame:
-    """One-way ANOVA of ``delta_epsilon`` across conditions, then Tukey's HSD for every pair."""
-    return one_way_anova_tukey(delta_epsilon(rounds, dimension), "delta_epsilon", f"delta eps_{dimension}")
+    """One-way ANOVA of ``delta_epsilon`` across conditions, then Tukey's HSD for every pair: every condition with
+    participants in ``rounds`` needs :data:`MIN_SUBJECTS` of them with both rounds (round 1 and the last), as the
+    repeated-measures test of :func:`epsilon_first_vs_last`."""
+    return one_way_anova_tukey(
+        delta_epsilon(rounds, dimension), "delta_epsilon", f"delta eps_{dimension}", present(rounds),
+        "participants with both rounds",
+    )  # fmt: skip
 
 
-def one_way_anova_tukey(data: pd.DataFrame, dv: str, name: str) -> pd.DataFrame:
+def one_way_anova_tukey(
+    data: pd.DataFrame, dv: str, name: str, conditions=None, who: str = "participants with a value"
+) -> pd.DataFrame:
     """One-way ANOVA of ``data[dv]`` across ``data["condition"]`` (pingouin), then Tukey's HSD for every pair;
-    ``name`` labels the rows' groups. Needs 2 conditions with 2 values each."""
+    ``name`` labels the rows' groups. Needs 2 conditions and, in each of ``conditions`` (default: those of
+    ``data``), at least :data:`MIN_SUBJECTS` values (``who`` says whose, in the refusal): the repeated-measures
+    tests' minimum, so that no test of the report runs on fewer people than another refuses. The refusal is a
+    :class:`~mindmeld_lfd.analysis.repeated.TooFewParticipants` naming the first condition short of it (its
+    ``condition``)."""
     data = data.dropna(subset=[dv])
-    conditions = present(data)
-    if len(conditions) < 2 or any((data["condition"] == c).sum() < 2 for c in conditions):
-        counts = data["condition"].value_counts()
-        got = ", ".join(f"{int(counts[c])} {c}" for c in conditions)
-        raise AnalysisError(
-            f"the one-way ANOVA of {name} needs at least 2 conditions with 2 participants each; got "
-            f"{got or 'no participant'}"
+    conditions = present(data) if conditions is None else [c for c in CONDITIONS if c in set(conditions)]
+    counts = data["condition"].value_counts()
+    got = ", ".join(f"{int(counts.get(c, 0))} {c}" for c in conditions)
+    if len(conditions) < 2:
+        raise AnalysisError(f"the one-way ANOVA of {name} needs at least 2 conditions; got {got or 'no participant'}")
+    short = [c for c in conditions if int(counts.get(c, 0)) < MIN_SUBJECTS]
+    if short:
+        have = int(counts.get(short[0], 0))
+        error = TooFewParticipants(
+            f"the one-way ANOVA of {name} (and its Tukey contrasts) needs at least {MIN_SUBJECTS} {who} in every "
+            f"condition; {short[0]} has {have} ({got})",
+            have=have,
+            need=MIN_SUBJECTS,
         )
+        error.condition = short[0]
+        raise error
     anova = pg.anova(data, dv=dv, between="condition", detailed=False).iloc[0]
     rows = [
         result_row(
@@ -323,7 +342,8 @@ def table_two(rounds: pd.DataFrame, dimensions=("over_under",)) -> tuple[tuple, 
 
 def table_two_row(metric: str, values: pd.DataFrame, column: str, test) -> list:
     """One row of Table II: ``metric``, mean (SD) of ``values[column]`` per condition (``-`` below 2 values) and
-    the p of ``test()`` (a result frame; ``-`` when it cannot run)."""
+    the p of ``test()`` (a result frame; ``not run: 2 in adversarial, needs 4`` when a condition has too few
+    participants for it, ``-`` when it cannot run otherwise)."""
     cells = []
     for condition in CONDITIONS:
         v = values.loc[values["condition"] == condition, column]
@@ -331,6 +351,9 @@ def table_two_row(metric: str, values: pd.DataFrame, column: str, test) -> list:
     try:
         p = float(test()["p"].iloc[0])
         p_text = "p < .001" if p < 0.001 else f"p = {p:.3f}"
+    except TooFewParticipants as error:  # said in the cell: a '-' would read as a test that failed to compute
+        where = getattr(error, "condition", None)
+        p_text = f"not run: {error.have} in {where}, needs {error.need}" if where else f"not run: needs {error.need}"
     except AnalysisError:
         p_text = "-"
     return [metric, *cells, p_text]

@@ -96,6 +96,73 @@ def _spoken_text(spoken: tuple[str, ...], reported: tuple[str, ...]) -> str:
     return text
 
 
+def study_app_study(tables) -> bool:
+    """Whether the study app ran ``tables``' study (``serve --protocol reciprocal-study``), not ``simulate
+    reciprocal-study``: a participant was given a link (:func:`~mindmeld_lfd.analysis.participant_kinds.is_people_study`)
+    or, before anyone was, its config records the model's identity as only the study app's does
+    (:func:`~mindmeld_lfd.web.study_records.people_files`)."""
+    return participant_kinds.is_people_study(tables) or "model_identity" in tables.config
+
+
+def model_record(config: dict) -> dict:
+    """The MIND MELD model and coach the study ran on, from its stored config: ``path`` (the study app's
+    ``meld_model``, the simulation's ``model``), ``identity`` (file -> SHA-256; None where not recorded),
+    ``coach_file`` (None: not recorded) and ``calibration_participants`` (whom the coach's quartile edges come
+    from)."""
+    coach = config.get("coach") or {}
+    return {
+        "path": config.get("meld_model", config.get("model")),
+        "identity": config.get("model_identity"),
+        "coach_file": config.get("coach_file"),
+        "calibration_participants": coach.get("calibration_participants"),
+    }
+
+
+def model_text(config: dict) -> str | None:
+    """The Study section's line on the model and coach (:func:`model_record`); None when the config names none."""
+    record = model_record(config)
+    if record["path"] is None:
+        return None
+    identity = record["identity"]
+    hashes = (
+        " (" + ", ".join(f"{name} SHA-256 {digest[:12]}" for name, digest in sorted(identity.items())) + ")"
+        if identity
+        else ""
+    )
+    coach = f"; coach {record['coach_file']}" if record["coach_file"] else ""
+    people = record["calibration_participants"]
+    owner = ", its" if coach else "; the coach's"
+    edges = f"{owner} quartile edges from {people} calibration participants" if people is not None else ""
+    return f"MIND MELD model: {record['path']}{hashes}{coach}{edges}."
+
+
+def population_seeds(events) -> dict[str, int]:
+    """participant -> the population seed of its bot (``mindmeld-lfd bot --seed``), from its ``synthetic`` event's
+    payload (``{"population_seed": S}``; the store's :meth:`~mindmeld_lfd.store.StudyStore.population_seeds`)."""
+    from mindmeld_lfd.store.enrolment import SYNTHETIC_EVENT, first_seeds
+
+    if events is None or not len(events):
+        return {}
+    rows = events[events["kind"] == SYNTHETIC_EVENT]
+    return first_seeds(
+        (r.participant, json.loads(r.payload) if isinstance(r.payload, str) else r.payload)
+        for r in rows.itertuples(index=False)
+    )
+
+
+def bot_seed_text(tables) -> str | None:
+    """The bots' population seeds, said apart from the study's seed; None without a bot that recorded one."""
+    seeds = population_seeds(tables.events)
+    if not seeds:
+        return None
+    counts = pd.Series(list(seeds.values())).value_counts().sort_index()
+    listed = " and ".join(f"{seed} ({n} bot{'' if n == 1 else 's'})" for seed, n in counts.items())
+    return (
+        f"Bots of population seed{'' if len(counts) == 1 else 's'} {listed} (`mindmeld-lfd bot --seed`); the "
+        f"study's seed {tables.seed} (`serve --seed`) is not theirs."
+    )
+
+
 def _subjective_section(run, tables, item_set) -> dict | None:
     """Table II's subjective rows from people's answers (None, and the report says so, when there are none)."""
     from mindmeld_lfd.analysis.questionnaires import instruments, scored_items
@@ -104,7 +171,7 @@ def _subjective_section(run, tables, item_set) -> dict | None:
     if tables.surveys.empty:
         none = (
             "none of this study's participants has answered one yet"
-            if participant_kinds.is_people_study(tables)
+            if study_app_study(tables)
             else "a simulated study has none"
         )
         s.text(
@@ -161,6 +228,8 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
     coach = tables.config.get("coach", {})
     spearman = coach.get("boundary_spearman", {})
     deltas = {}
+    if rounds is None and (text := model_text(tables.config)):  # no round yet: still which model it runs on
+        s.text(text)
     if rounds is not None:
         counts = rounds.groupby("condition")["participant"].nunique()
         s.text(
@@ -171,6 +240,10 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
             + ", ".join(f"{d} {number(v, 3) or 'undefined (a constant style)'}" for d, v in spearman.items())
             + "."
         )
+        if text := model_text(tables.config):  # which model and coach the study ran on
+            s.text(text)
+        if text := bot_seed_text(tables):  # the bots' population seed is not the study's
+            s.text(text)
         if text := participant_status.reciprocal_text(tables.participants, rounds):  # an interim report
             s.text(text)
         if text := participant_kinds.study_text(tables):  # a people study: how many people, how many bots
@@ -260,6 +333,7 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
             "people_and_bots": participant_kinds.counts(tables),
             "not_complete": participant_status.not_complete(tables.participants),
             **software,
+            "model": model_record(tables.config),
             "dimensions": list(dims),
             "spoken_about": list(spoken),
             "dimension": headline,

@@ -34,6 +34,13 @@ def add_commands(sub) -> None:
         choices=("mindmeld-calibration", "mindmeld-study", "reciprocal-study"),
         help="what participants take part in (default: mindmeld-calibration)",
     )
+    p.add_argument(
+        "--meld-model",
+        default=None,
+        metavar="DIR",
+        help="a saved MIND MELD model (mindmeld-lfd train), for both studies: --protocol mindmeld-study uses it "
+        "instead of fitting the calibration group (the default); --protocol reciprocal-study needs it",
+    )
     g = p.add_argument_group("the MIND MELD study (--protocol mindmeld-study)")
     g.add_argument("--iterations", type=int, default=None, help="iterations per condition (default: 12)")
     g.add_argument("--policy-epochs", type=int, default=None, help="policy training epochs per round")
@@ -43,7 +50,6 @@ def add_commands(sub) -> None:
     g.add_argument(
         "--practice-seconds", type=float, default=None, help="seconds of the free practice drive (default: 60)"
     )
-    g.add_argument("--meld-model", default=None, help="a saved MIND MELD model (default: fit the calibration group)")
     p.add_argument(
         "--questionnaires",
         default=None,

@@ -238,7 +238,10 @@ class Coach:
     @classmethod
     def from_dict(cls, data: dict, source: str = "coach") -> Coach:
         if not isinstance(data, dict) or data.get("kind") != _KIND:
-            raise ConfigError(f"{source}: not a coach file (no kind {_KIND!r}); write one with Coach.save")
+            raise ConfigError(
+                f"{source}: not a coach file (no kind {_KIND!r}); `mindmeld-lfd train DATA --out MODEL --semantic` "
+                f"writes MODEL/{COACH_FILE} (from Python: Coach.save)"
+            )
         try:
             coach = cls(**data["settings"])
             star = np.asarray(data["perfect_embedding"], float)

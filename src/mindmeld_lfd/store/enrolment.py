@@ -159,7 +159,7 @@ class StoreEnrolment(frames.StoreReads):
                 .where(Participant.study_id == study_row.id, Event.kind == SYNTHETIC_EVENT)
                 .order_by(Event.id)
             )
-            return _first_seeds(rows)
+            return first_seeds(rows)
 
     @staticmethod
     def _recorded_seed(session: Session, participant_id: int) -> int | None:
@@ -169,7 +169,7 @@ class StoreEnrolment(frames.StoreReads):
             .where(Event.participant_id == participant_id, Event.kind == SYNTHETIC_EVENT)
             .order_by(Event.id)
         )
-        return _first_seeds(rows).get(participant_id)
+        return first_seeds(rows).get(participant_id)
 
     def _mark_synthetic(self, session: Session, study: str, names: list[str], population_seed: int | None) -> None:
         study_row = self._study_row(session, study)
@@ -202,9 +202,10 @@ def _check_seed(seed) -> None:
         raise StoreError(f"a population seed is a whole number in 0..{SEED_LIMIT - 1} or None, got {seed!r}")
 
 
-def _first_seeds(rows) -> dict:
-    """participant -> the seed of its first ``synthetic`` event that holds one, from ``(participant, payload)`` rows
-    in event order (a participant none of whose events holds one is left out)."""
+def first_seeds(rows) -> dict:
+    """participant -> the population seed of its first ``synthetic`` event that holds one, from ``(participant,
+    payload)`` rows of such events in event order (a participant none of whose events holds one is left out): the
+    store's reads here and the report's from an events table (``analysis.reciprocal_report``)."""
     seeds = {}
     for participant, payload in rows:
         seed = payload.get(SEED_FIELD) if isinstance(payload, dict) else None

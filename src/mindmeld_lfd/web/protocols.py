@@ -372,10 +372,12 @@ def load_inputs(name: str, study: str, task_seed: int, seed: int, options: Study
         check_drives(config, options.practice_seconds)
         model = None if options.meld_model is None else MindMeld.load(options.meld_model)
         return ProtocolInputs(study_config=config, model=model)
+    from mindmeld_lfd.meld.model_files import check_model_directory
     from mindmeld_lfd.reciprocal.coach import COACH_FILE, Coach
 
     if options.meld_model is None:
         raise ConfigError("--protocol reciprocal-study needs --meld-model DIR and --coach FILE")
+    check_model_directory(options.meld_model)  # a mistyped or wrong folder is said so before its coach.json is sought
     coach_file = options.coach
     if coach_file is None:  # the coach train --semantic writes beside the model
         beside = Path(options.meld_model) / COACH_FILE
