@@ -188,3 +188,27 @@ def test_population_seeds_read_the_synthetic_events_as_the_store_does(tmp_path):
         )
     finally:
         store.close()
+
+
+def test_the_one_way_anova_refuses_condition_names_that_are_not_the_papers():
+    """rounds.parquet's `condition` is the store's (no_feedback); the ANOVA takes the paper's names only, so a frame
+    of the store's names cannot run three groups under the labels of two."""
+    import pandas as pd
+
+    from mindmeld_lfd.analysis.reciprocal import one_way_anova_tukey
+    from mindmeld_lfd.analysis.reciprocal_subjective import subjective_test
+    from mindmeld_lfd.errors import AnalysisError
+
+    values = [1.0, 2.0, 3.0, 4.0]
+    data = pd.DataFrame({"condition": ["cooperative"] * 4 + ["adversarial"] * 4 + ["no_feedback"] * 4, "d": values * 3})
+    with pytest.raises(AnalysisError, match=r"conditions no_feedback are not the paper's"):
+        one_way_anova_tukey(data, "d", "delta eps")
+    # a condition asked for: the test runs on it alone, not on every group of the frame
+    paper = data.assign(condition=data["condition"].replace({"no_feedback": "none"}))
+    two = one_way_anova_tukey(paper, "d", "delta eps", conditions=["cooperative", "adversarial"])
+    assert two["groups"].iloc[0] == "delta eps: cooperative vs adversarial" and len(two) == 2  # ANOVA + 1 contrast
+    # the subjective rows: a condition of the study with no answer yet refuses the test rather than dropping out
+    answers = paper[paper["condition"] != "none"].rename(columns={"d": "value"}).assign(metric="trust")
+    with pytest.raises(TooFewParticipants, match=r"none has 0"):
+        subjective_test(answers, "trust", ["cooperative", "adversarial", "none"])
+    assert len(subjective_test(answers, "trust")) == 2  # without the study's conditions: the two answered

@@ -97,7 +97,7 @@ def test_an_empty_database_needs_create(tmp_path):
     path = tmp_path / "empty.db"
     path.touch()
     with pytest.raises(
-        StoreError, match=r"has no study schema yet \(an empty database\): `mindmeld-lfd serve --db` or"
+        StoreError, match=r"has no study schema yet \(an empty database\): `mindmeld-lfd serve --db` sets one up"
     ):
         StudyStore.open(path)
     with StudyStore.create(path) as store:

@@ -194,11 +194,12 @@ def test_a_killed_bot_is_resumed_by_the_same_person_and_bad_resumes_change_nothi
     state.store.begin_participant(STUDY, begun)
     before = (_link_events(state.store), state.store.participants(STUDY).to_dict())
     refused = {
-        "p002": "--resume: p002 is complete; nothing was changed",
-        "p001,p009,p003": "--resume: p001 is complete; p009 is not a participant of study 'mindmeld-calibration'; "
-        "p003 is a person who has begun (in_progress); a bot does not take over their data; nothing was changed",
-        "": "--resume takes 1..200 pseudonyms separated by commas",
-        "p001,,p002": "--resume takes 1..200 pseudonyms separated by commas",
+        "p002": "--resume: p002 is complete: nothing to resume; nothing was changed",
+        "p002,p001": "--resume: p002, p001 are complete: nothing to resume; nothing was changed",
+        "p001,p009,p003": "--resume: p009 is not a participant of study 'mindmeld-calibration'; p003 is a person who "
+        "has begun (in_progress); a bot does not take over their data; nothing was changed",  # p001: skipped
+        "": "--resume takes 1..400 pseudonyms separated by commas",
+        "p001,,p002": "--resume takes 1..400 pseudonyms separated by commas",
         "p1x": "--resume: 'p1x' is not a study app pseudonym",
         "p004,p005,p004": "--resume names p004 more than once",
     }
@@ -310,6 +311,13 @@ def test_resume_with_another_seed_than_the_recorded_one_is_refused_and_changes_n
                                                "p003": {"population_seed": 4}}  # fmt: skip
     assert _bot(url, task_dir, "--resume", person, "--seed", 0) == 2  # now a bot of seed 3
     assert "p004 is the bot of population seed 3, not 0 (rerun with --seed 3)" in _one_error_line(capsys)
+    # a complete one among them (a cut-off run's printed line names every bot it made): skipped, said, the rest run
+    store.begin_participant(STUDY, "p001")
+    store.mark_complete(STUDY, "p001")
+    links = _link_events(store)
+    assert _bot(url, task_dir, "--resume", "p001,p002", "--seed", 3) == 1  # (run_bots leaves p002 not complete)
+    assert "mindmeld-lfd: --resume: p001 already complete, skipped" in capsys.readouterr().err.splitlines()
+    assert batches[-1] == (["p002"], 3) and _link_events(store) == links + 1  # a new link for p002 only
 
     # the API: the link refused (409, no link), a seed without "synthetic" or out of range a 422 naming it
     post = lambda path, body: httpx.post(url + path, json=body, headers=AUTH, trust_env=False)  # noqa: E731
@@ -355,7 +363,8 @@ def test_bot_takes_the_servers_protocol_unless_told_and_refuses_another(tmp_path
         said = capsys.readouterr().err.splitlines()  # first, before any bot runs: what to --resume if cut off
         assert said[0] == (
             f"mindmeld-lfd: bots p001, p002, p003 (population seed 0); if this run is cut off, "
-            f"`mindmeld-lfd bot --url {url} --token T --resume p001,p002,p003 --seed 0` finishes them"
+            f"`mindmeld-lfd bot --url {url} --token T --tasks {task_dir} --resume p001,p002,p003 --seed 0` finishes "
+            "them (those already complete are skipped)"
         )
         assert batches == [["p001", "p002"], ["p003"]]
         groups = state.store.participants("mindmeld-study").set_index("participant")["group"].to_dict()

@@ -167,7 +167,8 @@ def test_the_bot_command_exits_non_zero_with_one_line_when_its_bots_give_up(live
     out, err = capsys.readouterr()
     assert status == 1 and elapsed < 10.0, elapsed
     assert json.loads(out)["complete"] == 0
-    lines = err.splitlines()
+    announced, *lines = err.splitlines()  # first the bots and their --resume line, then why each gave up
+    assert announced.startswith("mindmeld-lfd: bots p001, p002 (population seed 0); if this run is cut off"), err
     assert len(lines) == 2 and all(line.startswith("mindmeld-lfd: bot p00") for line in lines), err
     assert all(" gave up: no progress in 1 s of reconnecting" in line and "1013" in line for line in lines)
 

@@ -166,7 +166,12 @@ def one_way_anova_tukey(
     :class:`~mindmeld_lfd.analysis.repeated.TooFewParticipants` naming the first condition short of it (its
     ``condition``)."""
     data = data.dropna(subset=[dv])
+    unknown = sorted(set(data["condition"]) - set(CONDITIONS))
+    if unknown:  # the store's names (no_feedback) or another study's: the labels below would be wrong
+        raise AnalysisError(f"the one-way ANOVA of {name}: conditions {', '.join(map(str, unknown))} are not the "
+                            f"paper's ({', '.join(CONDITIONS)}; rounds_frame names them)")  # fmt: skip
     conditions = present(data) if conditions is None else [c for c in CONDITIONS if c in set(conditions)]
+    data = data[data["condition"].isin(conditions)]
     counts = data["condition"].value_counts()
     got = ", ".join(f"{int(counts.get(c, 0))} {c}" for c in conditions)
     if len(conditions) < 2:

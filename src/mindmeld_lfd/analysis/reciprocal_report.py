@@ -193,12 +193,15 @@ def _subjective_section(run, tables, item_set) -> dict | None:
         "the conditions, Tukey's HSD for each pair."
     )
     tests = {}
+    study = sorted(set(stats.feedback_conditions(tables.participants).values()))  # every condition enrolled
     for metric in subjective_stats.METRICS:
-        frame = run.attempt(s, f"ANOVA of {metric}", lambda m=metric: subjective_stats.subjective_test(values, m))
+        frame = run.attempt(
+            s, f"ANOVA of {metric}", lambda m=metric: subjective_stats.subjective_test(values, m, study)
+        )
         run.record(s, f"subjective_{metric.replace(' ', '_')}", frame)
         if frame is not None:
             tests[metric] = frame
-    headers, rows = subjective_stats.subjective_table(values)
+    headers, rows = subjective_stats.subjective_table(values, study)
     s.table(headers, rows + [[f"{metric} (paper)", *PAPER_SUBJECTIVE[metric]] for metric in subjective_stats.METRICS])
     top = (item_set or instruments())["godspeed"]["response"]["max"]
     if top < 7:

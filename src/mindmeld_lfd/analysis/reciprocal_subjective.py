@@ -87,19 +87,22 @@ def subjective_values(
     return pd.DataFrame(rows, columns=list(VALUE_COLUMNS)), problems
 
 
-def subjective_test(values: pd.DataFrame, metric: str) -> pd.DataFrame:
-    """One-way ANOVA of ``metric`` across the feedback conditions, then Tukey's HSD for every pair."""
+def subjective_test(values: pd.DataFrame, metric: str, conditions=None) -> pd.DataFrame:
+    """One-way ANOVA of ``metric`` across the feedback conditions, then Tukey's HSD for every pair; ``conditions``
+    (default: those with a value): the study's, so that a condition nobody has answered in yet refuses the test
+    rather than dropping out of it."""
     data = values[values["metric"] == metric].rename(columns={"value": metric})
     if data.empty:
         raise AnalysisError(f"no participant has a {metric} value")
-    return one_way_anova_tukey(data, metric, metric)
+    return one_way_anova_tukey(data, metric, metric, conditions)
 
 
-def subjective_table(values: pd.DataFrame) -> tuple[tuple, list]:
-    """Table II's subjective rows: mean (SD) per condition and the one-way ANOVA's p (``-`` where it cannot run)."""
+def subjective_table(values: pd.DataFrame, conditions=None) -> tuple[tuple, list]:
+    """Table II's subjective rows: mean (SD) per condition and the one-way ANOVA's p (``-`` where it cannot run;
+    ``conditions`` as in :func:`subjective_test`)."""
     headers = ("metric", *[c.capitalize() if c != "none" else "None" for c in CONDITIONS], "p-value")
     rows = [
-        table_two_row(m, values[values["metric"] == m], "value", lambda m=m: subjective_test(values, m))
+        table_two_row(m, values[values["metric"] == m], "value", lambda m=m: subjective_test(values, m, conditions))
         for m in METRICS
     ]
     return headers, rows

@@ -65,7 +65,7 @@ def _bot(args) -> int:
     import time
 
     from mindmeld_lfd.errors import ConfigError
-    from mindmeld_lfd.web.bot import Experimenter, run_bots, scene_oracles
+    from mindmeld_lfd.web.bot import PROTOCOLS, Experimenter, run_bots, scene_oracles
 
     # every option is checked before a request is sent: a mistake creates no participant on the server
     resumed = None if args.resume is None else _resume_names(args.resume)
@@ -85,6 +85,9 @@ def _bot(args) -> int:
     try:
         study = experimenter.study()
         protocol = study["protocol"] if args.protocol is None else args.protocol
+        if protocol not in PROTOCOLS:  # a newer server's protocol: these bots would not know its steps
+            raise ConfigError(f"the server runs --protocol {protocol}, which this bot cannot take part in "
+                              f"({', '.join(PROTOCOLS)}); use the mindmeld-lfd of the server")  # fmt: skip
         if study["protocol"] != protocol:
             raise ConfigError(f"the server runs --protocol {study['protocol']}, not {protocol}")
         calibrators = _calibrators(protocol, args.calibration_participants)
@@ -115,8 +118,8 @@ def _bot(args) -> int:
     made = [link["participant"] for links in groups for link in links]
     # at once, before the bots run: which participants to give --resume if this run is cut off (killed, a lost machine)
     print(f"mindmeld-lfd: bots {', '.join(made)} (population seed {args.seed}); if this run is cut off, "
-          f"`mindmeld-lfd bot --url {args.url} --token T --resume {','.join(made)} --seed {args.seed}` finishes "
-          "them", file=sys.stderr, flush=True)  # fmt: skip
+          f"`{_resume_command(args, made)}` finishes them (those already complete are skipped)",
+          file=sys.stderr, flush=True)  # fmt: skip
     started = time.monotonic()
     results, oracle = [], scene_oracles()
     for links in groups:  # the calibration group first: MIND MELD is fitted on it
@@ -155,6 +158,17 @@ def _bot(args) -> int:
     return 0 if summary["complete"] == len(results) else 1
 
 
+def _resume_command(args, names: list[str]) -> str:
+    """The ``bot --resume`` command line that finishes ``names`` as this run would have (the token left out: T)."""
+    import shlex
+
+    words = ["mindmeld-lfd", "bot", "--url", args.url, "--token", "T"]
+    for option, value in (("--tasks", args.tasks), ("--cache-dir", args.cache_dir)):
+        words += [option, str(value)] if value is not None else []
+    words += ["--resume", ",".join(names), "--seed", str(args.seed)]
+    return " ".join(w if w == "T" else shlex.quote(w) for w in words)
+
+
 def _calibrators(protocol: str, given: int | None) -> int:
     """How many calibration-group bots to create: ``--calibration-participants`` (default 2) in the MIND MELD study,
     none in the other protocols (a ConfigError when given there or outside 0..200)."""
@@ -171,13 +185,14 @@ def _calibrators(protocol: str, given: int | None) -> int:
 
 
 def _resume_names(text: str) -> list[str]:
-    """``--resume``'s pseudonyms, in order: each a study app pseudonym (``p004``), none twice, 1..200 of them."""
+    """``--resume``'s pseudonyms, in order: each a study app pseudonym (``p004``), none twice, 1..400 of them (what
+    one MIND MELD study run makes at most: 200 calibration and 200 test bots)."""
     from mindmeld_lfd.errors import ConfigError
     from mindmeld_lfd.web.bot import person_index
 
     names = [name.strip() for name in text.split(",")]
-    if not 1 <= len(names) <= 200 or "" in names:
-        raise ConfigError(f"--resume takes 1..200 pseudonyms separated by commas (p004,p005), got {text!r}")
+    if not 1 <= len(names) <= 400 or "" in names:
+        raise ConfigError(f"--resume takes 1..400 pseudonyms separated by commas (p004,p005), got {text!r}")
     for name in names:
         try:
             person_index(name)
@@ -192,8 +207,9 @@ def _resume_names(text: str) -> list[str]:
 def _resume(experimenter, study: str, names: list[str], seed: int) -> list[list[dict]]:
     """New links for the participants of ``--resume``, in groups to run one after the other (the MIND MELD study's
     calibration group first, as each participant is stored). Every participant is checked before any link is made:
-    one unknown to the study, complete, a person who has begun, or a bot whose recorded population seed (the
-    listing's ``population_seed``) is not ``seed`` is one ConfigError naming each such, nothing changed. Each link request carries ``--seed`` (``population_seed``): the server refuses a bot recorded with
+    one unknown to the study, a person who has begun, or a bot whose recorded population seed (the listing's
+    ``population_seed``) is not ``seed`` is one ConfigError naming each such, nothing changed; a complete one is
+    skipped, said on stderr (a ConfigError when all are). Each link request carries ``--seed`` (``population_seed``): the server refuses a bot recorded with
     another seed (a 409 naming it, that participant unchanged) and records the seed where none is; a person who has
     not begun (the experimenter page's) is stored as a bot in the transaction that makes the link. The bots are asked
     for first, the people after, so a seed recorded between the listing and the requests (another client) is
@@ -202,13 +218,13 @@ def _resume(experimenter, study: str, names: list[str], seed: int) -> list[list[
     from mindmeld_lfd.errors import ConfigError
 
     rows = {row["participant"]: row for row in experimenter.progress()["participants"]}
-    problems, other_seed = [], {}
+    problems, other_seed, complete = [], {}, []
     for name in names:
         row = rows.get(name)
         if row is None:
             problems.append(f"{name} is not a participant of study {study!r}")
         elif row["status"] == "complete":
-            problems.append(f"{name} is complete")
+            complete.append(name)
         elif not row.get("synthetic", False) and row["status"] != "pending":
             problems.append(f"{name} is a person who has begun ({row['status']}); a bot does not take over their data")
         elif (recorded := row.get("population_seed")) is not None and recorded != seed:
@@ -216,8 +232,13 @@ def _resume(experimenter, study: str, names: list[str], seed: int) -> list[list[
     for recorded, them in other_seed.items():  # one clause per seed: "p001, p002 are bots of population seed 7"
         what = f"{them[0]} is the bot" if len(them) == 1 else f"{', '.join(them)} are bots"
         problems.append(f"{what} of population seed {recorded}, not {seed} (rerun with --seed {recorded})")
+    if complete and len(complete) == len(names):
+        problems.append(f"{', '.join(complete)} {'is' if len(complete) == 1 else 'are'} complete: nothing to resume")
     if problems:
         raise ConfigError(f"--resume: {'; '.join(problems)}; nothing was changed")
+    if complete:  # a bot run cut off after some of its bots finished: its printed --resume line names them all
+        print(f"mindmeld-lfd: --resume: {', '.join(complete)} already complete, skipped", file=sys.stderr)
+        names = [name for name in names if name not in complete]
     links: dict[str, dict] = {}
     for name in sorted(names, key=lambda name: not rows[name].get("synthetic", False)):  # bots first, then people
         try:

@@ -214,8 +214,9 @@ def migrate(engine: Engine, *, create: bool) -> str:
                     )
                 if not create:
                     raise StoreError(
-                        f"{shown} has no study schema yet (an empty database): `mindmeld-lfd serve --db` or a "
-                        "`simulate` command sets one up (StudyStore.create(...) in Python)"
+                        f"{shown} has no study schema yet (an empty database): `mindmeld-lfd serve --db` sets one "
+                        "up (a simulated study's is DIR/study.db of `simulate ... --out DIR`; StudyStore.create(...) "
+                        "in Python)"
                     )
             for revision in current:
                 try:

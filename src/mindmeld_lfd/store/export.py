@@ -138,8 +138,8 @@ def export_study(store: StudyStore, study: str, out_dir: str | Path) -> dict[str
         if record.kind == "reciprocal":  # every export of a Reciprocal study has it, empty before the first round
             rounds = rounds_table(tables["events"], tables["embeddings"])
             people = tables["participants"]
-            condition = dict(zip(people["participant"], people["condition_order"], strict=True))
-            rounds.insert(1, "condition", [condition.get(p, "") for p in rounds["participant"]])  # no join needed
+            condition = dict(zip(people["participant"], people["condition_order"]))
+            rounds.insert(1, "condition", [condition[p] for p in rounds["participant"]])  # no join needed
             tables[ROUNDS_TABLE] = rounds
     out.mkdir(parents=True, exist_ok=True)
     (out / STUDY_FILE).unlink(missing_ok=True)  # an export interrupted from here on has no study.json
