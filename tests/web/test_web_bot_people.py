@@ -374,3 +374,13 @@ def test_bot_takes_the_servers_protocol_unless_told_and_refuses_another(tmp_path
         assert _one_error_line(capsys).endswith("--calibration-participants is for --protocol mindmeld-study, not "
                                                 "mindmeld-calibration")  # fmt: skip
         assert state.store.participants(STUDY).empty
+
+
+def test_bot_refuses_a_server_protocol_it_does_not_know(live_server, task_dir, monkeypatch, capsys):
+    """A newer server's protocol: these bots would not know its steps, so nobody is created."""
+    url, state = live_server
+    study = bot_module.Experimenter.study
+    monkeypatch.setattr(bot_module.Experimenter, "study", lambda self: {**study(self), "protocol": "new-study"})
+    assert _bot(url, task_dir, "--participants", 1) == 2
+    assert "the server runs --protocol new-study, which this bot cannot take part in" in _one_error_line(capsys)
+    assert state.store.participants(STUDY).empty
