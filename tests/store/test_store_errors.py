@@ -109,7 +109,7 @@ def test_a_study_or_participant_is_not_redefined(store):
     assert store.participants(STUDY)["participant"].tolist() == ["p01", "p02"]  # p04 not added either
 
 
-def test_targets_that_are_not_a_store(tmp_path):
+def test_targets_that_are_not_a_store(tmp_path, monkeypatch):
     text = tmp_path / "notes.db"
     text.write_text("these are my notes, not a database\n")
     with pytest.raises(
@@ -125,6 +125,14 @@ def test_targets_that_are_not_a_store(tmp_path):
     with pytest.raises(StoreError, match="no study database at .*missing.db; a study run or `mindmeld-lfd serve"):
         StudyStore.open(tmp_path / "missing.db")
     assert not (tmp_path / "missing.db").exists()
+    relative = tmp_path.relative_to(tmp_path.anchor) / "missing.db"  # sqlite:///tmp/...: relative, not /tmp/...
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(StoreError) as refused:
+        StudyStore.open(f"sqlite:///{relative}")
+    assert str(refused.value).startswith(
+        f"no study database at {relative} (relative to the current folder: {tmp_path / relative}; in a URL an "
+        f"absolute path takes four slashes, sqlite:////{relative} for /{relative}); a study run"
+    )
     with pytest.raises(StoreError, match="unknown database dialect 'mongodb' in 'mongodb://me:\\*\\*\\*@host/db'"):
         StudyStore.open("mongodb://me:secret@host/db")
     with pytest.raises(StoreError, match="cannot read database URL"):

@@ -80,8 +80,14 @@ def _check_sqlite_file(url: URL, *, create: bool) -> None:
         raise StoreError(f"{path} is a folder; give the database file inside it, e.g. {path / 'study.db'}")
     if not path.exists():
         if not create:
+            where = (
+                ""
+                if path.is_absolute()
+                else f" (relative to the current folder: {Path.cwd() / path}; in a URL an absolute path takes four "
+                f"slashes, sqlite:////{path} for /{path})"
+            )
             raise StoreError(
-                f"no study database at {path}; a study run or `mindmeld-lfd serve --db` writes one "
+                f"no study database at {path}{where}; a study run or `mindmeld-lfd serve --db` writes one "
                 "(from Python: StudyStore.create)"
             )
         path.parent.mkdir(parents=True, exist_ok=True)
