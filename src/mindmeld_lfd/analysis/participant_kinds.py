@@ -38,10 +38,17 @@ def synthetic_flags(participants: pd.DataFrame) -> pd.Series:
     return pd.Series(participants["synthetic"].astype(bool).to_numpy(), index=participants["participant"])
 
 
+STUDY_APP_KEY = "model_identity"
+"""A key only the study app writes into a study's config (``web.study_records.people_files``, None without a
+``--meld-model``): a study app's study before anyone was given a link (analysis does not import the web layer)."""
+
+
 def is_people_study(tables) -> bool:
-    """Whether the study app ran ``tables``' study (a participant was given a link), not a simulation."""
+    """Whether the study app ran ``tables``' study, not a simulation: a participant was given a link, or, before
+    anyone was, its config has the study app's :data:`STUDY_APP_KEY`."""
     events = tables.events
-    return events is not None and len(events) > 0 and bool((events["kind"] == LINK_EVENT).any())
+    linked = events is not None and len(events) > 0 and bool((events["kind"] == LINK_EVENT).any())
+    return linked or STUDY_APP_KEY in (tables.config or {})
 
 
 def counts(tables) -> dict | None:

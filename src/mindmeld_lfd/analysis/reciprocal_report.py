@@ -21,6 +21,7 @@ import pandas as pd
 from mindmeld_lfd.analysis import participant_kinds, participant_status
 from mindmeld_lfd.analysis import reciprocal as stats
 from mindmeld_lfd.analysis import reciprocal_subjective as subjective_stats
+from mindmeld_lfd.analysis.given_model import given_meld_model
 from mindmeld_lfd.analysis.render import number, to_html, to_markdown
 from mindmeld_lfd.analysis.software import software_record, software_text
 from mindmeld_lfd.figures import pyplot, save_figure
@@ -96,14 +97,6 @@ def _spoken_text(spoken: tuple[str, ...], reported: tuple[str, ...]) -> str:
     return text
 
 
-def study_app_study(tables) -> bool:
-    """Whether the study app ran ``tables``' study (``serve --protocol reciprocal-study``), not ``simulate
-    reciprocal-study``: a participant was given a link (:func:`~mindmeld_lfd.analysis.participant_kinds.is_people_study`)
-    or, before anyone was, its config records the model's identity as only the study app's does
-    (:func:`~mindmeld_lfd.web.study_records.people_files`)."""
-    return participant_kinds.is_people_study(tables) or "model_identity" in tables.config
-
-
 def model_record(config: dict) -> dict:
     """The MIND MELD model and coach the study ran on, from its stored config: ``path`` (the study app's
     ``meld_model``, the simulation's ``model``), ``identity`` (file -> SHA-256; None where not recorded),
@@ -111,7 +104,7 @@ def model_record(config: dict) -> dict:
     from)."""
     coach = config.get("coach") or {}
     return {
-        "path": config.get("meld_model", config.get("model")),
+        "path": given_meld_model(config) or config.get("model"),
         "identity": config.get("model_identity"),
         "coach_file": config.get("coach_file"),
         "calibration_participants": coach.get("calibration_participants"),
@@ -171,7 +164,7 @@ def _subjective_section(run, tables, item_set) -> dict | None:
     if tables.surveys.empty:
         none = (
             "none of this study's participants has answered one yet"
-            if study_app_study(tables)
+            if participant_kinds.is_people_study(tables)
             else "a simulated study has none"
         )
         s.text(

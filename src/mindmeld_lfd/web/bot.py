@@ -337,7 +337,9 @@ def bot_people(seed: int, participants: list[str], task_set, oracle=None) -> lis
 def bot_teachers(n: int, seed: int, task_set, oracle=None) -> list[Teacher]:
     """The teachers of the bots of participants ``p001``..``pN`` with population ``seed`` (:func:`bot_person`): the
     first ``n`` people of ``Population(n, seed)``, each knowing the task set's optimal labels (and ``oracle``)."""
-    names = [f"p{i + 1:03d}" for i in range(n)]
+    from mindmeld_lfd.teachers.population import participant_name
+
+    names = [participant_name(i) for i in range(n)]
     return [person.teacher for person in bot_people(seed, names, task_set, oracle)]
 
 
