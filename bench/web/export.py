@@ -12,8 +12,8 @@ from pathlib import Path
 import httpx
 import numpy as np
 
-from bench.web.harness import TOKEN, Server, drive, percentiles
-from mindmeld_lfd.web.bot import Experimenter, run_bots
+from bench.web.harness import TOKEN, Server, create_bots, drive, participant_kinds, percentiles
+from mindmeld_lfd.web.bot import run_bots
 
 
 def export_load(tasks: Path, task_set, bots: int, seconds: float, tmp: Path, prefill: int) -> dict:
@@ -26,7 +26,7 @@ def export_load(tasks: Path, task_set, bots: int, seconds: float, tmp: Path, pre
     filler = Server(db, tasks, 1000.0)
     filler.start()
     try:
-        links = Experimenter(filler.url, TOKEN).create_participants(prefill)
+        links = create_bots(filler.url, prefill, 0)
         results = asyncio.run(run_bots(filler.url, links, 0, task_set, reconnect_for=60.0))  # the people of seed 0
     finally:
         filler.stop()
@@ -81,4 +81,5 @@ def export_load(tasks: Path, task_set, bots: int, seconds: float, tmp: Path, pre
         "export_mb": round(exports[-1][1] / 1e6, 2),
         "quiet": percentiles(run["lateness_ms"][quiet]),
         "exporting": percentiles(run["lateness_ms"][during]),
+        "participants": participant_kinds(db),
     }

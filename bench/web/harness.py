@@ -20,6 +20,24 @@ import numpy as np
 from mindmeld_lfd.web.bot import BotClient, BotResult, Experimenter, bot_teachers, socket_url
 
 TOKEN = "bench-experimenter-token"
+STUDY = "mindmeld-calibration"
+"""The study each part's server runs (``serve``'s default protocol and its study name)."""
+
+
+def create_bots(url: str, count: int, seed: int) -> list[dict]:
+    """``count`` new participants for bots of population ``seed``, created as ``mindmeld-lfd bot`` creates them:
+    stored as synthetic teachers with their population's seed (a ``synthetic`` event), never as people."""
+    return Experimenter(url, TOKEN).create_participants(count, synthetic=True, population_seed=seed)
+
+
+def participant_kinds(db: Path) -> dict:
+    """``{"total", "synthetic"}``: the participants of the part's database and how many of them the store marks
+    synthetic (every one: a benchmark has no people)."""
+    from mindmeld_lfd.store import StudyStore
+
+    with StudyStore.open(db) as store:
+        people = store.participants(STUDY)
+    return {"total": int(len(people)), "synthetic": int(people["synthetic"].sum())}
 
 
 class Server:
@@ -65,8 +83,8 @@ def drive(server: Server, task_set, bots: int, seconds: float, first_teacher: in
     (against the trial's first tick + k x 100 ms), ticks received, tick numbers missing (dropped)."""
     import websockets
 
-    links = Experimenter(server.url, TOKEN).create_participants(bots)
-    teachers = bot_teachers(bots + first_teacher, 0, task_set)[first_teacher:]
+    links = create_bots(server.url, bots, 0)
+    teachers = bot_teachers(bots + first_teacher, 0, task_set)[first_teacher:]  # the people of seed 0
     arrivals, lateness, dropped, ticks = [], [], 0, 0
 
     async def one(link, teacher):
@@ -105,7 +123,10 @@ def drive(server: Server, task_set, bots: int, seconds: float, first_teacher: in
 
 
 def percentiles(late_ms: np.ndarray) -> dict:
-    """Tick lateness (ms) summarised: how many ticks were timed, p50, p99 and the largest."""
+    """Tick lateness (ms) summarised: how many ticks were timed, p50, p99 and the largest (NaN for no tick: on a
+    loaded machine the bots may not have reached a window, the quiet one before the first export, say)."""
+    if late_ms.size == 0:
+        return {"ticks_timed": 0, "p50_ms": float("nan"), "p99_ms": float("nan"), "max_ms": float("nan")}
     return {
         "ticks_timed": int(late_ms.size),
         "p50_ms": float(np.percentile(late_ms, 50)),

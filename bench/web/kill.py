@@ -12,9 +12,9 @@ from pathlib import Path
 import httpx
 import numpy as np
 
-from bench.web.harness import TOKEN, Server
+from bench.web.harness import STUDY, TOKEN, Server, create_bots, participant_kinds
 from mindmeld_lfd.store import StudyStore
-from mindmeld_lfd.web.bot import Experimenter, run_bots
+from mindmeld_lfd.web.bot import run_bots
 
 
 def kills(tasks: Path, task_set, repetitions: int, tmp: Path, budget: float = 1800.0, lanes: int = 2) -> dict:
@@ -28,7 +28,7 @@ def kills(tasks: Path, task_set, repetitions: int, tmp: Path, budget: float = 18
     server = Server(db, tasks, 40.0)
     server.start()
     pool = max(lanes, repetitions // 4 + lanes)
-    links = Experimenter(server.url, TOKEN).create_participants(pool)
+    links = create_bots(server.url, pool, 1)  # the people of seed 1, as the lanes run them
     deadline = time.monotonic() + budget
     results: list = []
 
@@ -78,7 +78,7 @@ def kills(tasks: Path, task_set, repetitions: int, tmp: Path, budget: float = 18
     thread.join(timeout=max(1.0, deadline - time.monotonic() + 120))
     server.stop()
     with StudyStore.open(db) as store:
-        trials = store.trials("mindmeld-calibration")
+        trials = store.trials(STUDY)
     keys = list(zip(trials["participant"], trials["task"]))
     complete = [r for r in results if r.complete]
     per = trials.groupby("participant").size()
@@ -94,4 +94,5 @@ def kills(tasks: Path, task_set, repetitions: int, tmp: Path, budget: float = 18
         "restart_s": float(np.median(restarts)),
         "trials_at_kills": done_at_kill[:5] + ["..."] + done_at_kill[-3:] if len(done_at_kill) > 8 else done_at_kill,
         "seconds": round(budget - (deadline - time.monotonic()), 1),
+        "participants": participant_kinds(db),
     }

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from bench.web.harness import Server, drive, percentiles
+from bench.web.harness import Server, drive, participant_kinds, percentiles
 
 
 def load(tasks: Path, task_set, bots: int, seconds: float, tmp: Path) -> dict:
@@ -17,7 +17,8 @@ def load(tasks: Path, task_set, bots: int, seconds: float, tmp: Path) -> dict:
         server.stop()
     stats = percentiles(run["lateness_ms"])
     return {"bots": bots, "seconds": seconds, "ticks": run["ticks"], "dropped": run["dropped"],
-            **{k: v for k, v in stats.items() if k != "ticks_timed"}}  # fmt: skip
+            **{k: v for k, v in stats.items() if k != "ticks_timed"},
+            "participants": participant_kinds(tmp / "load.db")}  # fmt: skip
 
 
 def capacity(tasks: Path, task_set, seconds: float, tmp: Path, start: int = 16, step: int = 16, most: int = 128):

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import httpx
 
-from bench.web.harness import TOKEN, Server
+from bench.web.harness import STUDY, TOKEN, Server, participant_kinds
 from mindmeld_lfd.store import StudyStore
 from mindmeld_lfd.web.bot import Experimenter, socket_url
 
@@ -29,7 +29,7 @@ def malformed(tasks: Path, count: int, tmp: Path) -> dict:
     server = Server(db, tasks, 1000.0)
     server.start()
     try:
-        link = Experimenter(server.url, TOKEN).create_participants(1)[0]
+        link = Experimenter(server.url, TOKEN).create_participants(1, synthetic=True)[0]  # a client, not a person
         revoked = link["token"]
         link = {**link, "token": Experimenter(server.url, TOKEN).new_link(link["participant"])["token"]}
         foreign = ["x" * 43, revoked, "", "%00" * 10, "a" * 5000]
@@ -79,8 +79,8 @@ def malformed(tasks: Path, count: int, tmp: Path) -> dict:
                 )
                 statuses[response.status_code] = statuses.get(response.status_code, 0) + 1
         with StudyStore.open(db) as store:
-            participants = len(store.participants("mindmeld-calibration"))
-            trials = len(store.trials("mindmeld-calibration"))
+            participants = len(store.participants(STUDY))
+            trials = len(store.trials(STUDY))
         with sqlite3.connect(db) as connection:
             integrity = connection.execute("PRAGMA integrity_check").fetchone()[0]
     finally:
@@ -94,4 +94,5 @@ def malformed(tasks: Path, count: int, tmp: Path) -> dict:
         "participants_written": participants - 1,
         "trials_written": trials,
         "integrity": integrity,
+        "participants": participant_kinds(db),
     }

@@ -42,13 +42,18 @@ with other jobs): when tick k of a trial arrives, compared with tick 0's arrival
     )
 
 
+def _ms(value: float) -> str:
+    """A lateness figure for a table cell; ``-`` where no tick was timed (NaN)."""
+    return "-" if value != value else f"{value:.1f} ms"
+
+
 def export_section(ex: dict) -> str:
     """Section ``web_export`` from the export part's figures (:func:`bench.web.export.export_load`)."""
     qu, du = ex["quiet"], ex["exporting"]
     return f"""| | ticks timed | tick lateness p50 | p99 | max |
 |---|---|---|---|---|
-| quiet (from 1/6 of the run until the first export was asked) | {qu["ticks_timed"]} | {qu["p50_ms"]:.1f} ms | {qu["p99_ms"]:.1f} ms | {qu["max_ms"]:.1f} ms |
-| exporting (`GET /api/export` back to back) | {du["ticks_timed"]} | {du["p50_ms"]:.1f} ms | {du["p99_ms"]:.1f} ms | {du["max_ms"]:.1f} ms |
+| quiet (from 1/6 of the run until the first export was asked) | {qu["ticks_timed"]} | {_ms(qu["p50_ms"])} | {_ms(qu["p99_ms"])} | {_ms(qu["max_ms"])} |
+| exporting (`GET /api/export` back to back) | {du["ticks_timed"]} | {_ms(du["p50_ms"])} | {_ms(du["p99_ms"])} | {_ms(du["max_ms"])} |
 
 {ex["bots"]} bots at real time (10 Hz) for {ex["seconds"]:g} s on a database that {ex["prefill_participants"]} bots had
 filled first ({ex["trials_in_database"]} trials at the end); in the second half {ex["exports"]} exports were built and downloaded

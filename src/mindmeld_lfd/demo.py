@@ -117,6 +117,7 @@ def _rename(frame: pd.DataFrame, prefix: str) -> pd.DataFrame:
 
 def run_demo(config: DemoConfig, out_dir="runs/demo", cache_dir=None) -> dict:
     """Run the whole pipeline into ``out_dir``; returns the summary written to ``summary.json``."""
+    from mindmeld_lfd.analysis.participant_kinds import simulated_footer
     from mindmeld_lfd.meld.model import MindMeldConfig
     from mindmeld_lfd.meld.report import evaluate_population, train_model, write_meld_report
     from mindmeld_lfd.provenance import software_versions
@@ -196,7 +197,8 @@ def run_demo(config: DemoConfig, out_dir="runs/demo", cache_dir=None) -> dict:
     model.save(out / "model")
     t = time.perf_counter()
     meld = evaluate_population(model, train, test.subset(tasks=training_tasks), styles=styles)
-    written = write_meld_report(meld, out, styles=styles)
+    footer = simulated_footer(len(train.participants) + len(test.participants))
+    written = write_meld_report(meld, out, styles=styles, footer=footer)
     timings["meld_evaluate"] = time.perf_counter() - t
 
     study = None

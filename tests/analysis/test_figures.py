@@ -14,7 +14,7 @@ from mindmeld_lfd.analysis.survival import goal_curves
 def drawn(monkeypatch):
     """The figures a drawing function saves, kept open for the test to read."""
     kept = []
-    monkeypatch.setattr(figures, "save_figure", lambda figure, path: kept.append(figure) or path)
+    monkeypatch.setattr(figures, "save_figure", lambda figure, path, **_: kept.append(figure) or path)
     yield kept
     figures.pyplot().close("all")
 

@@ -49,9 +49,9 @@ def written(tmp_path_factory):
     labels = []
     original = reciprocal_report.change_figure
 
-    def spy(changes, path, ylabel, title):
+    def spy(changes, path, ylabel, title, footer=None):
         labels.append((title, ylabel))
-        return original(changes, path, ylabel, title)
+        return original(changes, path, ylabel, title, footer)
 
     reciprocal_report.change_figure = spy
     try:

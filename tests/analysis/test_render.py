@@ -6,7 +6,7 @@ import json
 
 from mindmeld_lfd.analysis import render
 from mindmeld_lfd.analysis.render import Section, to_markdown
-from mindmeld_lfd.analysis.report import _Run
+from mindmeld_lfd.analysis.report_run import ReportRun
 from mindmeld_lfd.analysis.results import result_frame, result_row
 from mindmeld_lfd.errors import AnalysisError
 
@@ -33,7 +33,7 @@ def test_whole_df_and_n_are_integers_and_a_welch_df_stays_a_float():
 
 
 def test_every_row_that_could_not_run_and_every_refusal_is_listed_once(tmp_path):
-    run = _Run(tmp_path, "mindmeld-lfd report")
+    run = ReportRun(tmp_path, "mindmeld-lfd report")
     s = run.section("tests")
     frame = result_frame(
         [

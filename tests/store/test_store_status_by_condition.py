@@ -94,3 +94,64 @@ def test_study_status_prints_by_condition(tmp_path, capsys):
     printed = json.loads(capsys.readouterr().out)["participants"]["by_condition"]
     assert printed["cooperative"] == {"pending": 0, "in_progress": 1, "complete": 2, "synthetic": 1}
     assert sum(counts["pending"] + counts["in_progress"] + counts["complete"] for counts in printed.values()) == 9
+
+
+# participant -> the rounds of its current run; p005 finished 5 rounds of a run that was reset before these 2
+RECIPROCAL_ROUNDS = {"p001": 3, "p002": 4, "p003": 1, "p005": 2, "p006": 4, "p009": 3}
+
+
+def _round(name: str, k: int):
+    from datetime import UTC, datetime
+
+    from mindmeld_lfd.store import EventRecord
+    from mindmeld_lfd.store.rounds import ROUND_EVENT
+
+    return EventRecord(name, ROUND_EVENT, datetime.now(UTC), {"round": k, "epsilon_over_under": 0.1 * k})
+
+
+def _reciprocal_store_with_rounds(path) -> StudyStore:
+    store = _reciprocal_store(path)
+    for k in range(1, 6):
+        store.record_event(RECIPROCAL, _round("p005", k))
+    store.begin_participant(RECIPROCAL, "p005", reset=True)  # in progress: cut off, begun again; its events stay
+    for name, n in RECIPROCAL_ROUNDS.items():
+        for k in range(1, n + 1):
+            store.record_event(RECIPROCAL, _round(name, k))
+    return store
+
+
+def test_a_reciprocal_study_s_status_counts_its_rounds_and_has_only_the_test_group(tmp_path, capsys):
+    """Its trials were all zeros and its by_group listed a calibration group it cannot have; its work is rounds."""
+    with _reciprocal_store_with_rounds(tmp_path / "study.db") as store:
+        summary = status_summary(store, RECIPROCAL)
+    assert summary["rounds"] == {
+        "adversarial": {"participants": 2, "rounds": 2 + 4, "last_round": 4},  # p005's reset run of 5 left out
+        "cooperative": {"participants": 3, "rounds": 3 + 4 + 1, "last_round": 4},
+        "no_feedback": {"participants": 1, "rounds": 3, "last_round": 3},
+    }
+    assert summary["participants"]["by_group"] == {"test": {"pending": 3, "in_progress": 2, "complete": 4}}
+    assert main(["study", "status", "--db", str(tmp_path / "study.db")]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["rounds"] == summary["rounds"] and list(printed["participants"]["by_group"]) == ["test"]
+
+
+def test_a_reciprocal_study_before_its_first_round_lists_each_condition_with_none(tmp_path):
+    with _reciprocal_store(tmp_path / "study.db") as store:
+        rounds = status_summary(store, RECIPROCAL)["rounds"]
+    assert rounds == {c: {"participants": 0, "rounds": 0, "last_round": None}
+                      for c in ("adversarial", "cooperative", "no_feedback")}  # fmt: skip
+
+
+def test_by_group_lists_the_groups_someone_is_in_and_a_mindmeld_study_has_no_rounds(tmp_path):
+    """A calibration-protocol study (calibration people only) has no test group; a study with nobody, no group."""
+    study = study_record().name
+    with StudyStore.create(tmp_path / "study.db") as store:
+        store.add_study(study_record())
+        assert status_summary(store, study)["participants"]["by_group"] == {}
+        store.add_participants(
+            study, [ParticipantRecord("c01", "calibration"), ParticipantRecord("c02", "calibration")]
+        )
+        _set_status(store, study, "c01", "complete")
+        summary = status_summary(store, study)
+    assert summary["participants"]["by_group"] == {"calibration": {"pending": 1, "in_progress": 0, "complete": 1}}
+    assert "rounds" not in summary

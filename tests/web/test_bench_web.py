@@ -29,4 +29,23 @@ def test_bench_web_runs_every_part_at_the_smallest_size(tmp_path):
     assert malformed["server_errors"] == 0 and malformed["participants_written"] == malformed["trials_written"] == 0
     assert malformed["socket_messages"] == malformed["http_requests"] == 10
     assert export["exports"] >= 1 and export["dropped"] == 0
+    for part in (load, kill, malformed, export):  # bots are created as `mindmeld-lfd bot` creates them: synthetic
+        assert part["participants"]["total"] >= 1 and part["participants"]["synthetic"] == part["participants"]["total"]
+    assert (load["participants"]["total"], malformed["participants"]["total"]) == (2, 1)
     assert "| measurement | result |" in done.stdout  # --print: the section, BENCHMARKS.md untouched
+
+
+def test_no_tick_in_a_window_gives_a_dash_not_a_crash():
+    """On a loaded machine the bots may time no tick before the first export is asked: that row says so."""
+    import numpy as np
+    from bench.web.harness import percentiles
+    from bench.web.report import export_section
+
+    assert percentiles(np.array([]))["ticks_timed"] == 0
+    timed = percentiles(np.array([1.0, 2.0, 3.0, 40.0]))
+    assert (timed["ticks_timed"], timed["p50_ms"], timed["max_ms"]) == (4, 2.5, 40.0)
+    figures = {"quiet": percentiles(np.array([])), "exporting": timed, "bots": 2, "seconds": 2,
+               "prefill_participants": 1, "trials_in_database": 3, "exports": 1, "export_mb": 0.1,
+               "export_s_median": 1.0, "refused_429": 0, "dropped": 0, "load_average": [5.0]}  # fmt: skip
+    rows = export_section(figures).splitlines()
+    assert rows[2].endswith("| 0 | - | - | - |") and "| 4 | 2.5 ms |" in rows[3]

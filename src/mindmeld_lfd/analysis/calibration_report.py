@@ -26,6 +26,7 @@ import pandas as pd
 
 from mindmeld_lfd.analysis import figures, participant_kinds, participant_status, questionnaires
 from mindmeld_lfd.analysis.render import number, to_html, to_markdown
+from mindmeld_lfd.analysis.report_run import ReportRun, demographics_table
 from mindmeld_lfd.analysis.software import software_record, software_text
 from mindmeld_lfd.store.records import PARTICIPANT_STATUSES
 from mindmeld_lfd.study.calibration import PROTOCOL
@@ -114,8 +115,6 @@ def _study_section(run, tables, software: dict, item_set) -> None:
         s.text(text)
     if text := software_text(software["software"], software["software_changes"]):
         s.text(text)
-    from mindmeld_lfd.analysis.report import demographics_table
-
     if tables.surveys.empty:
         s.text("No questionnaire answers stored (the calibration protocol asks none).")
         return
@@ -156,7 +155,7 @@ def _style_section(run, tables, styles: pd.DataFrame | None) -> None:
     run.frames["styles"] = styles
     run.figure(s, "style_plane", "The people in the style plane: DTW delay (s, + = delayed) against over/under "
                "(log gain, + = over-correcting); the star is the optimal teacher. People with a NaN measure are "
-               "not drawn (the table says why).", lambda path: figures.style_plane_figure(styles, path))  # fmt: skip
+               "not drawn (the table says why).", lambda path: figures.style_plane_figure(styles, path, footer=run.footer))  # fmt: skip
 
 
 def _records(frame: pd.DataFrame | None) -> list[dict]:
@@ -166,11 +165,9 @@ def _records(frame: pd.DataFrame | None) -> list[dict]:
 def write_calibration_report(tables, out_dir, *, command: str = "mindmeld-lfd report", item_set=None) -> dict:
     """The calibration study's report (module docstring) into ``out_dir``; return the JSON summary
     (``{"calibration_study": {...}}``)."""
-    from mindmeld_lfd.analysis.report import _Run
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    run = _Run(out, command)
+    run = ReportRun(out, command, participant_kinds.figure_footer(tables))
     software = software_record(tables.events)
     quality = data_quality(tables)
     participant_kinds.warn(run, tables)  # first: above every section (people and bots pooled, or bots only)

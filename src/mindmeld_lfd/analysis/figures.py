@@ -1,6 +1,7 @@
 """The MIND MELD paper's figures from the analysis frames: Fig. 4 (four Kaplan-Meier panels), Fig. 5
 (distance per iteration), Fig. 6 (delay vs MIND MELD's advantage), the embedding space (cf. Fig. 2) and, for a
-calibration study, the people in the style plane (DTW delay vs over/under)."""
+calibration study, the people in the style plane (DTW delay vs over/under). Each takes ``footer``, the report's line
+on whose data the figure shows (``participant_kinds.figure_footer``), stamped under it (``figures.stamp_footer``)."""
 
 from __future__ import annotations
 
@@ -26,7 +27,9 @@ def integer_ticks(axis) -> None:
     axis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))
 
 
-def goal_probability_figure(curves: pd.DataFrame, path, reference: pd.DataFrame | None = None) -> Path:
+def goal_probability_figure(
+    curves: pd.DataFrame, path, reference: pd.DataFrame | None = None, footer: str | None = None
+) -> Path:
     """Fig. 4a-d: probability of having reached the goal k = 1..4 times by each iteration, per condition;
     ``reference``: oracle-DAgger's curves (the same columns), drawn as the upper bound (:data:`REFERENCE_STYLE`)."""
     plt = pyplot()
@@ -56,10 +59,12 @@ def goal_probability_figure(curves: pd.DataFrame, path, reference: pd.DataFrame 
         ax.set_ylabel("probability")
     axes.flat[0].legend(loc="lower right")
     figure.tight_layout()
-    return save_figure(figure, path)
+    return save_figure(figure, path, footer=footer)
 
 
-def distance_figure(per_iteration: pd.DataFrame, path, reference: pd.DataFrame | None = None) -> Path:
+def distance_figure(
+    per_iteration: pd.DataFrame, path, reference: pd.DataFrame | None = None, footer: str | None = None
+) -> Path:
     """Fig. 5: mean and SD of the final distance to the goal after each iteration, per condition;
     ``reference``: oracle-DAgger's means (the same columns), drawn as the upper bound (:data:`REFERENCE_STYLE`)."""
     plt = pyplot()
@@ -77,10 +82,10 @@ def distance_figure(per_iteration: pd.DataFrame, path, reference: pd.DataFrame |
     ax.grid(alpha=0.3)
     ax.legend()
     figure.tight_layout()
-    return save_figure(figure, path)
+    return save_figure(figure, path, footer=footer)
 
 
-def advantage_figure(points: pd.DataFrame, path, measure: str = "delay") -> Path:
+def advantage_figure(points: pd.DataFrame, path, measure: str = "delay", footer: str | None = None) -> Path:
     """Fig. 6: a DTW measure (default delay, s) vs MIND MELD's advantage over DAgger (m), with the LS line."""
     plt = pyplot()
     figure, ax = plt.subplots(figsize=(6, 4.5))
@@ -95,10 +100,10 @@ def advantage_figure(points: pd.DataFrame, path, measure: str = "delay") -> Path
     ax.set_ylabel("MIND MELD's advantage over DAgger (m)")
     ax.grid(alpha=0.3)
     figure.tight_layout()
-    return save_figure(figure, path)
+    return save_figure(figure, path, footer=footer)
 
 
-def embedding_figure(points: pd.DataFrame, path) -> Path:
+def embedding_figure(points: pd.DataFrame, path, footer: str | None = None) -> Path:
     """The embedding space (cf. Fig. 2): first two dimensions of ``w^(p)``; colour = delay, size = over/under."""
     plt = pyplot()
     figure, ax = plt.subplots(figsize=(6.5, 5))
@@ -114,10 +119,10 @@ def embedding_figure(points: pd.DataFrame, path) -> Path:
     ax.set_ylabel("w_1" if "w_1" in points else "")
     ax.grid(alpha=0.3)
     figure.tight_layout()
-    return save_figure(figure, path)
+    return save_figure(figure, path, footer=footer)
 
 
-def style_plane_figure(styles: pd.DataFrame, path) -> Path:
+def style_plane_figure(styles: pd.DataFrame, path, footer: str | None = None) -> Path:
     """The people in the style plane: DTW delay (s, x) against over/under-correction (log gain, y), each point
     named; the optimal teacher is the origin (gain 1, no delay). People with a NaN measure are not drawn."""
     plt = pyplot()
@@ -139,4 +144,4 @@ def style_plane_figure(styles: pd.DataFrame, path) -> Path:
     ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
     figure.tight_layout()
-    return save_figure(figure, path)
+    return save_figure(figure, path, footer=footer)

@@ -13,7 +13,8 @@ none: its participants are all synthetic by construction, and its reports give n
 
 A report whose analysed participants are all bots (a dry run of the study app with ``mindmeld-lfd bot``) has a
 warning box at its top saying that none of its results is evidence about people (:func:`warn_if_only_bots`); a
-simulated study's report has none, its teachers being synthetic by design.
+simulated study's report has none, its teachers being synthetic by design. Every figure a report writes carries
+a footer line saying whose data it shows (:func:`figure_footer`): simulated teachers, people, bots, or both pooled.
 """
 
 from __future__ import annotations
@@ -123,6 +124,43 @@ def study_text(tables) -> str | None:
             "read as stored."
         )
     return text
+
+
+SIMULATE = "synthetic; mindmeld-lfd simulate"
+"""What a simulated study's figure footer says of its teachers (:func:`figure_footer`)."""
+NOT_PEOPLE = "not evidence about people"
+"""What the figure footer of a report on bots only says of its figures (:func:`figure_footer`)."""
+
+
+def figure_footer(tables) -> str:
+    """The line each figure of ``tables``' report carries under it (``figures.save_figure``'s ``footer``): whose
+    data it shows, the participants it analyses (after :func:`select_participants`), so that a figure copied out of
+    the report still says so. The counts are the study's analysed participants (a figure may show some of them: Fig.
+    4 the test group): "Data from a study of 12 simulated teachers (synthetic; mindmeld-lfd simulate)" for a
+    simulated study; for a study app study "Data from a study of 12 people", "Data from a study of 10 people + 2
+    bots, pooled (bots: mindmeld-lfd bot)" or "Data from bots only: a study of 4 bots (mindmeld-lfd bot): not
+    evidence about people"; "Data from a study of 10 people (2 bots left out)" after ``--participants people`` of
+    a study with bots."""
+    found = counts(tables)
+    if found is None:
+        return simulated_footer(len(tables.participants), study=True)
+    people = found["people"] if found["analysed"] != "bots" else 0
+    bots = found["bots"] if found["analysed"] != "people" else 0
+    if people and bots:
+        return f"Data from a study of {_people(people)} + {_bots(bots)}, pooled (bots: mindmeld-lfd bot)"
+    if bots:
+        return f"Data from bots only: a study of {_bots(bots)} (mindmeld-lfd bot): {NOT_PEOPLE}"
+    if not people:
+        return "Data: a study app study with no participants yet"
+    left_out = f" ({_bots(found['bots'])} left out)" if found["bots"] else ""
+    return f"Data from a study of {_people(people)}{left_out}"
+
+
+def simulated_footer(teachers: int, study: bool = False) -> str:
+    """The figure footer of figures drawn from ``teachers`` simulated (synthetic) teachers (the demo's figures);
+    ``study``: the teachers are the study's, not necessarily all in the figure (a simulated study's report)."""
+    count = f"{teachers} simulated teacher{'' if teachers == 1 else 's'} ({SIMULATE})"
+    return f"Data from a study of {count}" if study else f"Data: {count}"
 
 
 def warn_if_mixed(run, tables) -> None:

@@ -23,6 +23,7 @@ from mindmeld_lfd.analysis import reciprocal as stats
 from mindmeld_lfd.analysis import reciprocal_subjective as subjective_stats
 from mindmeld_lfd.analysis.given_model import given_meld_model
 from mindmeld_lfd.analysis.render import number, to_html, to_markdown
+from mindmeld_lfd.analysis.report_run import ReportRun, demographics_table
 from mindmeld_lfd.analysis.software import software_record, software_text
 from mindmeld_lfd.figures import pyplot, save_figure
 
@@ -57,8 +58,9 @@ def change_label(column: str, toward: str = "w*") -> str:
     return f"|{column}|(i) - |{column}|(1)\n(< 0: closer to {toward})"
 
 
-def change_figure(changes: pd.DataFrame, path, ylabel: str, title: str) -> Path:
-    """Fig. 2 / Fig. 3: mean (SE bars) of a magnitude's change since round 1, per round and condition."""
+def change_figure(changes: pd.DataFrame, path, ylabel: str, title: str, footer: str | None = None) -> Path:
+    """Fig. 2 / Fig. 3: mean (SE bars) of a magnitude's change since round 1, per round and condition; ``footer``:
+    the report's line on whose data it shows (``participant_kinds.figure_footer``)."""
     plt = pyplot()
     figure, ax = plt.subplots(figsize=(6.5, 4.2))
     for condition, rows in changes.groupby("condition", sort=False):
@@ -72,7 +74,7 @@ def change_figure(changes: pd.DataFrame, path, ylabel: str, title: str) -> Path:
     ax.grid(alpha=0.3)
     ax.legend()
     figure.tight_layout()
-    return save_figure(figure, path)
+    return save_figure(figure, path, footer=footer)
 
 
 def spoken_dimensions(config: dict) -> tuple[str, ...]:
@@ -208,11 +210,10 @@ def _subjective_section(run, tables, item_set) -> dict | None:
 def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd report", item_set=None) -> dict:
     """Every test of the reciprocal study on ``tables`` (:class:`~mindmeld_lfd.analysis.study.StudyTables`)."""
     from mindmeld_lfd.analysis.questionnaires import demographics
-    from mindmeld_lfd.analysis.report import _Run, demographics_table
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    run = _Run(out, command)
+    run = ReportRun(out, command, participant_kinds.figure_footer(tables))
     dims, spoken = _dimensions(tables.config), spoken_dimensions(tables.config)
     headline = spoken[0]  # over/under when the robot spoke about both, as the paper's Table II
     software = software_record(tables.events)
@@ -267,7 +268,7 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
             run.figure(s, f"fig2_epsilon_change_{dim}",
                        f"Fig. 2: mean (SE) of |eps_{dim}| at round i minus round 1, per condition: negative = closer "
                        "to w*, the opposite sign of Table II's delta eps (round 1 minus the last round).",
-                       lambda path, c=changes, d=dim: change_figure(c, path, change_label(f"eps_{d}"), "Fig. 2"))  # fmt: skip
+                       lambda path, c=changes, d=dim: change_figure(c, path, change_label(f"eps_{d}"), "Fig. 2", run.footer))  # fmt: skip
         s = run.section("Fig. 3 and Friedman: DTW over/under-correction per round")
         for dim in dims:
             column = stats.MEASURE[dim]
@@ -276,7 +277,7 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
                 run.figure(s, f"fig3_dtw_change_{dim}",
                            f"Fig. 3: mean (SE) of |{column}| at round i minus round 1 (DTW against the optimal labels): "
                            "negative = closer to the optimal labels.",
-                           lambda path, c=changes, k=column: change_figure(c, path, change_label(k, "optimal"), "Fig. 3"))  # fmt: skip
+                           lambda path, c=changes, k=column: change_figure(c, path, change_label(k, "optimal"), "Fig. 3", run.footer))  # fmt: skip
             run.record(s, f"dtw_friedman_{dim}",
                        run.attempt(s, f"Friedman of |{column}|", lambda d=dim: stats.dtw_friedman(rounds, d)))  # fmt: skip
         s = run.section("Synthetic people: does epsilon follow the true change?")

@@ -9,7 +9,6 @@ survey answers) is a "could not run" note saying which test and why, never a tra
 from __future__ import annotations
 
 import json
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -28,77 +27,16 @@ from mindmeld_lfd.analysis.correlation import (
 from mindmeld_lfd.analysis.given_model import given_model_note
 from mindmeld_lfd.analysis.paper import goal_probabilities, paper_rows, table_one
 from mindmeld_lfd.analysis.participant_status import mindmeld_text, not_complete
-from mindmeld_lfd.analysis.render import Section, number, test_records, to_html, to_markdown
+from mindmeld_lfd.analysis.render import number, to_html, to_markdown
 from mindmeld_lfd.analysis.repeated import NoVariation
+from mindmeld_lfd.analysis.report_run import ReportRun, demographics_table
 from mindmeld_lfd.analysis.results import (
     LFD_CONDITIONS,
     UPPER_BOUND,
     conditions_present,
-    not_run_reason,
 )
 from mindmeld_lfd.analysis.software import software_record, software_text
 from mindmeld_lfd.analysis.study import StudyTables
-from mindmeld_lfd.errors import AnalysisError
-
-# what a library raises on data it cannot fit (a singular matrix, a constant column): reported, not raised
-_LIBRARY_REFUSALS = (AnalysisError, ValueError, ZeroDivisionError, FloatingPointError, np.linalg.LinAlgError)
-
-
-class _Run:
-    """Collects sections, the JSON test records and the figures of one report.
-
-    ``skipped`` is the one list of what could not run, with the reason: a computation that raised
-    (:meth:`attempt`), a row of a result frame whose note says ``could not run:`` (:meth:`record`) and what
-    a section adds by hand. The report's last section, ``could_not_run`` of the JSON and the command's count
-    on stderr are all this list."""
-
-    def __init__(self, out: Path, command: str) -> None:
-        self.out = out
-        self.command = command
-        self.sections: list[Section] = []
-        self.tests: list[dict] = []
-        self.frames: dict[str, pd.DataFrame] = {}
-        self.skipped: list[str] = []
-        self.failures: dict[str, Exception] = {}
-
-    def section(self, title: str) -> Section:
-        self.sections.append(Section(title))
-        return self.sections[-1]
-
-    def skip(self, section: Section, message: str) -> None:
-        """A "could not run" box in ``section`` that is also an entry of :attr:`skipped` (the same text)."""
-        section.skip(message)
-        self.skipped.append(message)
-
-    def attempt(self, section: Section, what: str, compute):
-        """``compute()``, or a "could not run" note in ``section`` naming ``what`` and the reason."""
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                return compute()
-        except _LIBRARY_REFUSALS as exc:
-            message = f"{what}: {' '.join(str(exc).split()) or type(exc).__name__}"
-            self.skip(section, message)
-            self.failures[what] = exc
-            return None
-
-    def record(self, section: Section, key: str, frame: pd.DataFrame | None) -> None:
-        """A result frame as the section's table and the JSON's tests; each row that could not run is listed."""
-        if frame is None:
-            return
-        section.tests(frame)
-        self.frames[key] = frame
-        self.tests += test_records(key, frame)
-        for r in frame.itertuples(index=False):
-            if (reason := not_run_reason(r.note)) is not None:
-                self.skipped.append(f"{r.test}: {r.groups}: {reason}")
-
-    def figure(self, section: Section, name: str, caption: str, draw) -> None:
-        path = self.out / "figures" / f"{name}.png"
-        made = self.attempt(section, f"figure {name}", lambda: draw(path))
-        if made is not None:
-            section.figure(path, f"{caption} Made by: {self.command}")
-
 
 UPPER_BOUND_ROW = f"{UPPER_BOUND} (upper bound)"
 """The condition cell of oracle-DAgger's row in the report's per-condition tables."""
@@ -122,7 +60,7 @@ def _condition_row(label: str, rows_c: pd.DataFrame) -> list:
 
 
 def _study_section(
-    run: _Run, tables: StudyTables, trials: pd.DataFrame, software: dict, reference: pd.DataFrame
+    run: ReportRun, tables: StudyTables, trials: pd.DataFrame, software: dict, reference: pd.DataFrame
 ) -> None:
     s = run.section("Study")
     p = tables.participants
@@ -155,27 +93,7 @@ def _study_section(
     demographics_table(s, questionnaires.demographics(tables.surveys), not tables.surveys.empty)
 
 
-def demographics_table(s: Section, found: dict, stored_surveys: bool = True) -> None:
-    """The Study section's demographics (the study app's form: age, gender), or a line saying there are none."""
-    if not found["n"]:
-        if not stored_surveys:
-            return  # a simulated study: no person, no form
-        s.text("Demographics: none stored (the study app asks each person's age and gender before the study).")
-        return
-    age = found["age"]
-    rows = [["participants who answered", found["n"]]]
-    if age is None:
-        rows.append(["age", "not answered"])
-    else:
-        sd = f" ({number(age['sd'], 3)})" if age["sd"] is not None else ""
-        rows += [[f"age, M (SD), n = {age['n']}", f"{number(age['mean'], 3)}{sd}"],
-                 ["age, range", f"{number(age['min'])}-{number(age['max'])}"]]  # fmt: skip
-    rows += [[f"gender: {gender}", count] for gender, count in found["gender"].items()]
-    s.text("Demographics (the study app's form):")
-    s.table(("demographics", "value"), rows)
-
-
-def _goal_sections(run: _Run, trials: pd.DataFrame, reference: pd.DataFrame) -> None:
+def _goal_sections(run: ReportRun, trials: pd.DataFrame, reference: pd.DataFrame) -> None:
     s = run.section("H3: reaching the goal (Fig. 4, Kaplan-Meier and log-rank)")
     curves = run.attempt(s, "Kaplan-Meier of reaching the goal", lambda: survival.goal_curves(trials))
     upper = None
@@ -197,7 +115,7 @@ def _goal_sections(run: _Run, trials: pd.DataFrame, reference: pd.DataFrame) -> 
         run.figure(s, "fig4_goal_probability",
                    "Fig. 4: probability of reaching the goal once (a), twice (b), three (c) and four times (d) by "
                    "iteration, Kaplan-Meier with 95 % CI." + (REFERENCE_CAPTION if upper is not None else ""),
-                   lambda path: figures.goal_probability_figure(curves, path, reference=upper))  # fmt: skip
+                   lambda path: figures.goal_probability_figure(curves, path, reference=upper, footer=run.footer))  # fmt: skip
     run.record(s, "logrank", run.attempt(s, "log-rank tests", lambda: survival.goal_logrank(trials)))
     s = run.section("H3: how often the goal was reached (Poisson GEE)")
     run.record(
@@ -228,7 +146,7 @@ def _iterations(tables: StudyTables, trials: pd.DataFrame):
 
 
 def _distance_sections(
-    run: _Run, trials: pd.DataFrame, participants: pd.DataFrame, reference: pd.DataFrame, iterations=None
+    run: ReportRun, trials: pd.DataFrame, participants: pd.DataFrame, reference: pd.DataFrame, iterations=None
 ) -> None:
     s = run.section("H3: final distance to the goal (Table I, Fig. 5)")
     summary = run.attempt(s, "distance summary", lambda: distance.distance_summary(trials))
@@ -253,7 +171,7 @@ def _distance_sections(
     if len(per_iteration):
         caption = "Fig. 5: mean (line) and SD (band) of the final distance to the goal after each iteration."
         run.figure(s, "fig5_distance", caption + (REFERENCE_CAPTION if upper is not None else ""),
-                   lambda path: figures.distance_figure(per_iteration, path, reference=upper))  # fmt: skip
+                   lambda path: figures.distance_figure(per_iteration, path, reference=upper, footer=run.footer))  # fmt: skip
     s = run.section("Ordering effects and covariates")
     run.record(
         s,
@@ -266,7 +184,7 @@ def _distance_sections(
     )
 
 
-def _style_sections(run: _Run, tables: StudyTables, trials: pd.DataFrame):
+def _style_sections(run: ReportRun, tables: StudyTables, trials: pd.DataFrame):
     s = run.section("H1: MIND MELD's label improvement")
     if note := given_model_note(tables):  # once, above H1 and H2: what a given model leaves out
         run.skip(s, note)
@@ -304,7 +222,7 @@ def _style_sections(run: _Run, tables: StudyTables, trials: pd.DataFrame):
         if w is not None:
             points = w.join(style.set_index("participant")[list(STYLE_MEASURES)], how="left")
             run.figure(s, "embedding_space", "Embedding space (cf. Fig. 2): w_0, w_1 of each participant; colour = delay, "
-                       "size = over/under-correction.", lambda path: figures.embedding_figure(points, path))  # fmt: skip
+                       "size = over/under-correction.", lambda path: figures.embedding_figure(points, path, footer=run.footer))  # fmt: skip
     s = run.section("H4: DTW measures and MIND MELD's advantage over DAgger (Fig. 6)")
     if style is None:
         run.skip(s, "H4 DTW measure ~ advantage: needs the DTW measures")
@@ -316,7 +234,7 @@ def _style_sections(run: _Run, tables: StudyTables, trials: pd.DataFrame):
             if len(points):
                 run.figure(s, "fig6_delay_advantage", "Fig. 6: delay (DTW) vs MIND MELD's advantage over DAgger "
                            "(mean final distance under DAgger minus under MIND MELD).",
-                           lambda path: figures.advantage_figure(points, path))  # fmt: skip
+                           lambda path: figures.advantage_figure(points, path, footer=run.footer))  # fmt: skip
     s = run.section("Synthetic teachers: measures against the true style")
     if style is not None:
         why = participant_kinds.why_no_true_style(tables)  # the refusal's reason when nobody has a true style
@@ -326,7 +244,7 @@ def _style_sections(run: _Run, tables: StudyTables, trials: pd.DataFrame):
         run.skip(s, "measures ~ true style: needs the DTW measures")
 
 
-def _survey_sections(run: _Run, tables: StudyTables, present: list[str], item_set=None) -> dict:
+def _survey_sections(run: ReportRun, tables: StudyTables, present: list[str], item_set=None) -> dict:
     s = run.section("Questionnaires (trust, workload, likeability, intelligence, prior experience)")
     if tables.surveys.empty:
         why = (
@@ -405,7 +323,7 @@ def write_report(tables: StudyTables, out_dir, *, command: str = "mindmeld-lfd r
         return calibration_report.write_calibration_report(tables, out_dir, command=command, item_set=item_set)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    run = _Run(out, command)
+    run = ReportRun(out, command, participant_kinds.figure_footer(tables))
     trials = tables.trials
     reference = _upper_bound_trials(trials)  # shown beside the conditions, never passed to a test
     trials = trials[trials["condition"].isin(LFD_CONDITIONS)] if len(trials) else trials

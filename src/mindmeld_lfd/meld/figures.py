@@ -28,8 +28,10 @@ def plot_embedding_space(
     gain_column: str = "gain",
     title: str = "MIND MELD embedding space",
     highlight: set | None = None,
+    footer: str | None = None,
 ) -> Path:
-    """Scatter the embeddings (participant -> w or Embedding) into ``path`` (PNG).
+    """Scatter the embeddings (participant -> w or Embedding) into ``path`` (PNG); ``footer``: whose data it shows,
+    stamped under the figure (``figures.save_figure``).
 
     With ``styles`` (a frame with ``participant`` and the style columns), dots are
     coloured by ``delay_column`` and sized by ``gain_column`` (``log_gain`` is
@@ -77,14 +79,15 @@ def plot_embedding_space(
     ax.set_title(f"{title}\n{subtitle}" if subtitle else title, fontsize=10)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    return save_figure(fig, path)
+    return save_figure(fig, path, footer=footer)
 
 
 def plot_improvement_by_style(
-    improvement: pd.DataFrame, styles: pd.DataFrame, path, columns=("tau", "log_gain")
+    improvement: pd.DataFrame, styles: pd.DataFrame, path, columns=("tau", "log_gain"), footer: str | None = None
 ) -> Path:
     """Per-participant MAE improvement against each true style parameter in ``columns`` (one panel each)
-    into ``path`` (PNG): in-sample participants grey, held-out ones blue.
+    into ``path`` (PNG): in-sample participants grey, held-out ones blue; ``footer`` as in
+    :func:`plot_embedding_space`.
 
     ``improvement`` is the per-participant table of :func:`mindmeld_lfd.meld.evaluate.evaluate` (columns
     ``participant``, ``in_sample``, ``improvement_mae``). It shows where in the style space the model serves
@@ -119,4 +122,4 @@ def plot_improvement_by_style(
     axes[0][0].legend(fontsize=8, loc="lower right")
     fig.suptitle("MIND MELD label improvement per participant against the true style", fontsize=10)
     fig.tight_layout()
-    return save_figure(fig, path)
+    return save_figure(fig, path, footer=footer)

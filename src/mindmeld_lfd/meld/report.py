@@ -98,9 +98,12 @@ def evaluate_population(
     return MeldReport(in_sample, held_out, held_out_amortized, style_in, style_out, dtw_in, gap, seconds, training)
 
 
-def write_meld_report(report: MeldReport, out_dir, styles: pd.DataFrame | None = None) -> dict[str, Path]:
+def write_meld_report(
+    report: MeldReport, out_dir, styles: pd.DataFrame | None = None, footer: str | None = None
+) -> dict[str, Path]:
     """Write ``embedding_space.png``, ``improvement.csv`` (per participant), with ``styles`` also
-    ``improvement_by_style.png``, and ``meld.md`` into ``out_dir``."""
+    ``improvement_by_style.png``, and ``meld.md`` into ``out_dir``; ``footer``: the figures' line on whose data
+    they show (``figures.save_figure``)."""
     from mindmeld_lfd.meld.figures import plot_embedding_space, plot_improvement_by_style
 
     out = Path(out_dir)
@@ -112,13 +115,16 @@ def write_meld_report(report: MeldReport, out_dir, styles: pd.DataFrame | None =
         styles,
         title="MIND MELD embeddings (black edge: held-out)",
         highlight=set(report.held_out.embeddings),
+        footer=footer,
     )
     table = pd.concat([report.in_sample.participants, report.held_out.participants], ignore_index=True)
     table.to_csv(out / "improvement.csv", index=False)
     paths = {"figure": figure, "table": out / "improvement.csv", "markdown": out / "meld.md"}
     by_style = None
     if styles is not None:
-        by_style = paths["by_style"] = plot_improvement_by_style(table, styles, out / "improvement_by_style.png")
+        by_style = paths["by_style"] = plot_improvement_by_style(
+            table, styles, out / "improvement_by_style.png", footer=footer
+        )
     (out / "meld.md").write_text(report_markdown(report, figure.name, by_style and by_style.name), encoding="utf-8")
     return paths
 

@@ -60,8 +60,16 @@ def status_summary(store: StudyStore, study: str) -> dict:
 
     ``{"study", "kind", "participants": {"total", "synthetic", "pending", "in_progress", "complete",
     "by_group": {group: {status: n}}, "by_condition": {order: {status: n, "synthetic": n}}}, "trials": {kind: n},
-    "evaluations": {condition: {"participants", "trials", "goal_reached", "last_iteration"}}}``; ``synthetic``: how
-    many of the participants are bots (``mindmeld-lfd bot``) or simulated teachers.
+    "evaluations": {condition: {"participants", "trials", "goal_reached", "last_iteration"}}}`` and, for a
+    Reciprocal study (kind ``reciprocal``) only, ``"rounds"`` (:func:`round_counts`); ``synthetic``: how many of the
+    participants are bots (``mindmeld-lfd bot``) or simulated teachers.
+
+    ``by_group``: the groups the study's participants are in, in the order of
+    :data:`~mindmeld_lfd.store.records.GROUPS`, not every group there is: a Reciprocal study has only test
+    participants and a calibration-protocol study (``serve --protocol mindmeld-calibration``) only calibration ones,
+    and the store does not know a study's protocol (it is a key of the study's config that the study layer reads),
+    so the participants say which groups the study has; a MIND MELD study lists both once someone is in each (the
+    study app's before its first test participant: calibration only), a study with nobody yet none.
 
     ``by_condition``: how the participants are spread over a between-subjects study's conditions, keyed by the
     stored ``condition_order`` as it is (comma-separated: ``"dagger,bc,mindmeld"`` in the MIND MELD study, one
@@ -73,6 +81,8 @@ def status_summary(store: StudyStore, study: str) -> dict:
         record = store.study(study)
         participants = store.participants(study)
         trials = store.trials(study)
+        if record.kind == "reciprocal":
+            rounds = rounds_table(store.events(study), store.embeddings(study))
     by_status = participants["status"].value_counts()
     orders = participants["condition_order"].where(participants["condition_order"] != "", NO_CONDITION)
     keys = sorted(set(orders) - {NO_CONDITION}) + ([NO_CONDITION] if (orders == NO_CONDITION).any() else [])
@@ -89,6 +99,7 @@ def status_summary(store: StudyStore, study: str) -> dict:
                     for status in PARTICIPANT_STATUSES
                 }
                 for group in GROUPS
+                if (participants["group"] == group).any()
             },
             "by_condition": {
                 key: {
@@ -112,7 +123,30 @@ def status_summary(store: StudyStore, study: str) -> dict:
             "goal_reached": int(rows["goal_reached"].sum()),
             "last_iteration": int(rows["iteration"].max()),
         }
+    if record.kind == "reciprocal":  # its work is rounds, which are events, not trials
+        summary["rounds"] = round_counts(rounds, participants)
     return summary
+
+
+def round_counts(rounds, participants) -> dict:
+    """A Reciprocal study's rounds per condition: ``{condition: {"participants", "rounds", "last_round"}}``, how
+    many participants have finished a round, how many rounds they have finished in all and the highest round any of
+    them reached (None before the first), of each participant's current run (``rounds``:
+    :func:`~mindmeld_lfd.store.rounds.rounds_table`); keyed by the participants' stored condition (``cooperative``,
+    ``adversarial``, ``no_feedback``) as ``by_condition`` is, every condition someone is in, sorted."""
+    orders = participants["condition_order"].where(participants["condition_order"] != "", NO_CONDITION)
+    condition = dict(zip(participants["participant"], orders, strict=True))
+    done = rounds.assign(condition=[condition.get(p, NO_CONDITION) for p in rounds["participant"]])
+    keys = set(orders) | set(done["condition"])
+    counts = {}
+    for key in sorted(keys - {NO_CONDITION}) + ([NO_CONDITION] if NO_CONDITION in keys else []):
+        mine = done[done["condition"] == key]
+        counts[key] = {
+            "participants": int(mine["participant"].nunique()),
+            "rounds": int(len(mine)),
+            "last_round": int(mine["round"].max()) if len(mine) else None,
+        }
+    return counts
 
 
 def export_study(store: StudyStore, study: str, out_dir: str | Path) -> dict[str, Path]:

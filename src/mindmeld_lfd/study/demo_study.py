@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from mindmeld_lfd.study.mindmeld_study import StudyConfig
+from mindmeld_lfd.study.study_config import StudyConfig
 
 FIGURES = {"goal": "study_goal_probability.png", "distance": "study_distance.png"}
 
@@ -58,6 +58,7 @@ def run_demo_study(spec: DemoStudy, out: Path, seed: int, tasks, cache_dir=None)
     """Run the small study into ``out/study`` and draw its two figures into ``out``; returns its summary."""
     from mindmeld_lfd.analysis import figures, survival
     from mindmeld_lfd.analysis.distance import distance_per_iteration
+    from mindmeld_lfd.analysis.participant_kinds import simulated_footer
     from mindmeld_lfd.store import StudyStore
     from mindmeld_lfd.study.costs import cost_summary
     from mindmeld_lfd.study.runner import run_study
@@ -69,8 +70,9 @@ def run_demo_study(spec: DemoStudy, out: Path, seed: int, tasks, cache_dir=None)
     store = StudyStore.open(folder / "study.db")
     trials = store.trials(config.study, kind="evaluation")
     compared = trials[trials["condition"] != "oracle"]
-    figures.goal_probability_figure(survival.goal_curves(compared), Path(out) / FIGURES["goal"])
-    figures.distance_figure(distance_per_iteration(compared), Path(out) / FIGURES["distance"])
+    footer = simulated_footer(int(compared["participant"].nunique()))
+    figures.goal_probability_figure(survival.goal_curves(compared), Path(out) / FIGURES["goal"], footer=footer)
+    figures.distance_figure(distance_per_iteration(compared), Path(out) / FIGURES["distance"], footer=footer)
     rates = goal_rate_per_iteration(trials)
     return {
         "config": config.to_dict(),
