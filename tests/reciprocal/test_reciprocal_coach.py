@@ -103,3 +103,19 @@ def test_simulate_reciprocal_study_bad_teacher_factory_is_a_usage_error(files, t
     factory.write_text("x = 1\n")
     assert main([*argv, "--tasks", str(tmp_path), "--teacher-factory", f"{factory}:x"]) == 2
     assert "has no function 'x'" in capsys.readouterr().err
+
+
+def test_coach_warns_about_labels_in_another_unit(files, tmp_path, capsys):
+    """``coach`` reads a lab's data as ``train`` does: labels in radians beside truth in degrees are flagged on
+    stderr (tasks.checks), and the advice still comes."""
+    import pandas as pd
+
+    frame = pd.read_csv(files / "calibration.csv")
+    frame["label_0"] = frame["label_0"] / 57.29577951308232
+    radians = tmp_path / "radians.csv"
+    frame.to_csv(radians, index=False)
+    capsys.readouterr()
+    assert main(["coach", str(files / "model"), str(radians), "--json"]) == 0
+    captured = capsys.readouterr()
+    assert len(json.loads(captured.out)) == len(STYLES)
+    assert captured.err.startswith("mindmeld-lfd: warning:") and "x apart" in captured.err and "label_0" in captured.err

@@ -39,11 +39,11 @@ def _style_config(label_limit: float):
 def _style_measure(args) -> int:
     import json
 
+    from mindmeld_lfd.cli.datasets import read_checked
     from mindmeld_lfd.style.measures import measure_dataset
-    from mindmeld_lfd.tasks.dataset import read_dataset
 
     config = _style_config(args.label_limit)  # the option is checked before the data is read
-    measured = measure_dataset(read_dataset(args.data), config)
+    measured = measure_dataset(read_checked(args.data), config)
     _note_left_out(measured)
     _note_unmeasured(measured)
     if args.json:

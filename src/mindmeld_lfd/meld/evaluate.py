@@ -205,6 +205,7 @@ def evaluate(
     if first < 0 or last < 0:
         raise ModelError(f"exclude_edges = {exclude_edges}: must be >= 0")
     trained = in_sample_participants(getattr(model, "fingerprints_", None), model.participants_, dataset, membership)
+    _check_new_have_two_tasks(dataset, [p for p in dataset.participants if p not in trained])
     windows = make_windows(dataset, model.half_width_, model.state_columns_)
     w_rows = np.zeros((len(windows), model.config.embedding_dim))
     scored = np.zeros(len(windows), dtype=bool)
@@ -261,6 +262,21 @@ def evaluate(
     in_train = np.isin(windows.participant, sorted(trained))
     return Evaluation(
         pooled.improvement_mae, pooled.improvement_mse, table, embeddings, part(in_train), part(~in_train)
+    )
+
+
+def _check_new_have_two_tasks(dataset: CalibrationDataset, new: list[str]) -> None:
+    """Every new participant (one the model was not trained on) needs a task to embed from and one to score:
+    all those with a single task are named in one refusal, with the file and how to go on."""
+    single = [p for p in new if len(dataset.tasks(p)) < 2]
+    if not single:
+        return
+    named = ", ".join(f"{p} ({dataset.tasks(p)[0]})" for p in single)
+    raise ModelError(
+        f"{dataset.source}: a new participant (one the model was not trained on) needs at least 2 tasks, one to "
+        f"infer the embedding and one to score, but {len(single)} of {len(new)} ha{'s' if len(single) == 1 else 've'}"
+        f" 1: {named}; leave {'them' if len(single) > 1 else 'that participant'} out of the file (or name the others "
+        f"with --participants), or give them a second task (`embed` works from a single task)"
     )
 
 

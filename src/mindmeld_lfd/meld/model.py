@@ -53,7 +53,7 @@ from mindmeld_lfd.meld.window_width import AUTO as WINDOW_AUTO
 from mindmeld_lfd.meld.window_width import choose_half_width
 from mindmeld_lfd.meld.windows import Windows, make_windows, sequence_windows
 from mindmeld_lfd.provenance import software_versions
-from mindmeld_lfd.tasks.dataset import CalibrationDataset
+from mindmeld_lfd.tasks.dataset import CalibrationDataset, column_span
 
 __all__ = ["Embedding", "MindMeld", "MindMeldConfig", "TrainingHistory"]
 
@@ -104,14 +104,14 @@ class MindMeld:
         if hasattr(self, "k_") and dataset.k != self.k_:
             raise ModelError(
                 f"{dataset.source}: the data has k = {dataset.k} label columns but the model was "
-                f"trained on k = {self.k_}; give data with label_0..label_{self.k_ - 1}"
+                f"trained on k = {self.k_}; give data with {column_span('label', self.k_)}"
             )
         if need_truth:
             missing = [p for p in dataset.participants if not dataset.participant_has_truth(p)]
             if missing:
                 raise DatasetError(
-                    f"{dataset.source}: {what} needs optimal labels (truth_0..truth_"
-                    f"{dataset.k - 1}) at every step, but participant {missing[0]!r} has none"
+                    f"{dataset.source}: {what} needs optimal labels ({column_span('truth', dataset.k)}) at every "
+                    f"step, but participant {missing[0]!r} has none"
                     f"{f' (and {len(missing) - 1} more)' if len(missing) > 1 else ''}"
                 )
         if hasattr(self, "state_columns_"):

@@ -16,7 +16,9 @@ truth_0..     float   optimal labels ``o_t`` (k columns or none; may be empty
 state_*       float   optional state features
 ============  ======  =========================================================
 
-Column names are distinct; the numbered ones (``label_i``, ``truth_i``, ``corrected_i``) are written with
+In the driving domain labels and truth are steering-wheel degrees in [-540, 540], positive = left, and ``time``
+is seconds (DESIGN.md); the reader does not convert units, and :mod:`mindmeld_lfd.tasks.checks` warns about
+values that look like another unit or sign. Column names are distinct; the numbered ones (``label_i``, ``truth_i``, ``corrected_i``) are written with
 ``i`` in plain ASCII digits without leading zeros (``label_1``, not ``label_01``).
 Rows of different tasks may come in any order (even interleaved); within a task
 they come in step order. Validation errors name the file, the data row (1-based, header excluded) and
@@ -26,7 +28,6 @@ table (same columns, dtypes and values).
 
 from __future__ import annotations
 
-import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,13 +36,9 @@ import numpy as np
 import pandas as pd
 
 from mindmeld_lfd.errors import DatasetError
+from mindmeld_lfd.tasks import dataset_guards as guards
 
 KEY_COLUMNS = ("participant", "task", "step", "time")
-# ASCII digits only (``\d`` would take "label_\u0663" for label_3) and ``\Z``, not ``$`` (which also matches
-# before a trailing newline, so "label_0\n" would pass for label_0 and then not be found).
-_LABEL = re.compile(r"^label_([0-9]+)\Z")
-_TRUTH = re.compile(r"^truth_([0-9]+)\Z")
-_CORRECTED = re.compile(r"^corrected_([0-9]+)\Z")
 _CSV_MISSING = frozenset({"", "NA", "N/A", "NaN", "nan", "-NaN", "-nan", "NULL", "null", "None", "#N/A", "<NA>"})
 
 
@@ -51,6 +48,11 @@ def label_columns(k: int) -> list[str]:
 
 def truth_columns(k: int) -> list[str]:
     return [f"truth_{i}" for i in range(k)]
+
+
+def column_span(prefix: str, k: int) -> str:
+    """The numbered columns ``prefix_0 .. prefix_{k-1}`` as a message names them (``truth_0`` alone for k = 1)."""
+    return f"{prefix}_0" if k == 1 else f"{prefix}_0..{prefix}_{k - 1}"
 
 
 STATE_COLUMNS = ("state_x", "state_y", "state_heading", "state_speed", "state_wheel", "state_command")
@@ -196,78 +198,30 @@ def _plain(value):
     return value.item() if isinstance(value, np.generic) else value
 
 
-def _numbered(columns, pattern, prefix, source) -> list[tuple[int, str]]:
-    """The ``(i, name)`` of the columns ``{prefix}_{i}``, sorted by ``i``.
-
-    A number is written as ``str(i)``: ``label_01`` is refused (it would otherwise read as ``label_1`` and
-    then not be found under that name), and so are two spellings of one number (``label_1`` and ``label_01``).
-    """
-    found = [(int(m.group(1)), c) for c in columns if (m := pattern.match(c))]
-    by_number: dict[int, list[str]] = {}
-    for i, column in found:
-        by_number.setdefault(i, []).append(column)
-    for i, names in sorted(by_number.items()):
-        plain = f"{prefix}_{i}"
-        if len(names) > 1:
-            raise DatasetError(
-                f"{source}: columns {' and '.join(repr(c) for c in names)} both mean {plain}; "
-                f"keep one, named {plain!r} (column numbers have no leading zeros)"
-            )
-        if names[0] != plain:
-            raise DatasetError(
-                f"{source}: column {names[0]!r}: column numbers are written without leading zeros; rename it {plain!r}"
-            )
-    return sorted(found)
-
-
-def _check_contiguous(found, prefix, source) -> int:
-    indices = [i for i, _ in found]  # distinct (see _numbered)
-    if indices != list(range(len(indices))):
-        present = set(indices)
-        missing = next(i for i in range(len(indices) + 1) if i not in present)  # never range(max + 1)
-        raise DatasetError(
-            f"{source}: column {prefix}_{missing} is missing; {prefix} columns must be "
-            f"{prefix}_0 .. {prefix}_{{k-1}} without gaps (found {[c for _, c in found]})"
-        )
-    return len(indices)
-
-
-def _check_column_names(columns, source) -> None:
-    """Column names are distinct text (a frame built in code may have others; a file read by pandas not)."""
-    names = list(columns)
-    odd = next((c for c in names if not isinstance(c, str)), None)
-    if odd is not None:
-        raise DatasetError(
-            f"{source}: column name {odd!r} ({type(odd).__name__}) is not text; column names must be text "
-            f"(participant, task, step, time, label_0, ...)"
-        )
-    seen: set[str] = set()
-    for name in names:
-        if name in seen:
-            raise DatasetError(f"{source}: column {name!r} appears twice; each column must appear once")
-        seen.add(name)
-
-
 def from_frame(frame: pd.DataFrame, source: str = "<memory>") -> CalibrationDataset:
     """Validate a table in the exchange format and return it as a :class:`CalibrationDataset`.
 
     Rows are reported 1-based in the order given (for a file: the data row, header excluded).
     """
-    _check_column_names(frame.columns, source)
+    guards.check_column_names(frame.columns, source)
+    guards.check_separator(frame.columns, source)
     missing = [c for c in KEY_COLUMNS if c not in frame.columns]
     if missing:
         raise DatasetError(
-            f"{source}: missing column {missing[0]!r}; the exchange format needs columns "
-            f"{', '.join(KEY_COLUMNS)}, label_0..label_{{k-1}}"
+            f"{source}: missing column {missing[0]!r}{guards.near_miss(missing[0], frame.columns)}; the exchange format "
+            f"needs columns {', '.join(KEY_COLUMNS)}, label_0..label_{{k-1}}"
         )
-    labels = _numbered(frame.columns, _LABEL, "label", source)
-    truths = _numbered(frame.columns, _TRUTH, "truth", source)
-    _numbered(frame.columns, _CORRECTED, "corrected", source)
+    labels = guards.numbered_columns(frame.columns, guards.LABEL_COLUMN, "label", source)
+    truths = guards.numbered_columns(frame.columns, guards.TRUTH_COLUMN, "truth", source)
+    guards.numbered_columns(frame.columns, guards.CORRECTED_COLUMN, "corrected", source)
     if not labels:
-        raise DatasetError(f"{source}: missing column 'label_0'; teacher labels go in label_0..label_{{k-1}}")
-    k = _check_contiguous(labels, "label", source)
+        raise DatasetError(
+            f"{source}: missing column 'label_0'{guards.near_miss('label_0', frame.columns)}; teacher labels go in "
+            f"label_0..label_{{k-1}}"
+        )
+    k = guards.check_contiguous(labels, "label", source)
     if truths:
-        kt = _check_contiguous(truths, "truth", source)
+        kt = guards.check_contiguous(truths, "truth", source)
         if kt != k:
             raise DatasetError(
                 f"{source}: mixed k: {k} label columns but {kt} truth columns; "
@@ -276,7 +230,9 @@ def from_frame(frame: pd.DataFrame, source: str = "<memory>") -> CalibrationData
     frame = frame.reset_index(drop=True)
     value_columns = ["step", "time", *label_columns(k)]
     for column in ["participant", "task"]:
-        bad = frame[column].isna().to_numpy()
+        # an empty name (a Parquet file's "", or only spaces) is missing as NaN is
+        blank = frame[column].map(lambda v: isinstance(v, str) and not v.strip()).to_numpy(bool)
+        bad = frame[column].isna().to_numpy() | blank
         if bad.any():
             raise DatasetError(
                 f"{source}: row {int(np.argmax(bad)) + 1}, column {column!r}: empty; every row needs a {column}"
@@ -286,7 +242,7 @@ def from_frame(frame: pd.DataFrame, source: str = "<memory>") -> CalibrationData
             f"{source}: no data rows (only a header); the exchange format needs one row per (participant, task, step)"
         )
     out = pd.DataFrame({"participant": frame["participant"].astype(str), "task": frame["task"].astype(str)})
-    corrected = [c for c in frame.columns if _CORRECTED.match(c)]
+    corrected = [c for c in frame.columns if guards.CORRECTED_COLUMN.match(c)]
     for column in value_columns + [c for _, c in truths] + [c for c in frame.columns if c.startswith("state_")]:
         values = _numbers(frame[column], column, source)
         finite = np.isfinite(values.to_numpy(float))
@@ -303,10 +259,20 @@ def from_frame(frame: pd.DataFrame, source: str = "<memory>") -> CalibrationData
         row = int(np.argmax(step != np.round(step)))
         raise DatasetError(f"{source}: row {row + 1}, column 'step': {_plain(step[row])!r} is not an integer")
     out["step"] = out["step"].astype(np.int64)
-    extra = [c for c in frame.columns if c not in out.columns and not _CORRECTED.match(c)]
+    extra = [c for c in frame.columns if c not in out.columns and not guards.CORRECTED_COLUMN.match(c)]
     if extra:
+        # a name one fix of spaces or case away from a column the table lacks (not a copy of one it has)
+        known = {*label_columns(k), *truth_columns(k)} - set(frame.columns)
+        meant = [
+            c
+            for c in extra
+            if c.strip().lower() not in frame.columns
+            and (c.strip().lower() in known or c.strip().lower().startswith("state_"))
+        ]
+        column = (meant or extra)[0]
+        near = guards.did_you_mean(column.strip().lower()) if meant else ""
         raise DatasetError(
-            f"{source}: unknown column {extra[0]!r}; allowed are {', '.join(KEY_COLUMNS)}, "
+            f"{source}: unknown column {column!r}{near}; allowed are {', '.join(KEY_COLUMNS)}, "
             f"label_*, truth_*, corrected_* and state_* columns"
         )
     for column in corrected:
@@ -382,18 +348,19 @@ def read_dataset(path) -> CalibrationDataset:
     if not path.exists():
         raise DatasetError(f"{path}: no such file; give a .parquet or .csv file in the exchange format")
     suffix = path.suffix.lower()
+    guards.check_content(path, suffix)
     try:
         if suffix == ".parquet":
             import pyarrow.parquet as pq
 
-            _check_column_names(pq.read_schema(path).names, str(path))  # else pyarrow's many-line error
+            guards.check_column_names(pq.read_schema(path).names, str(path))  # else pyarrow's many-line error
             frame = pd.read_parquet(path)
         elif suffix == ".csv":
             # Names are text as written ("NA" is a participant, not a missing value); only
             # the numeric columns read pandas' usual missing-value markers as NaN.
             # pandas renames a repeated name (a second label_0 becomes label_0.1): check the header as written
             written = pd.read_csv(path, header=None, nrows=1, dtype=str, keep_default_na=False).iloc[0]
-            _check_column_names(written.tolist(), str(path))
+            guards.check_column_names(written.tolist(), str(path))
             header = pd.read_csv(path, nrows=0).columns
             missing_markers = {c: sorted(_CSV_MISSING) for c in header if c not in ("participant", "task")}
             frame = pd.read_csv(
