@@ -99,7 +99,8 @@ def bench_model(name, model_dir, run: Path, out: Path, args) -> dict:
     from mindmeld_lfd.meld import MindMeld
     from mindmeld_lfd.meld.evaluate import evaluate
     from mindmeld_lfd.meld.identity import without_untrained_tasks
-    from mindmeld_lfd.reciprocal.coach import COACH_FILE, Coach
+    from mindmeld_lfd.reciprocal.coach import Coach
+    from mindmeld_lfd.reciprocal.coach_files import COACH_FILE
     from mindmeld_lfd.reciprocal.figures import plot_semantic_space
     from mindmeld_lfd.store import StudyStore
     from mindmeld_lfd.study.reciprocal_runner import STORE_FILE, STUDY, run_reciprocal_study
@@ -143,7 +144,7 @@ def bench_model(name, model_dir, run: Path, out: Path, args) -> dict:
     row["w_star_correction"] = coach.predicted_correction_
     row["spearman"] = coach.axes_.spearman
     row["signed_spearman"] = coach.axes_.signed_spearman
-    from mindmeld_lfd.reciprocal.coach import calibration_embeddings
+    from mindmeld_lfd.reciprocal.calibration_participants import calibration_embeddings
 
     plot_semantic_space(coach.axes_, calibration_embeddings(model, calibration), measures, folder / "fig1.png")
     _say(name, "coach", row["spearman"])

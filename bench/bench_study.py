@@ -34,7 +34,7 @@ from mindmeld_lfd.lfd import PolicyConfig
 from mindmeld_lfd.lfd.policy import adam_steps
 from mindmeld_lfd.store import StudyStore
 from mindmeld_lfd.study.costs import SECTIONS, participant_costs
-from mindmeld_lfd.study.mindmeld_study import StudyConfig
+from mindmeld_lfd.study.study_config import StudyConfig
 
 LIGHT = {"policy_epochs": 3, "policy_min_updates": 60}
 """The light policy training of the linearity runs (the default is 30 epochs, >= 600 Adam steps)."""

@@ -31,8 +31,9 @@ from bench._record import record
 from bench.study_teachers import teacher_rows
 from mindmeld_lfd.lfd import Policy
 from mindmeld_lfd.lfd.learners import copy_policy, dagger, demonstration_transitions, mindmeld_dagger
-from mindmeld_lfd.study.mindmeld_study import StudyConfig, correction_gate
+from mindmeld_lfd.study.mindmeld_study import correction_gate
 from mindmeld_lfd.study.runner import study_context
+from mindmeld_lfd.study.study_config import StudyConfig
 from mindmeld_lfd.study.teachers import participant_name
 
 

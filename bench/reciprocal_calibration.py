@@ -95,7 +95,8 @@ def main(argv=None) -> None:
 
     from bench._record import record
     from mindmeld_lfd.meld import MindMeld
-    from mindmeld_lfd.reciprocal.coach import COACH_FILE, Coach
+    from mindmeld_lfd.reciprocal.coach import Coach
+    from mindmeld_lfd.reciprocal.coach_files import COACH_FILE
     from mindmeld_lfd.study.reciprocal_power import power_table, replication_tests
     from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig, simulate_reciprocal_study
     from mindmeld_lfd.tasks.dataset import read_dataset

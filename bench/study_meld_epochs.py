@@ -1,7 +1,7 @@
 """Probe: MIND MELD's epoch budget on a simulated study's own data (what ``--meld-epochs`` buys).
 
 Fits MIND MELD on the calibration group of a study folder (``simulate mindmeld-study --out DIR``) as the study
-does (``study.mindmeld_study.meld_config``) with each ``--epochs`` budget, then scores each fit and the study's
+does (``study.study_config.meld_config``) with each ``--epochs`` budget, then scores each fit and the study's
 saved model on the calibration-task labels of up to ``--held-out`` complete test participants (held out:
 embedded from their embedding tasks, scored on the rest; ``meld.evaluate``). Prints the held-out MAE improvement
 and the fit's CPU seconds per budget. Run: ``.venv/bin/python -m bench.study_meld_epochs DIR --epochs 30,50``.
@@ -20,7 +20,7 @@ from mindmeld_lfd.meld import MindMeld
 from mindmeld_lfd.meld.evaluate import evaluate
 from mindmeld_lfd.store import StudyStore
 from mindmeld_lfd.study.calibration_data import calibration_dataset
-from mindmeld_lfd.study.mindmeld_study import StudyConfig, meld_config
+from mindmeld_lfd.study.study_config import StudyConfig, meld_config
 from mindmeld_lfd.tasks.io import load_task_set
 
 

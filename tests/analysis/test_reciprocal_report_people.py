@@ -163,7 +163,7 @@ def test_the_anova_runs_with_min_subjects_in_every_condition(tmp_path):
 
 def test_the_empty_store_helpers_match_what_serve_stores():
     """The config keys the report reads are those the study app writes (web.study_records.people_files)."""
-    from mindmeld_lfd.web.protocols import StudyOptions
+    from mindmeld_lfd.web.protocol_inputs import StudyOptions
     from mindmeld_lfd.web.study_records import people_files
 
     files = people_files(StudyOptions(meld_model="m"), None, IDENTITY)

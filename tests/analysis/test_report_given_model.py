@@ -12,8 +12,8 @@ from synthetic_store import write_study
 
 from mindmeld_lfd.analysis.given_model import given_meld_model
 from mindmeld_lfd.cli import main
-from mindmeld_lfd.study.mindmeld_study import StudyConfig
-from mindmeld_lfd.web.protocols import StudyOptions
+from mindmeld_lfd.study.study_config import StudyConfig
+from mindmeld_lfd.web.protocol_inputs import StudyOptions
 from mindmeld_lfd.web.study_records import people_files
 
 IDENTITY = {"config.json": "a" * 64, "weights.pt": "b" * 64}

@@ -169,7 +169,7 @@ def test_the_commands_built_on_demand_show_their_options(argv, option, capsys):
 
 def test_a_command_built_on_demand_parses_its_defaults_from_the_layer():
     from mindmeld_lfd.cli import build_parser
-    from mindmeld_lfd.study.mindmeld_study import StudyConfig
+    from mindmeld_lfd.study.study_config import StudyConfig
 
     args = build_parser().parse_args(["simulate", "mindmeld-study", "--out", "x"])
     d = StudyConfig()

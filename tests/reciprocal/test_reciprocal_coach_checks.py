@@ -15,7 +15,9 @@ from mindmeld_lfd.errors import ConfigError, ModelError
 from mindmeld_lfd.meld import MindMeld
 from mindmeld_lfd.meld.model_files import model_identity
 from mindmeld_lfd.reciprocal.boundaries import StyleBoundary
-from mindmeld_lfd.reciprocal.coach import COACH_FILE, Coach, calibration_embeddings
+from mindmeld_lfd.reciprocal.calibration_participants import calibration_embeddings
+from mindmeld_lfd.reciprocal.coach import Coach
+from mindmeld_lfd.reciprocal.coach_files import COACH_FILE
 from mindmeld_lfd.reciprocal.feedback import QuartileAdvisor, direction_of, load_messages, quartile_of
 from mindmeld_lfd.reciprocal.perfect import PerfectDemonstrator
 from mindmeld_lfd.reciprocal.rounds import run_rounds
@@ -135,7 +137,7 @@ def test_serve_refuses_a_coach_of_another_model_than_the_one_it_serves(folders, 
 
 
 def test_a_coach_file_that_does_not_say_its_model_is_served_with_one_warning_line(folders, tmp_path, capsys):
-    from mindmeld_lfd.web.protocols import StudyOptions, load_inputs
+    from mindmeld_lfd.web.protocol_inputs import StudyOptions, load_inputs
 
     root = folders
     old = json.loads((root / "model" / COACH_FILE).read_text())

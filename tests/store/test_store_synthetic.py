@@ -133,7 +133,8 @@ def test_simulated_participants_are_stored_synthetic(tmp_path):
     """The simulated MIND MELD study's participants (``ensure_study``) are synthetic teachers."""
     from types import SimpleNamespace
 
-    from mindmeld_lfd.study.mindmeld_study import StudyConfig, ensure_study
+    from mindmeld_lfd.study.study_config import StudyConfig
+    from mindmeld_lfd.study.study_setup import ensure_study
 
     task = SimpleNamespace(name="task_01", rollout=SimpleNamespace(length=10))
     task_set = SimpleNamespace(config=SimpleNamespace(seed=0), tasks=[task], practice_tasks=[])

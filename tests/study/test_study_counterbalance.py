@@ -34,7 +34,7 @@ def test_orders_are_a_prefix_stable_function_of_the_seed():
 
 
 def test_a_seed_of_2_32_or_more_is_refused_not_taken_modulo_2_32():
-    from mindmeld_lfd.study.mindmeld_study import StudyConfig
+    from mindmeld_lfd.study.study_config import StudyConfig
     from mindmeld_lfd.study.teachers import participant_seed, population
 
     # small seeds give what they always gave

@@ -21,8 +21,8 @@ def test_a_config_written_before_an_option_existed_resumes_with_that_options_old
 
 
 def test_a_study_begun_before_the_gate_and_censoring_options_resumes_and_its_policies_take_them(tmp_path):
-    from mindmeld_lfd.study.mindmeld_study import StudyConfig
     from mindmeld_lfd.study.runner import ADDED_OPTIONS
+    from mindmeld_lfd.study.study_config import StudyConfig
 
     old = {k: v for k, v in StudyConfig().to_dict().items() if k not in ("correction_gate", "censored_corrections")}
     (tmp_path / "config.json").write_text(json.dumps(old))

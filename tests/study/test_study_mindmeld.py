@@ -11,8 +11,9 @@ import pytest
 from mindmeld_lfd.cli import main
 from mindmeld_lfd.store import StudyStore
 from mindmeld_lfd.study.counterbalance import condition_orders
-from mindmeld_lfd.study.mindmeld_study import StudyConfig, expected_trials
+from mindmeld_lfd.study.mindmeld_study import expected_trials
 from mindmeld_lfd.study.runner import run_study
+from mindmeld_lfd.study.study_config import StudyConfig
 from mindmeld_lfd.study.summary import condition_summary
 from mindmeld_lfd.study.teachers import participant_seed
 

@@ -12,7 +12,8 @@ import pytest
 
 import mindmeld_lfd
 from mindmeld_lfd.store import StudyStore
-from mindmeld_lfd.study.mindmeld_study import StudyConfig, expected_trials
+from mindmeld_lfd.study.mindmeld_study import expected_trials
+from mindmeld_lfd.study.study_config import StudyConfig
 from mindmeld_lfd.tasks.io import write_task_set
 
 ARGS = [

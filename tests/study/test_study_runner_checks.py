@@ -12,8 +12,9 @@ from mindmeld_lfd.cli import main
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.store import StudyStore
 from mindmeld_lfd.study import runner
-from mindmeld_lfd.study.mindmeld_study import StudyConfig, ensure_study
+from mindmeld_lfd.study.study_config import StudyConfig
 from mindmeld_lfd.study.study_folder import write_or_check_config
+from mindmeld_lfd.study.study_setup import ensure_study
 from mindmeld_lfd.study.teachers import participant_seed
 from mindmeld_lfd.tasks.io import load_task_set, write_task_set
 

@@ -4,7 +4,7 @@ experimenter page shows a condition column and how many people each condition ha
 from web_helpers import AUTH
 
 from mindmeld_lfd.study.counterbalance import condition_orders
-from mindmeld_lfd.web.protocols import StudyOptions
+from mindmeld_lfd.web.protocol_inputs import StudyOptions
 
 STUDY = "mindmeld-study"
 

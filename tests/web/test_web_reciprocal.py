@@ -16,7 +16,7 @@ from mindmeld_lfd.study import reciprocal_person
 from mindmeld_lfd.tasks.dataset import from_frame
 from mindmeld_lfd.teachers import Population, Truth
 from mindmeld_lfd.teachers.population import simulate_population_calibration
-from mindmeld_lfd.web.protocols import StudyOptions
+from mindmeld_lfd.web.protocol_inputs import StudyOptions
 
 STUDY = "reciprocal-study"
 TINY = MindMeldConfig(hidden_size=8, head_size=32, half_width=3, max_epochs=3, min_epochs=3, patience=3,

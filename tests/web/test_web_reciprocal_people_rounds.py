@@ -24,7 +24,8 @@ from mindmeld_lfd.study.person_study import Person
 from mindmeld_lfd.study.reciprocal_runner import PAYLOAD_FIELDS, ROUND_EVENT
 from mindmeld_lfd.study.surveys import SyntheticRespondent
 from mindmeld_lfd.teachers import Population, Truth
-from mindmeld_lfd.web.protocols import StudyOptions, load_inputs, make_protocol
+from mindmeld_lfd.web.protocol_inputs import StudyOptions, load_inputs
+from mindmeld_lfd.web.protocols import make_protocol
 
 STUDY = "reciprocal-study"
 

@@ -7,7 +7,7 @@ import logging
 
 from web_helpers import AUTH
 
-from mindmeld_lfd.web.protocols import StudyOptions
+from mindmeld_lfd.web.protocol_inputs import StudyOptions
 
 STUDY = "mindmeld-study"
 TINY = StudyOptions(iterations=1, policy_epochs=1, policy_min_updates=10, meld_epochs=2, time_limit=3.0,

@@ -10,7 +10,7 @@ from web_helpers import AUTH, run_over_socket, serve_in_process
 from mindmeld_lfd.analysis.questionnaires import scale_scores
 from mindmeld_lfd.study.surveys import SyntheticRespondent, questionnaire
 from mindmeld_lfd.web.bot import bot_teachers, scene_oracles
-from mindmeld_lfd.web.protocols import StudyOptions
+from mindmeld_lfd.web.protocol_inputs import StudyOptions
 
 STUDY = "mindmeld-study"
 TINY = StudyOptions(iterations=1, policy_epochs=1, policy_min_updates=10, meld_epochs=2, time_limit=3.0,

@@ -12,7 +12,8 @@ from mindmeld_lfd.store import StudyStore
 from mindmeld_lfd.study.person_study import Person
 from mindmeld_lfd.study.surveys import SyntheticRespondent
 from mindmeld_lfd.web.bot import bot_teachers, scene_oracles
-from mindmeld_lfd.web.protocols import NotReady, StudyOptions, load_inputs, make_protocol
+from mindmeld_lfd.web.protocol_inputs import StudyOptions, load_inputs
+from mindmeld_lfd.web.protocols import NotReady, make_protocol
 
 STUDY = "mindmeld-study"
 TINY = StudyOptions(iterations=1, policy_epochs=1, policy_min_updates=10, meld_epochs=2, time_limit=3.0,

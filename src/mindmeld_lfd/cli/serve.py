@@ -201,14 +201,14 @@ def _serve(args) -> int:
     options = None
     study = args.protocol if args.study is None else args.study  # a name typed is kept, the default's too
     if args.protocol == "mindmeld-study":
-        from mindmeld_lfd.web.protocols import StudyOptions
+        from mindmeld_lfd.web.protocol_inputs import StudyOptions
 
-        # the study's and its drives' configs are built from these at start (web/protocols.load_inputs)
+        # the study's and its drives' configs are built from these at start (web/protocol_inputs.load_inputs)
         options = StudyOptions(**_given(args, _PROTOCOL_OPTIONS["mindmeld-study"]), meld_model=args.meld_model)
     elif args.protocol == "reciprocal-study":
-        from mindmeld_lfd.web.protocols import StudyOptions
+        from mindmeld_lfd.web.protocol_inputs import StudyOptions
 
-        # checked, with the files they name, when the app is made (web/protocols.load_inputs)
+        # checked, with the files they name, when the app is made (web/protocol_inputs.load_inputs)
         options = StudyOptions(**_given(args, _PROTOCOL_OPTIONS["reciprocal-study"]), meld_model=args.meld_model)
     config = ServerConfig(
         db=args.db,

@@ -20,10 +20,9 @@ from sqlalchemy import delete, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from mindmeld_lfd import __version__
 from mindmeld_lfd.errors import ParticipantBusyError, StoreError
 from mindmeld_lfd.provenance import software_versions, version_changes
-from mindmeld_lfd.store import frames
+from mindmeld_lfd.store import frames, rows
 from mindmeld_lfd.store.engine import check_writable, database_url, make_engine, migrate
 from mindmeld_lfd.store.enrolment import StoreEnrolment
 from mindmeld_lfd.store.records import (
@@ -104,14 +103,7 @@ class StudyStore(StoreEnrolment):
     def _add_study(self, session: Session, record: StudyRecord) -> StudyRecord:
         row = session.scalar(select(Study).where(Study.name == record.name))
         if row is None:
-            row = Study(
-                name=record.name,
-                kind=record.kind,
-                config=record.config,
-                seed=record.seed,
-                code_version=record.code_version or __version__,
-                created_at=record.created_at or _now(),
-            )
+            row = rows.study_row(record)
             session.add(row)
             session.flush()
         for field in ("kind", "config", "seed"):
@@ -147,17 +139,7 @@ class StudyStore(StoreEnrolment):
         for record in records:
             row = existing.get(record.participant)
             if row is None:
-                session.add(
-                    Participant(
-                        study_id=study_row.id,
-                        pseudonym=record.participant,
-                        group_name=record.group,
-                        condition_order=list(record.condition_order),
-                        true_style=record.true_style,
-                        synthetic=record.synthetic,
-                        status="pending",
-                    )
-                )
+                session.add(rows.participant_row(study_row.id, record))
                 added += 1
                 if (unit := self._current_unit()) is not None:
                     unit.added.append(record.participant)
@@ -256,17 +238,7 @@ class StudyStore(StoreEnrolment):
                     f"(trial {duplicate}); a participant that was cut off restarts with "
                     "begin_participant(..., reset=True)"
                 )
-            row = Trial(
-                participant_id=participant.id,
-                **key,
-                goal_reached=trial.goal_reached,
-                collided=trial.collided,
-                final_distance=trial.final_distance,
-                steps=trial.steps,
-                duration=trial.duration,
-                started_at=trial.started_at,
-                ended_at=trial.ended_at,
-            )
+            row = rows.trial_row(participant.id, trial)
             session.add(row)
             try:
                 session.flush()  # the trial's id, for its ticks, inside the same transaction

@@ -3,7 +3,9 @@
 - :mod:`~mindmeld_lfd.study.calibration`: the MIND MELD calibration protocol (4 practice + 12
   calibration tasks, each a replayed robot rollout labelled tick by tick, committed to the store).
 - :mod:`~mindmeld_lfd.study.mindmeld_study`: the MIND MELD study (calibration group, MIND MELD, test
-  participants through BC, DAgger and MIND MELD-DAgger in counterbalanced order, oracle-DAgger).
+  participants through BC, DAgger and MIND MELD-DAgger in counterbalanced order, oracle-DAgger);
+  :mod:`~mindmeld_lfd.study.study_config` its settings, :mod:`~mindmeld_lfd.study.study_setup` the study in the
+  store and MIND MELD fitted on the calibration group, :mod:`~mindmeld_lfd.study.trial_records` its trials.
 - :mod:`~mindmeld_lfd.study.counterbalance`: all orders of the conditions, balanced over participants.
 - :mod:`~mindmeld_lfd.study.teachers`: the simulated participants (built-in population or a teacher factory).
 - :mod:`~mindmeld_lfd.study.runner`: participants over local processes, one progress bar, resumable.

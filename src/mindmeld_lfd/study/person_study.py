@@ -40,13 +40,8 @@ from mindmeld_lfd.store import EmbeddingRecord, ParticipantRecord, StudyStore
 from mindmeld_lfd.study import calibration, surveys
 from mindmeld_lfd.study.calibration_data import calibration_dataset, corrected_labels
 from mindmeld_lfd.study.counterbalance import condition_orders
-from mindmeld_lfd.study.mindmeld_study import (
-    KeptDemonstrations,
-    StudyConfig,
-    lfd_trial,
-    rollout_ticks,
-    save_policy,
-)
+from mindmeld_lfd.study.study_config import StudyConfig
+from mindmeld_lfd.study.trial_records import KeptDemonstrations, lfd_trial, rollout_ticks, save_policy
 from mindmeld_lfd.teachers.interface import Episode, Observation, Teacher
 
 PROTOCOL = "mindmeld-study"

@@ -30,17 +30,14 @@ from pathlib import Path
 from mindmeld_lfd.errors import ConfigError, MindMeldError
 from mindmeld_lfd.store import StudyStore
 from mindmeld_lfd.study.mindmeld_study import (
-    STORE_FILE,
-    StudyConfig,
     StudyContext,
-    correct_calibration_labels,
-    ensure_study,
-    fit_mindmeld,
     run_calibration_participant,
     run_test_participant,
     truth_for,
 )
+from mindmeld_lfd.study.study_config import STORE_FILE, StudyConfig
 from mindmeld_lfd.study.study_folder import CONFIG_FILE, kept_error, write_or_check_config
+from mindmeld_lfd.study.study_setup import correct_calibration_labels, ensure_study, fit_mindmeld
 
 TASKS_DIR = "tasks"
 MELD_DIR = "meld"

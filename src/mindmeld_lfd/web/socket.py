@@ -21,6 +21,7 @@ from fastapi import APIRouter, WebSocket
 from pydantic import BaseModel, ValidationError
 from starlette.websockets import WebSocketDisconnect, WebSocketDisconnected, WebSocketState
 
+from mindmeld_lfd.web.channel import Close
 from mindmeld_lfd.web.messages import (
     MAX_MESSAGE_BYTES,
     AnswersMessage,
@@ -32,7 +33,7 @@ from mindmeld_lfd.web.messages import (
     StartMessage,
     client_message,
 )
-from mindmeld_lfd.web.session import Close, ParticipantSession
+from mindmeld_lfd.web.session import ParticipantSession
 from mindmeld_lfd.web.state import REPLACED, REVOKED, AppState, Turn
 
 router = APIRouter()

@@ -15,8 +15,10 @@ from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.store import StudyStore
 from mindmeld_lfd.study import calibration
 from mindmeld_lfd.tasks.calibration import CalibrationTaskSet
-from mindmeld_lfd.web.protocols import PROTOCOLS, StudyOptions, load_inputs, make_protocol
-from mindmeld_lfd.web.session import Close, Pacing, ParticipantSession
+from mindmeld_lfd.web.channel import Close, Pacing
+from mindmeld_lfd.web.protocol_inputs import PROTOCOLS, StudyOptions, load_inputs
+from mindmeld_lfd.web.protocols import make_protocol
+from mindmeld_lfd.web.session import ParticipantSession
 from mindmeld_lfd.web.tokens import TokenRegistry
 
 MIN_TOKEN_LENGTH = 16
@@ -41,7 +43,7 @@ class ServerConfig:
     cache_dir: str | None = None
     """The label oracle's cache (building the task set)."""
     protocol: str = calibration.PROTOCOL
-    """What participants take part in (:data:`mindmeld_lfd.web.protocols.PROTOCOLS`)."""
+    """What participants take part in (:data:`mindmeld_lfd.web.protocol_inputs.PROTOCOLS`)."""
     study_options: StudyOptions | None = None
     """The full study's settings (``--protocol mindmeld-study``)."""
     questionnaires: str | None = None

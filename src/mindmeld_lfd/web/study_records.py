@@ -10,7 +10,7 @@ from pathlib import Path
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.store import StudyRecord, StudyStore
 from mindmeld_lfd.study import person_study
-from mindmeld_lfd.study.mindmeld_study import StudyConfig
+from mindmeld_lfd.study.study_config import StudyConfig
 
 NOT_RECORDED = object()
 """A value of ``add_study_checked``'s ``defaults``: a study stored before the key was recorded did not say, so a
