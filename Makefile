@@ -74,7 +74,7 @@ reproduce: $(STAMP)
 	$(BIN)/mindmeld-lfd simulate mindmeld-study --out $(REPRODUCE)/study --participants 76,42 --iterations 12 \
 		--scene test_1 --seed 0 --workers $(WORKERS) $(REPRODUCE_OPTIONS) && \
 	$(BIN)/mindmeld-lfd study summary $(REPRODUCE)/study && \
-	$(BIN)/mindmeld-lfd report $(REPRODUCE)/study --out $(REPRODUCE)/report && \
+	$(BIN)/mindmeld-lfd report $(REPRODUCE)/study --out $(REPRODUCE)/report --overwrite && \
 	echo "make reproduce: $$(( $$(date +%s) - start )) s; report in $(REPRODUCE)/report/report.md"
 
 demo-quick: $(STAMP)

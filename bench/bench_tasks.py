@@ -24,7 +24,8 @@ WARM_REPEATS = 3
 
 def _timed_build(out: Path, cache: Path) -> float:
     started = time.perf_counter()
-    status = cli_main(["tasks", "build", "--out", str(out), "--seed", "0", "--cache-dir", str(cache)])
+    # the warm builds replace the cold one's task set
+    status = cli_main(["tasks", "build", "--out", str(out), "--seed", "0", "--cache-dir", str(cache), "--overwrite"])
     elapsed = time.perf_counter() - started
     if status != 0:
         raise SystemExit(f"tasks build failed with status {status}")

@@ -66,7 +66,7 @@ def test_train_semantic_writes_the_coach_and_coach_reads_it(tmp_path, capsys):
     (model).mkdir()
     (model / "coach.json").write_text('{"kind": "a coach of an earlier model"}\n')
     capsys.readouterr()
-    assert main(["train", str(data), "--out", str(model), "--epochs", "3", "--semantic"]) == 0
+    assert main(["train", str(data), "--out", str(model), "--epochs", "3", "--semantic", "--overwrite"]) == 0
     notice = [line for line in capsys.readouterr().err.splitlines() if line.startswith("fitting the coach")]
     assert notice == ["fitting the coach (w*, the boundaries, the quartiles) on 8 participants..."]
     coach = json.loads((model / "coach.json").read_text())  # replaced: this model's coach
@@ -77,7 +77,8 @@ def test_train_semantic_writes_the_coach_and_coach_reads_it(tmp_path, capsys):
     (row,) = json.loads(capsys.readouterr().out)
     assert row["participant"] == "p_over" and row["quartile"] in (1, 2, 3, 4)
     # the paper preset (no semantic loss) trained into the same folder: the coach of the semantic model goes
-    assert main(["train", str(data), "--out", str(model), "--epochs", "2", "--preset", "paper", "--quiet"]) == 0
+    paper = ["train", str(data), "--out", str(model), "--epochs", "2", "--preset", "paper", "--quiet", "--overwrite"]
+    assert main(paper) == 0
     assert "removed" in capsys.readouterr().err and not (model / "coach.json").exists()
     assert json.loads((model / "config.json").read_text())["config"]["style_coupling"] == "mlp"
     assert main(["coach", str(model), str(data)]) == 2

@@ -194,7 +194,8 @@ def test_cli_build_refused_keeps_the_old_index(tmp_path, task_dir, cache_dir, ca
     index = (task_dir / "tasks.json").read_bytes()
     (folder / "tasks.json").write_bytes(index)
     (folder / "rollouts").touch()
-    assert main(["tasks", "build", "--out", str(folder), "--seed", "0", "--cache-dir", str(cache_dir)]) == 2
+    build = ["tasks", "build", "--out", str(folder), "--seed", "0", "--cache-dir", str(cache_dir), "--overwrite"]
+    assert main(build) == 2
     assert sorted(p.name for p in folder.iterdir()) == ["rollouts", "tasks.json"]
     assert (folder / "tasks.json").read_bytes() == index
     err = capsys.readouterr().err.strip().splitlines()

@@ -148,10 +148,11 @@ def _snapshot(folder):
 SIMULATE_OUTPUTS = ("calibration.parquet", "styles.parquet", "config.json", "teachers.png")
 
 
-def _simulate(task_dir, out, seed=0):
+def _simulate(task_dir, out, seed=0, overwrite=False):
     return main(
         ["simulate", "calibration", "--participants", "2", "--seed", str(seed), "--tasks", str(task_dir)]
         + ["--out", str(out)]
+        + (["--overwrite"] if overwrite else [])
     )
 
 
@@ -167,7 +168,7 @@ def test_cli_simulate_calibration_refuses_a_folder_in_the_way_and_writes_nothing
         else:
             (out / name).write_bytes(b"previous run: " + name.encode())
     before = _snapshot(out)
-    assert _simulate(task_dir, out) == 2
+    assert _simulate(task_dir, out, overwrite=True) == 2
     assert _snapshot(out) == before  # 3 old files byte for byte, no new or temporary file
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"{out / in_the_way} is a folder" in err[0] and "nothing was written" in err[0]
@@ -190,14 +191,14 @@ def test_cli_simulate_calibration_failed_write_keeps_the_previous_run(task_dir, 
 
     monkeypatch.setattr(figures, "plot_teachers", refused)
     capsys.readouterr()
-    assert _simulate(task_dir, out, seed=1) == 2
+    assert _simulate(task_dir, out, seed=1, overwrite=True) == 2
     assert "Permission denied" in capsys.readouterr().err
     assert _snapshot(out) == first  # seed 0's labels and styles, together; no temporary file left
     fresh = tmp_path / "new" / "run"
     assert _simulate(task_dir, fresh, seed=1) == 2
     assert not (tmp_path / "new").exists()  # the folders it created are gone again
     monkeypatch.setattr(figures, "plot_teachers", plot)
-    assert _simulate(task_dir, out, seed=1) == 0
+    assert _simulate(task_dir, out, seed=1, overwrite=True) == 0
     second = _snapshot(out)
     assert sorted(second) == sorted(SIMULATE_OUTPUTS)
     assert all(second[name] != first[name] for name in ("calibration.parquet", "styles.parquet", "config.json"))

@@ -22,8 +22,11 @@ def add_commands(sub) -> None:
 
 
 def _run_demo(args) -> int:
+    from mindmeld_lfd.artifacts import DEMO
+    from mindmeld_lfd.cli.outputs import check_output_folder
     from mindmeld_lfd.demo import DemoConfig, run_demo
 
+    check_output_folder(args.out, DEMO, resume=True)  # an earlier demo run is rewritten (make demo); nothing else
     config = DemoConfig.quick_config(args.seed) if args.quick else DemoConfig(seed=args.seed)
     summary = run_demo(config, args.out, cache_dir=args.cache_dir)
     meld = summary["meld"]

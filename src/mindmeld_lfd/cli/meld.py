@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 
+from mindmeld_lfd.cli.outputs import add_overwrite_option, check_output_file, check_output_folder
 from mindmeld_lfd.cli.parser import folder_argument, seed_argument
 
 
@@ -62,6 +63,7 @@ def add_commands(sub) -> None:
         "write coach.json (w*, boundaries, quartiles) beside the model for `mindmeld-lfd coach`",
     )
     train.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_overwrite_option(train, "a model")
     train.set_defaults(handler=_meld_train)
 
     embed = sub.add_parser("embed", help="MIND MELD: infer each participant's embedding w from their labels")
@@ -83,6 +85,7 @@ def add_commands(sub) -> None:
         "from the participant's own truth)",
     )
     correct.add_argument("--participants", default=None, help="comma-separated participants (default: all)")
+    add_overwrite_option(correct, "a file")
     _add_membership_options(correct)
     correct.set_defaults(handler=_meld_correct)
 
@@ -143,14 +146,16 @@ def _half_width(text: str) -> int | str:
 def _meld_train(args) -> int:
     import math
 
+    from mindmeld_lfd.artifacts import MODEL
+    from mindmeld_lfd.cli.datasets import read_checked
     from mindmeld_lfd.errors import ConfigError
     from mindmeld_lfd.meld import MindMeld, MindMeldConfig
     from mindmeld_lfd.meld.training import HELD_OUT_TASKS
-    from mindmeld_lfd.tasks.dataset import read_dataset
 
-    dataset = read_dataset(args.data)
+    check_output_folder(args.out, MODEL, overwrite=args.overwrite)  # before the data is read and the model fitted
+    dataset = read_checked(args.data, training=True, half_width=None if args.half_width == "auto" else args.half_width)
     if args.semantic:  # before the slow training: the coach it would end with cannot be fitted
-        from mindmeld_lfd.reciprocal.coach import check_calibration_size
+        from mindmeld_lfd.reciprocal.calibration_participants import check_calibration_size
 
         check_calibration_size(dataset.participants, args.data, "; give more participants or leave out --semantic")
     changes = {"seed": args.seed, "progress": not args.quiet}
@@ -223,7 +228,7 @@ def _remove_stale_coach(folder) -> None:
     """A ``coach.json`` left in ``folder`` by an earlier ``train --semantic`` belongs to the model just replaced."""
     from pathlib import Path
 
-    from mindmeld_lfd.reciprocal.coach import COACH_FILE
+    from mindmeld_lfd.reciprocal.coach_files import COACH_FILE
 
     stale = Path(folder) / COACH_FILE
     if stale.is_file():
@@ -238,12 +243,12 @@ def _remove_stale_coach(folder) -> None:
 def _meld_embed(args) -> int:
     import json
 
+    from mindmeld_lfd.cli.datasets import read_checked
     from mindmeld_lfd.meld.model_files import check_model_directory
-    from mindmeld_lfd.tasks.dataset import read_dataset
 
     # the paths are checked before torch is imported: a mistake answers at once
     check_model_directory(args.model)
-    dataset = read_dataset(args.data)
+    dataset = read_checked(args.data)
 
     from mindmeld_lfd.meld import MindMeld
     from mindmeld_lfd.meld.evaluate import embed_participants
@@ -275,11 +280,16 @@ def _meld_embed(args) -> int:
 
 
 def _meld_correct(args) -> int:
-    from mindmeld_lfd.meld.model_files import check_model_directory
-    from mindmeld_lfd.tasks.dataset import read_dataset, write_dataset
+    from pathlib import Path
+
+    from mindmeld_lfd.cli.datasets import read_checked
+    from mindmeld_lfd.meld.model_files import CONFIG_FILE, WEIGHTS_FILE, check_model_directory
+    from mindmeld_lfd.tasks.dataset import write_dataset
 
     check_model_directory(args.model)  # before torch is imported
-    dataset = read_dataset(args.data)
+    inputs = (args.data, args.embeddings, *(Path(args.model) / name for name in (CONFIG_FILE, WEIGHTS_FILE)))
+    check_output_file(args.out, inputs, overwrite=args.overwrite)
+    dataset = read_checked(args.data)
 
     from mindmeld_lfd.meld import MindMeld
     from mindmeld_lfd.meld.evaluate import correct_dataset
@@ -324,14 +334,14 @@ def _read_embeddings(path: str, dim: int) -> dict[str, list[float]]:
 def _meld_evaluate(args) -> int:
     import json
 
+    from mindmeld_lfd.cli.datasets import read_checked
     from mindmeld_lfd.errors import ConfigError
     from mindmeld_lfd.meld.model_files import check_model_directory
-    from mindmeld_lfd.tasks.dataset import read_dataset
 
     if args.exclude_edges < 0:
         raise ConfigError(f"--exclude-edges must be >= 0, got {args.exclude_edges}")
     check_model_directory(args.model)  # before torch is imported
-    dataset = read_dataset(args.data)
+    dataset = read_checked(args.data)
 
     from mindmeld_lfd.meld import MindMeld
     from mindmeld_lfd.meld.evaluate import evaluate

@@ -4,6 +4,7 @@ replications of it: how often the design finds what the paper found)."""
 
 from __future__ import annotations
 
+from mindmeld_lfd.cli.outputs import check_output_folder
 from mindmeld_lfd.cli.parser import count_argument, folder_argument, seed_argument
 
 
@@ -40,9 +41,9 @@ def _coach(args) -> int:
     from mindmeld_lfd.errors import DatasetError
 
     model, coach = _model_and_coach(args)
-    from mindmeld_lfd.tasks.dataset import read_dataset
+    from mindmeld_lfd.cli.datasets import read_checked
 
-    dataset = read_dataset(args.data)
+    dataset = read_checked(args.data)
     people = dataset.participants
     if args.participants:
         wanted = [p.strip() for p in args.participants.split(",") if p.strip()]
@@ -222,9 +223,10 @@ def _model_and_coach(args):
 
     check_model_directory(args.model)  # before torch is imported: a wrong path answers at once
 
+    from mindmeld_lfd.cli.datasets import read_checked
     from mindmeld_lfd.meld import MindMeld
-    from mindmeld_lfd.reciprocal.coach import COACH_FILE, Coach
-    from mindmeld_lfd.tasks.dataset import read_dataset
+    from mindmeld_lfd.reciprocal.coach import Coach
+    from mindmeld_lfd.reciprocal.coach_files import COACH_FILE
 
     saved = Path(args.model) / COACH_FILE
     if args.calibration is None and not saved.exists():
@@ -237,7 +239,7 @@ def _model_and_coach(args):
         return model, Coach.load(args.model)
     if saved.exists():
         print(f"mindmeld-lfd: note: {saved} is not used: the coach is fitted on {args.calibration}", file=sys.stderr)
-    coach = Coach(seed=args.seed).fit(model, read_dataset(args.calibration))
+    coach = Coach(seed=args.seed).fit(model, read_checked(args.calibration))
     for note in coach.notes():
         print(f"mindmeld-lfd: note: {note}", file=sys.stderr)
     return model, coach
@@ -247,6 +249,7 @@ def _simulate_study(args) -> int:
     import time
     from pathlib import Path
 
+    from mindmeld_lfd.artifacts import RECIPROCAL_STUDY
     from mindmeld_lfd.study.reciprocal_study import (
         ReciprocalStudyConfig,
         check_design,
@@ -258,6 +261,7 @@ def _simulate_study(args) -> int:
     started = time.perf_counter()
     # the options are checked first, before torch and the analysis layer are imported: a mistake answers at once
     check_design(args.participants, args.rounds, "--participants", "--rounds")
+    check_output_folder(args.out, RECIPROCAL_STUDY, resume=True)  # its own folder resumes; nothing else is
     config = ReciprocalStudyConfig(
         participants=args.participants,
         rounds=args.rounds,
@@ -310,6 +314,7 @@ def _simulate_study(args) -> int:
 def _simulate_power(args) -> int:
     import time
 
+    from mindmeld_lfd.artifacts import POWER
     from mindmeld_lfd.errors import ConfigError
     from mindmeld_lfd.study.reciprocal_power import check_power_inputs, check_replication_seeds, power_config, run_power
     from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig, check_design
@@ -324,6 +329,7 @@ def _simulate_power(args) -> int:
     sizes = sorted(check_power_inputs(args.replications, sizes, args.alpha))
     check_replication_seeds(args.seed, args.replications)
     check_design(max(sizes), args.rounds, "--participants", "--rounds")
+    check_output_folder(args.out, POWER, resume=True)  # its own folder resumes; nothing else is
     config = ReciprocalStudyConfig(
         participants=max(sizes),
         rounds=args.rounds,

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+from mindmeld_lfd.cli.outputs import add_overwrite_option
+
 
 def add_commands(sub) -> None:
     p = sub.add_parser(
@@ -29,6 +31,7 @@ def add_commands(sub) -> None:
         help="a study app's study with people and bots (mindmeld-lfd bot) in it: analyse only the people, only "
         "the bots, or all of them (default: all; the report warns when it pools both)",
     )
+    add_overwrite_option(p, "a report")
     p.set_defaults(handler=_report)
 
 
@@ -41,11 +44,14 @@ def _report(args) -> int:
     from mindmeld_lfd.analysis.report import write_report
     from mindmeld_lfd.analysis.report_config import REPORT_CONFIG, report_config, write_report_config
     from mindmeld_lfd.analysis.study import from_store, open_study_store
+    from mindmeld_lfd.artifacts import REPORT
+    from mindmeld_lfd.cli.outputs import check_output_folder
     from mindmeld_lfd.errors import AnalysisError
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise AnalysisError(f"--out {out} is a file; give a folder (it is created if missing)")
+    check_output_folder(out, REPORT, overwrite=args.overwrite)  # the study folder itself included
     item_set = None if args.questionnaires is None else load_item_file(args.questionnaires)
     with open_study_store(args.dir, args.db, "report") as store:
         tables = from_store(store, args.study)

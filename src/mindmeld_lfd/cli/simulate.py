@@ -3,6 +3,7 @@ the simulated MIND MELD study (``simulate mindmeld-study``, in :mod:`mindmeld_lf
 
 from __future__ import annotations
 
+from mindmeld_lfd.cli.outputs import add_overwrite_option
 from mindmeld_lfd.cli.parser import Parser, folder_argument, seed_argument
 
 
@@ -28,6 +29,7 @@ def add_commands(sub) -> None:
     calibration.add_argument(
         "--cache-dir", type=folder_argument, default=None, help="label-oracle cache when building the task set"
     )
+    add_overwrite_option(calibration, "a calibration simulation")
     calibration.set_defaults(handler=_simulate_calibration)
     from mindmeld_lfd.cli.study import add_simulate_command
 
@@ -118,6 +120,8 @@ def _simulate_calibration(args) -> int:
     from dataclasses import asdict
     from pathlib import Path
 
+    from mindmeld_lfd.artifacts import CALIBRATION
+    from mindmeld_lfd.cli.outputs import check_output_folder
     from mindmeld_lfd.errors import ConfigError
     from mindmeld_lfd.tasks.dataset import write_dataset
     from mindmeld_lfd.teachers.figures import plot_teachers
@@ -126,6 +130,7 @@ def _simulate_calibration(args) -> int:
     if args.participants < 1:
         raise ConfigError(f"--participants must be >= 1, got {args.participants}")
     out = Path(args.out)
+    check_output_folder(out, CALIBRATION, overwrite=args.overwrite)
     _check_outputs(out, CALIBRATION_OUTPUTS)  # before the task set is built and the population simulated
     started = time.perf_counter()
     if args.tasks is not None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
+from mindmeld_lfd.cli.outputs import add_overwrite_option, check_output_file, check_output_folder
 from mindmeld_lfd.cli.parser import Parser, count_argument, folder_argument, seed_argument
 
 
@@ -20,7 +21,7 @@ def add_simulate_command(simulate) -> None:
 
 def _simulate_study_options(p: Parser) -> None:
     from mindmeld_lfd.lfd.policy import WARM_TRAINABLE
-    from mindmeld_lfd.study.mindmeld_study import StudyConfig
+    from mindmeld_lfd.study.study_config import StudyConfig
 
     d = StudyConfig()
     p.add_argument(
@@ -116,6 +117,7 @@ def add_commands(sub) -> None:
     export.add_argument("--db", help="the study store itself: a SQLite path or SQLAlchemy URL (the study app's --db)")
     export.add_argument("--out", required=True, help="folder for the Parquet files and study.json")
     export.add_argument("--study", help="which study of the store (default: its only MIND MELD study)")
+    add_overwrite_option(export, "an export")
     export.set_defaults(handler=_export)
     dataset = study.add_parser(
         "dataset", help="the calibration trials as an exchange-format dataset for `mindmeld-lfd train` (.parquet/.csv)"
@@ -138,6 +140,7 @@ def add_commands(sub) -> None:
         "re-estimated from (`mindmeld-lfd coach MODEL FILE` gives that round's epsilon and quartile)",
     )
     _participants_option(dataset)
+    add_overwrite_option(dataset, "a file")
     dataset.set_defaults(handler=_dataset)
 
 
@@ -190,12 +193,14 @@ def option_names(message: str) -> str:
 def _simulate_study(args) -> int:
     import time
 
+    from mindmeld_lfd.artifacts import MINDMELD_STUDY
     from mindmeld_lfd.errors import ConfigError
     from mindmeld_lfd.sim.scene import get_scene
-    from mindmeld_lfd.study.mindmeld_study import StudyConfig
     from mindmeld_lfd.study.runner import run_study
+    from mindmeld_lfd.study.study_config import StudyConfig
 
     calibration, test = _participants(args.participants)
+    check_output_folder(args.out, MINDMELD_STUDY, resume=True)  # a study's own folder resumes; nothing else is
     get_scene(args.scene)  # an unknown scene fails here, naming the known ones
     try:
         config = StudyConfig(
@@ -327,12 +332,27 @@ def _summary(args) -> int:
 
 def _export(args) -> int:
     from mindmeld_lfd.analysis.study import choose_study
+    from mindmeld_lfd.artifacts import EXPORT
     from mindmeld_lfd.store import export_study
 
+    check_output_folder(args.out, EXPORT, overwrite=args.overwrite)  # the study folder itself included
     with _open(args) as store:
         paths = export_study(store, choose_study(store, args.study), args.out)
     print(f"wrote {len(paths)} files to {args.out}")
     return 0
+
+
+def _store_files(args) -> list:
+    """The store file a study command reads: ``DIR/study.db``, or ``--db`` when it is a path (not a server URL)."""
+    from pathlib import Path
+
+    from mindmeld_lfd.artifacts import STORE_FILE
+
+    files = [Path(args.dir) / STORE_FILE] if args.dir else []
+    if args.db:
+        path = args.db.removeprefix("sqlite:///") if args.db.startswith("sqlite:///") else args.db
+        files += [] if "://" in path else [path]
+    return files
 
 
 def _dataset(args) -> int:
@@ -346,6 +366,7 @@ def _dataset(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in (".parquet", ".csv"):  # before the store is read: nothing written
         raise ConfigError(f"--out {out}: give a .parquet or .csv file (the exchange format `train` reads)")
+    check_output_file(out, _store_files(args), overwrite=args.overwrite)
     synthetic = SYNTHETIC[args.participants]
     with _open(args) as store:
         name = choose_study(store, args.study)

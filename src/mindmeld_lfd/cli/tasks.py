@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 
+from mindmeld_lfd.cli.outputs import add_overwrite_option
 from mindmeld_lfd.cli.parser import Parser, folder_argument, seed_argument
 
 
@@ -21,6 +22,7 @@ def add_commands(sub) -> None:
         default=None,
         help="label-oracle cache (default: $MINDMELD_LFD_CACHE/oracle or ~/.cache/mindmeld-lfd/oracle)",
     )
+    add_overwrite_option(build, "a task set")
     build.set_defaults(handler=_tasks_build)
     show = tasks.add_parser("show", help="print a table of the tasks in a task-set folder")
     show.add_argument("dir", nargs="?", default="runs/tasks", help="task-set folder (default: runs/tasks)")
@@ -36,9 +38,12 @@ def _tasks_build(args) -> int:
 
     from tqdm import tqdm
 
+    from mindmeld_lfd.artifacts import TASK_SET
+    from mindmeld_lfd.cli.outputs import check_output_folder
     from mindmeld_lfd.tasks.calibration import CalibrationConfig, build_task_set
     from mindmeld_lfd.tasks.io import write_task_set
 
+    check_output_folder(args.out, TASK_SET, overwrite=args.overwrite)  # before the rollouts are built
     config = CalibrationConfig(seed=args.seed)
     started = time.perf_counter()
     total = len(config.plan) + len({p.scene for p in config.plan})

@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
+from mindmeld_lfd.artifacts import DESCRIPTIONS, MODEL, OTHER, folder_kind
 from mindmeld_lfd.errors import ModelError
 
 CONFIG_FILE = "config.json"
@@ -16,8 +17,14 @@ WEIGHTS_FILE = "weights.pt"
 
 
 def check_model_directory(directory) -> Path:
-    """``directory`` as a Path if it holds :data:`CONFIG_FILE` and :data:`WEIGHTS_FILE`; else a ModelError."""
+    """``directory`` as a Path if it holds :data:`CONFIG_FILE` and :data:`WEIGHTS_FILE` of a model; else a ModelError,
+    which names the artifact the folder holds instead (a policy, a study...: :mod:`mindmeld_lfd.artifacts`)."""
     directory = Path(directory)
+    kind = folder_kind(directory)
+    if kind not in (MODEL, OTHER, None):  # another artifact of ours: say which, not which files are missing
+        raise ModelError(
+            f"{directory} is {DESCRIPTIONS[kind]}, not a MIND MELD model: give the folder `mindmeld-lfd train` wrote"
+        )
     if not (directory / CONFIG_FILE).is_file() or not (directory / WEIGHTS_FILE).is_file():
         raise ModelError(
             f"{directory}: not a MIND MELD model directory (needs {CONFIG_FILE} and "
