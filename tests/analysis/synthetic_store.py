@@ -176,3 +176,24 @@ def reciprocal_tables(participants: dict, events: list[tuple[str, str, str]], ro
         ticks=empty,
         events=pd.DataFrame(events, columns=["participant", "kind", "payload"]),
     )
+
+
+def write_calibration_study(path, study: str = "mindmeld-calibration", complete: bool = True) -> None:
+    """A calibration-protocol study (the study app's first protocol) at ``path``: 2 people (gains 1.4 and 0.7) and
+    1 bot (gain 1.0), one 40-step task each, every participant linked; ``complete``: each marked complete."""
+    time = np.arange(40) * 0.1
+    optimal = 250 * np.sin(time)
+    config = {"protocol": "mindmeld-calibration", "task_seed": 0, "tasks": ["task_01"], "practice_tasks": [],
+              "steps": [40]}  # fmt: skip
+    with StudyStore.create(path) as store:
+        store.add_study(StudyRecord(study, "mindmeld", config, 0))
+        for name, gain, bot in (("p001", 1.4, False), ("p002", 0.7, False), ("p003", 1.0, True)):
+            store.add_participants(study, [ParticipantRecord(name, "calibration", synthetic=bot)])
+            store.record_event(study, EventRecord(name, "participant_link", START, {}))
+            store.begin_participant(study, name)
+            label = gain * optimal
+            ticks = TickSeries(time, 0 * time, 0 * time, 0 * time, 0 * time, label, label=label, optimal=optimal)
+            store.record_trial(study, TrialRecord(name, "calibration", "none", 0, "task_01", False, False, 1.0, 40,
+                                                  4.0, START, START, ticks))  # fmt: skip
+            if complete:
+                store.mark_complete(study, name)

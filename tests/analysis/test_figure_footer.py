@@ -8,7 +8,7 @@ import json
 import warnings
 
 import pytest
-from synthetic_store import reciprocal_tables, write_study
+from synthetic_store import reciprocal_tables, write_calibration_study, write_study
 
 import mindmeld_lfd.figures as plumbing
 from mindmeld_lfd.analysis import participant_kinds, reciprocal_report
@@ -123,26 +123,8 @@ def test_the_reciprocal_report_s_fig2_and_fig3_are_stamped(tmp_path, stamped):
 
 
 def test_the_calibration_report_s_style_plane_is_stamped(tmp_path, stamped):
-    import numpy as np
-    import pandas as pd
-
-    from mindmeld_lfd.store import EventRecord, ParticipantRecord, StudyRecord, TickSeries, TrialRecord
-
-    start = pd.Timestamp("2026-01-01", tz="UTC").to_pydatetime()
-    time = np.arange(40) * 0.1
-    optimal = 250 * np.sin(time)
-    config = {"protocol": "mindmeld-calibration", "task_seed": 0, "tasks": ["task_01"], "practice_tasks": [],
-              "steps": [40]}  # fmt: skip
-    with StudyStore.create(tmp_path / "study.db") as store:
-        store.add_study(StudyRecord("calibration", "mindmeld", config, 0))
-        for name, gain, bot in (("p001", 1.4, False), ("p002", 0.7, False), ("p003", 1.0, True)):
-            store.add_participants("calibration", [ParticipantRecord(name, "calibration", synthetic=bot)])
-            store.record_event("calibration", EventRecord(name, "participant_link", start, {}))
-            store.begin_participant("calibration", name)
-            label = gain * optimal
-            ticks = TickSeries(time, 0 * time, 0 * time, 0 * time, 0 * time, label, label=label, optimal=optimal)
-            store.record_trial("calibration", TrialRecord(name, "calibration", "none", 0, "task_01", False, False, 1.0,
-                                                          40, 4.0, start, start, ticks))  # fmt: skip
+    write_calibration_study(tmp_path / "study.db", study="calibration", complete=False)
+    with StudyStore.open(tmp_path / "study.db") as store:
         tables = from_store(store)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

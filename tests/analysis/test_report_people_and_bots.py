@@ -7,9 +7,8 @@ import json
 import re
 import warnings
 
-import pandas as pd
 import pytest
-from synthetic_store import reciprocal_tables, write_study
+from synthetic_store import reciprocal_tables, write_calibration_study, write_study
 
 from mindmeld_lfd.analysis import participant_kinds, reciprocal_report
 from mindmeld_lfd.analysis.study import StudyTables, from_store
@@ -226,27 +225,12 @@ def test_a_study_with_nobody_yet_is_not_called_a_simulation():
 
 def test_the_calibration_study_s_report_counts_warns_and_selects_too(tmp_path):
     """A calibration-protocol study (the study app's first protocol) with 2 people and 1 bot, one task each."""
-    import numpy as np
 
     from mindmeld_lfd.analysis.report import write_report
-    from mindmeld_lfd.store import EventRecord, ParticipantRecord, StudyRecord, StudyStore, TickSeries, TrialRecord
+    from mindmeld_lfd.store import StudyStore
 
-    start = pd.Timestamp("2026-01-01", tz="UTC").to_pydatetime()
-    time = np.arange(40) * 0.1
-    optimal = 250 * np.sin(time)
-    config = {"protocol": "mindmeld-calibration", "task_seed": 0, "tasks": ["task_01"], "practice_tasks": [],
-              "steps": [40]}  # fmt: skip
-    with StudyStore.create(tmp_path / "study.db") as store:
-        store.add_study(StudyRecord("mindmeld-calibration", "mindmeld", config, 0))
-        for name, gain, bot in (("p001", 1.4, False), ("p002", 0.7, False), ("p003", 1.0, True)):
-            store.add_participants("mindmeld-calibration", [ParticipantRecord(name, "calibration", synthetic=bot)])
-            store.record_event("mindmeld-calibration", EventRecord(name, "participant_link", start, {}))
-            store.begin_participant("mindmeld-calibration", name)
-            label = gain * optimal
-            ticks = TickSeries(time, 0 * time, 0 * time, 0 * time, 0 * time, label, label=label, optimal=optimal)
-            store.record_trial("mindmeld-calibration", TrialRecord(name, "calibration", "none", 0, "task_01", False,
-                                                                   False, 1.0, 40, 4.0, start, start, ticks))  # fmt: skip
-            store.mark_complete("mindmeld-calibration", name)
+    write_calibration_study(tmp_path / "study.db")
+    with StudyStore.open(tmp_path / "study.db") as store:
         tables = from_store(store)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
