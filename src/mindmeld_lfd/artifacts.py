@@ -21,8 +21,8 @@ them against the writers' constants), in the order they are told apart:
 
 A config.json and weights.pt whose config is unreadable count as a (damaged) MIND MELD model, so that loading it
 names the damage. A folder without its marker file but with nothing in it that its writer would not write -- a
-report, an export or a task set interrupted before its marker (each writes it last), or a report written before
-``report_config.json`` existed -- counts as that kind (:data:`LEFTOVERS`), so that ``--overwrite`` can replace it.
+report, an export or a task set interrupted before its marker (each writes it last), a model killed while saving
+(its ``.partial`` files), or a report written before ``report_config.json`` existed -- counts as that kind (:data:`LEFTOVERS`), so that ``--overwrite`` can replace it.
 Names beginning with a dot are not looked at.
 """
 
@@ -85,6 +85,7 @@ LEFTOVERS = {
     REPORT: {REPORT_CONFIG, "report.md", "report.html", "summary.json", "figures"},
     EXPORT: {EXPORT_INFO} | {f"{t}.parquet{partial}" for t in EXPORT_TABLES for partial in ("", ".partial")},
     TASK_SET: {TASKS_INDEX, "rollouts"},
+    MODEL: {CONFIG_FILE, WEIGHTS_FILE, COACH_FILE, f"{CONFIG_FILE}.partial", f"{WEIGHTS_FILE}.partial"},
 }
 """Kind -> every name its writer leaves in a folder: a folder holding only these names (its marker missing: the
 writer was interrupted, or is older than the marker) counts as that kind."""

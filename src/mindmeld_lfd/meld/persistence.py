@@ -26,7 +26,11 @@ FORMAT_VERSION = 1
 
 
 def save_model(model, directory) -> Path:
-    """Write ``config.json`` and ``weights.pt`` of a fitted model into ``directory`` (created if needed)."""
+    """Write ``config.json`` and ``weights.pt`` of a fitted model into ``directory`` (created if needed).
+
+    Both are written to ``.partial`` names first and moved into place only when both are written, so a failure
+    while writing (a full disk, a kill, a value JSON cannot hold) leaves a model already in ``directory`` (``train
+    --overwrite``) as it was, and no half-written one."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     meta = {
@@ -49,8 +53,16 @@ def save_model(model, directory) -> Path:
         # the versions it was trained with (mindmeld_lfd.provenance); None for a model fitted before they were kept
         "software": model.software_,
     }
-    (directory / CONFIG_FILE).write_text(json.dumps(meta, indent=2) + "\n")
-    torch.save(model.network_.state_dict(), directory / WEIGHTS_FILE)
+    partial = {name: directory / f"{name}.partial" for name in (CONFIG_FILE, WEIGHTS_FILE)}
+    try:
+        partial[CONFIG_FILE].write_text(json.dumps(meta, indent=2) + "\n")
+        torch.save(model.network_.state_dict(), partial[WEIGHTS_FILE])
+    except BaseException:
+        for path in partial.values():
+            path.unlink(missing_ok=True)
+        raise
+    for name, path in partial.items():  # two renames: the only moment the folder holds one new file and one old
+        path.replace(directory / name)
     # what a coach fitted on this model records, so that it is never used beside another model
     model.identity_ = model_identity(directory)
     return directory
