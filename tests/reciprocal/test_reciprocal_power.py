@@ -370,3 +370,40 @@ def test_run_power_checks_its_inputs_before_writing_the_folder(tmp_path):
     with pytest.raises(ConfigError, match="needs a ReciprocalStudyConfig, got dict"):
         power.run_power(out, None, None, TASKS, CONFIG.to_dict(), 2, (12,), progress=False)
     assert not out.exists()
+
+
+def test_a_resume_compares_the_model_and_tasks_themselves_not_how_their_paths_are_spelled(tmp_path, monkeypatch):
+    """Another model at the same --model path is refused (it was pooled silently: a walkthrough's replication 3
+    came from another model); the same model under another relative spelling resumes. A folder begun before the
+    inputs were recorded still compares its paths as given."""
+    import json
+
+    from mindmeld_lfd.study import reciprocal_power as power
+
+    monkeypatch.setattr(power, "simulate_reciprocal_study", lambda *a, **k: (_dtw_rounds(), None))
+    monkeypatch.chdir(tmp_path)
+    model = tmp_path / "model"
+    model.mkdir()
+    (model / "config.json").write_text('{"k": 1}')
+    (model / "weights.pt").write_bytes(b"first")
+    measured = replace(CONFIG, measure_style=True)
+    out = tmp_path / "power"
+
+    def run(model_dir, replications):
+        power.run_power(out, None, None, TASKS, measured, replications, (12,), model_dir=model_dir, progress=False)
+
+    run("model", 1)
+    stored = json.loads((out / "config.json").read_text())
+    assert stored["model"] == "model" and len(stored["inputs"]["model"]["weights.pt"]) == 64
+    run(str(model), 2)  # the same model, spelled absolute: resumes
+    assert len(pd.read_csv(out / "replications.csv")["replication"].unique()) == 2
+    (model / "weights.pt").write_bytes(b"retrained")
+    before = (out / "replications.csv").read_bytes()
+    with pytest.raises(ConfigError, match="another config \\(differs in: inputs\\)"):
+        run("model", 3)
+    assert (out / "replications.csv").read_bytes() == before
+    stored.pop("inputs")  # as a folder written before the inputs were recorded
+    (out / "config.json").write_text(json.dumps(stored))
+    with pytest.raises(ConfigError, match="differs in: model\\)"):
+        run(str(model), 3)
+    run("model", 3)

@@ -254,7 +254,9 @@ def _simulate_study(args) -> int:
         ReciprocalStudyConfig,
         check_design,
         check_teacher_factory,
+        input_identity,
         study_options,
+        uncompared_paths,
     )
     from mindmeld_lfd.study.teachers import load_teacher_factory
 
@@ -275,10 +277,12 @@ def _simulate_study(args) -> int:
     if args.teacher_factory:  # made once for the first participant, before the model is loaded or a file written
         check_teacher_factory(args.teacher_factory, config, tasks)
     # a folder holding another study is refused before the model is loaded (the coach's part is checked after)
-    stored = study_options(config, args.model, args.tasks, args.teacher_factory)
+    inputs = input_identity(args.model, tasks)
+    stored = study_options(config, args.model, args.tasks, args.teacher_factory, inputs)
     from mindmeld_lfd.study.study_folder import check_config
 
-    check_config(args.out, stored, "reciprocal study", ignore=("coach",))  # before the model loads
+    ignore = ("coach", *uncompared_paths(args.out))  # before the model loads
+    check_config(args.out, stored, "reciprocal study", added={"inputs": inputs}, ignore=ignore)
 
     from mindmeld_lfd.analysis.reciprocal import delta_epsilon, rounds_frame
     from mindmeld_lfd.analysis.reciprocal_report import spoken_dimensions
@@ -317,7 +321,12 @@ def _simulate_power(args) -> int:
     from mindmeld_lfd.artifacts import POWER
     from mindmeld_lfd.errors import ConfigError
     from mindmeld_lfd.study.reciprocal_power import check_power_inputs, check_replication_seeds, power_config, run_power
-    from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig, check_design
+    from mindmeld_lfd.study.reciprocal_study import (
+        ReciprocalStudyConfig,
+        check_design,
+        input_identity,
+        uncompared_paths,
+    )
     from mindmeld_lfd.study.study_folder import check_config
 
     started = time.perf_counter()
@@ -339,7 +348,9 @@ def _simulate_power(args) -> int:
         measure_style=args.dtw,
     )
     tasks = _check_model_and_tasks(args)
-    check_config(args.out, power_config(config, args.model, args.tasks), "power simulation")
+    inputs = input_identity(args.model, tasks)
+    stored = power_config(config, args.model, args.tasks, inputs)
+    check_config(args.out, stored, "power simulation", added={"inputs": inputs}, ignore=uncompared_paths(args.out))
     model, coach = _model_and_coach(args)
     command = (
         f"mindmeld-lfd simulate reciprocal-power --model {args.model} --tasks {args.tasks} --out {args.out} "

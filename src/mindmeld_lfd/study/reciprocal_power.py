@@ -38,7 +38,12 @@ import pandas as pd
 from mindmeld_lfd.analysis.results import MIN_SUBJECTS  # not analysis.reciprocal (pingouin): the checks answer at once
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.provenance import software_versions, versions_line
-from mindmeld_lfd.study.reciprocal_study import ReciprocalStudyConfig, simulate_reciprocal_study
+from mindmeld_lfd.study.reciprocal_study import (
+    ReciprocalStudyConfig,
+    input_identity,
+    simulate_reciprocal_study,
+    uncompared_paths,
+)
 from mindmeld_lfd.teachers.population import SEED_LIMIT
 
 PAPER_FINDINGS = {
@@ -248,11 +253,18 @@ def power_table(frame: pd.DataFrame, alpha: float = 0.05) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def power_config(config: ReciprocalStudyConfig, model_dir="", tasks_dir="") -> dict:
-    """The power folder's ``config.json``: the people and teacher model, the model and tasks folders as given
-    (not the study sizes or the replication count, which a rerun may extend)."""
+def power_config(config: ReciprocalStudyConfig, model_dir="", tasks_dir="", inputs: dict | None = None) -> dict:
+    """The power folder's ``config.json``: the people and teacher model, the model and tasks folders as given and
+    what identifies them (``inputs``: ``reciprocal_study.input_identity``; a rerun with another model at the same
+    path is refused by it), not the study sizes or the replication count, which a rerun may extend."""
     stored = {k: v for k, v in config.to_dict().items() if k != "participants"}
-    return {"protocol": "reciprocal-power", **stored, "model": str(model_dir), "tasks": str(tasks_dir)}
+    return {
+        "protocol": "reciprocal-power",
+        **stored,
+        "model": str(model_dir),
+        "tasks": str(tasks_dir),
+        **({} if inputs is None else {"inputs": inputs}),
+    }
 
 
 def run_power(
@@ -282,9 +294,12 @@ def run_power(
     directory = Path(directory)
     if directory.exists() and not directory.is_dir():
         raise ConfigError(f"--out {directory} is a file; give a folder (it is created if missing)")
-    stored = power_config(config, model_dir, tasks_dir)
+    inputs = input_identity(model_dir, tasks)
+    stored = power_config(config, model_dir, tasks_dir, inputs)
     directory.mkdir(parents=True, exist_ok=True)
-    write_or_check_config(directory, stored, what="power simulation")
+    # a power folder begun before its inputs were recorded resumes as before
+    ignore = uncompared_paths(directory)
+    write_or_check_config(directory, stored, "power simulation", added={"inputs": inputs}, ignore=ignore)
     path = directory / "replications.csv"
     done = None
     if path.is_file():

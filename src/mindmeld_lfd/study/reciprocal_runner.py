@@ -46,10 +46,12 @@ from mindmeld_lfd.study.reciprocal_study import (
     ReciprocalStudyConfig,
     assign_conditions,
     check_teacher_factory,
+    input_identity,
     participant_name,
     run_participant,
     study_options,
     true_style,
+    uncompared_paths,
 )
 from mindmeld_lfd.study.study_folder import kept_error, write_or_check_config
 
@@ -61,9 +63,11 @@ PAYLOAD_FIELDS = tuple(c for c in ROUND_COLUMNS if c not in ("participant", "con
 embeddings (the ``embeddings`` table); a number is None where it is not known."""
 
 
-def study_config(config: ReciprocalStudyConfig, coach, model_dir, tasks_dir, teacher_factory: str | None) -> dict:
+def study_config(
+    config: ReciprocalStudyConfig, coach, model_dir, tasks_dir, teacher_factory: str | None, inputs: dict | None = None
+) -> dict:
     """The study's config as stored (``DIR/config.json`` and the store's study config)."""
-    return {**study_options(config, model_dir, tasks_dir, teacher_factory), "coach": coach_summary(coach)}
+    return {**study_options(config, model_dir, tasks_dir, teacher_factory, inputs), "coach": coach_summary(coach)}
 
 
 def coach_summary(coach) -> dict:
@@ -190,7 +194,8 @@ def run_reciprocal_study(
         raise ConfigError(f"--out {directory} is a file; give a folder (it is created if missing)")
     if teacher_factory_spec is None and isinstance(teacher_factory, str):
         teacher_factory_spec = teacher_factory
-    stored = study_config(config, coach, model_dir, tasks_dir, teacher_factory_spec)
+    inputs = input_identity(model_dir, tasks)
+    stored = study_config(config, coach, model_dir, tasks_dir, teacher_factory_spec, inputs)
     where = _not_plain_json(stored)
     if where is not None:
         raise ConfigError(f"the study's config is not plain JSON data: {where}")
@@ -210,7 +215,9 @@ def run_reciprocal_study(
         check_teacher_factory(teacher_factory, config, tasks)
     record = StudyRecord(STUDY, "reciprocal", json.loads(json.dumps(stored)), int(config.seed))
     directory.mkdir(parents=True, exist_ok=True)
-    write_or_check_config(directory, stored, what="reciprocal study")
+    # a study begun before its inputs were recorded resumes as before (its folders compared as given)
+    ignore = uncompared_paths(directory)
+    write_or_check_config(directory, stored, "reciprocal study", added={"inputs": inputs}, ignore=ignore)
     store = StudyStore.create(directory / STORE_FILE)
     try:
         store.add_study(record)

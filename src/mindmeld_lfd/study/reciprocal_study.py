@@ -77,15 +77,61 @@ def check_design(participants, rounds, participants_name: str = "participants", 
             raise ConfigError(f"{name} must be >= {least} ({why}), got {value}")
 
 
-def study_options(config: ReciprocalStudyConfig, model_dir, tasks_dir, teacher_factory: str | None) -> dict:
+INPUT_PATHS = ("model", "tasks")
+"""The config keys that hold the model and task folders as given: stored for the reader, not compared on a resume
+(a folder spelled another way is the same input; ``inputs``, :func:`input_identity`, is compared instead)."""
+
+
+def input_identity(model_dir, tasks) -> dict:
+    """What identifies a Reciprocal study's or power simulation's inputs however their folders are spelled: the
+    model's ``config.json`` and ``weights.pt`` (SHA-256, ``meld.model_files.model_identity``; None where
+    ``model_dir`` is no model folder) and the calibration tasks' content (SHA-256 of each task's name, rollout
+    times and optimal labels, what the study's teachers label). Another model at the same path is another input;
+    the same one under another relative path is not."""
+    import hashlib
+
+    from mindmeld_lfd.errors import ModelError
+    from mindmeld_lfd.meld.model_files import model_identity
+
+    try:
+        model = model_identity(model_dir) if str(model_dir) else None
+    except ModelError:
+        model = None
+    digest = hashlib.sha256()
+    for task in tasks:
+        digest.update(task.name.encode("utf-8"))
+        for values in (task.rollout.time, task.rollout.optimal_label):
+            digest.update(np.ascontiguousarray(values, dtype=float).tobytes())
+    return {"model": model, "tasks": digest.hexdigest()}
+
+
+def uncompared_paths(directory) -> tuple[str, ...]:
+    """The keys a resume into ``directory`` does not compare: :data:`INPUT_PATHS` when its ``config.json`` records
+    the ``inputs`` (compared instead), none for a folder begun before they were recorded (its folders are compared
+    as given, as they were) or without a config."""
+    import json
+    from pathlib import Path
+
+    try:
+        stored = json.loads((Path(directory) / "config.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return ()
+    return INPUT_PATHS if isinstance(stored, dict) and stored.get("inputs") is not None else ()
+
+
+def study_options(
+    config: ReciprocalStudyConfig, model_dir, tasks_dir, teacher_factory: str | None, inputs: dict | None = None
+) -> dict:
     """The study's stored config less the coach's summary: what the options alone decide (the model folder as
-    given), so that a folder holding another study is refused before the model and its coach are loaded."""
+    given; ``inputs``: :func:`input_identity`), so that a folder holding another study is refused before the model
+    and its coach are loaded."""
     return {
         "protocol": STUDY,
         **config.to_dict(),
         "model": str(model_dir),
         "tasks": str(tasks_dir),
         "teacher_factory": teacher_factory,
+        **({} if inputs is None else {"inputs": inputs}),
     }
 
 

@@ -15,16 +15,19 @@ CONFIG_FILE = "config.json"
 SOFTWARE_FILE = "software.json"
 
 
-def write_or_check_config(directory: Path, wanted: dict, what: str = "study", added: dict | None = None) -> None:
+def write_or_check_config(
+    directory: Path, wanted: dict, what: str = "study", added: dict | None = None, ignore=()
+) -> None:
     """Write ``wanted`` as ``directory/config.json``, or check that the one there equals it (:func:`check_config`).
 
     A rerun with the same options resumes the study; one with other options is refused with the
     keys that differ, so two configs never share a store. ``what`` names the study in the message.
     ``added``: options introduced after a study may have begun, with the value a study written without
     them ran with (a stored config lacking such a key equals that value, so an upgrade does not block a resume).
+    ``ignore``: keys not compared (as in :func:`check_config`).
     """
     path = Path(directory) / CONFIG_FILE
-    resumed = check_config(directory, wanted, what, added)
+    resumed = check_config(directory, wanted, what, added, ignore)
     if not resumed:
         path.write_text(json.dumps(json.loads(json.dumps(wanted)), indent=2) + "\n", encoding="utf-8")
     record_software(directory, what, resumed=resumed)
