@@ -181,3 +181,25 @@ def test_a_pilot_process_that_hangs_is_killed_and_rerun_here(auto_model, gain_da
     started = time.perf_counter()
     _same_fit(MindMeld(TINY.replace(style_coupling="auto")).fit(gain_dataset), auto_model)
     assert time.perf_counter() - started < 120
+
+
+def test_a_pilot_interrupted_by_ctrl_c_ends_quietly_and_sends_nothing():
+    """Ctrl-C reaches the forked pilot too: it returns (no traceback of its own beside the parent's one line)."""
+    from mindmeld_lfd.meld import selection
+
+    class Interrupted:
+        def run(self, epochs, progress=True):
+            raise KeyboardInterrupt
+
+    class Pipe:
+        sent = []
+
+        def send_bytes(self, data):
+            self.sent.append(data)
+
+        def close(self):
+            self.sent.append("closed")
+
+    pipe = Pipe()
+    assert selection._pilot(lambda coupling: Interrupted(), "mlp", 6, pipe) is None
+    assert pipe.sent == []

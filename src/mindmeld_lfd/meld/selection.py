@@ -166,6 +166,11 @@ class _ForkedPilot:
 
 
 def _pilot(start: Callable[[str], Training], coupling: str, pilot_epochs: int, send) -> None:
-    run = start(coupling).run(pilot_epochs, progress=False)
+    """The forked pilot's body: fit, send the run's state. Ctrl-C reaches the whole process group: the pilot then
+    ends quietly (the parent, interrupted as well, says so in one line) instead of printing its own traceback."""
+    try:
+        run = start(coupling).run(pilot_epochs, progress=False)
+    except KeyboardInterrupt:
+        return
     send.send_bytes(pickle.dumps(run.state(), protocol=pickle.HIGHEST_PROTOCOL))
     send.close()
