@@ -288,7 +288,10 @@ def test_the_power_folder_is_written_resumed_and_never_mixed_with_another_config
     with pytest.raises(KeyboardInterrupt):
         power.run_power(out, styled_model, styled_coach, TASKS, CONFIG, 4, (12,), progress=False)
     assert (out / "replications.csv").read_bytes() == before
-    with pytest.raises(ConfigError, match="another config \\(differs in: learners\\)"):
+    with pytest.raises(
+        ConfigError,
+        match="another config \\(differs in: learners.compliance_low .*log_gain_step_median \\(stored 0.12, given 0.3\\)\\)",
+    ):
         other = replace(CONFIG, learners=LearnerDistribution(log_gain_step_median=0.3))
         power.run_power(out, styled_model, styled_coach, TASKS, other, 2, (12,), progress=False)
     assert (out / "replications.csv").read_bytes() == before
@@ -399,11 +402,11 @@ def test_a_resume_compares_the_model_and_tasks_themselves_not_how_their_paths_ar
     assert len(pd.read_csv(out / "replications.csv")["replication"].unique()) == 2
     (model / "weights.pt").write_bytes(b"retrained")
     before = (out / "replications.csv").read_bytes()
-    with pytest.raises(ConfigError, match="another config \\(differs in: inputs\\)"):
+    with pytest.raises(ConfigError, match="another config \\(differs in: inputs.model.weights.pt \\(stored '"):
         run("model", 3)
     assert (out / "replications.csv").read_bytes() == before
     stored.pop("inputs")  # as a folder written before the inputs were recorded
     (out / "config.json").write_text(json.dumps(stored))
-    with pytest.raises(ConfigError, match="differs in: model\\)"):
+    with pytest.raises(ConfigError, match="differs in: model \\(stored 'model', given '/"):
         run(str(model), 3)
     run("model", 3)

@@ -253,8 +253,9 @@ def test_a_folder_of_another_study_is_refused_before_the_model_is_loaded(tmp_pat
     assert main([*argv, "--participants", "3", "--seed", "1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [
-        f"mindmeld-lfd: error: {out} holds a reciprocal study with another config (differs in: measure_style, "
-        "model); rerun with the same options to resume it, or choose another --out folder"
+        f"mindmeld-lfd: error: {out} holds a reciprocal study with another config (differs in: measure_style (stored "
+        "False, given True), model (stored 'other_model', given 'm')); rerun with the same options to resume it, or choose "
+        "another --out folder"
     ]
     assert (out / "config.json").read_bytes() == before and sorted(p.name for p in out.iterdir()) == ["config.json"]
 
@@ -272,8 +273,8 @@ def test_a_power_folder_of_other_people_is_refused_before_the_model_is_loaded(tm
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [
-        f"mindmeld-lfd: error: {out} holds a power simulation with another config (differs in: dimensions); rerun "
-        "with the same options to resume it, or choose another --out folder"
+        f"mindmeld-lfd: error: {out} holds a power simulation with another config (differs in: dimensions (stored "
+        "'both', given 'over_under')); rerun with the same options to resume it, or choose another --out folder"
     ]
     assert sorted(p.name for p in out.iterdir()) == ["config.json"]
 

@@ -48,8 +48,9 @@ def check_config(directory, wanted: dict, what: str = "study", added: dict | Non
     stored, wanted = {**(added or {}), **stored}, json.loads(json.dumps(wanted))
     differ = sorted(k for k in (set(stored) | set(wanted)) - set(ignore) if stored.get(k) != wanted.get(k))
     if differ:
+        named = [line for key in differ for line in config_differences(key, stored.get(key), wanted.get(key))]
         raise ConfigError(
-            f"{directory} holds a {what} with another config (differs in: {', '.join(differ)}); rerun with the "
+            f"{directory} holds a {what} with another config (differs in: {', '.join(named)}); rerun with the "
             "same options to resume it, or choose another --out folder"
         )
     return True
@@ -106,3 +107,23 @@ def record_software(directory: Path, what: str = "study", resumed: bool = False)
         )
     runs.append({"started": datetime.now(UTC).isoformat(timespec="seconds"), "software": current})
     path.write_text(json.dumps({"runs": runs}, indent=2) + "\n", encoding="utf-8")
+
+
+def config_differences(key: str, stored, given) -> list[str]:
+    """How a setting differs, as a refused rerun or restart names it: ``key (stored X, given Y)``, or for two mappings
+    (the coach's summary, say) each differing entry as ``key.entry (...)``, so that a long value's difference is not
+    cut off."""
+    if isinstance(stored, dict) and isinstance(given, dict):
+        return [
+            line
+            for entry in sorted(set(stored) | set(given), key=str)
+            if stored.get(entry) != given.get(entry)
+            for line in config_differences(f"{key}.{entry}", stored.get(entry), given.get(entry))
+        ]
+    return [f"{key} (stored {short_value(stored)}, given {short_value(given)})"]
+
+
+def short_value(value) -> str:
+    """``repr(value)``, cut to 40 characters for a message."""
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."

@@ -11,6 +11,7 @@ from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.store import StudyRecord, StudyStore
 from mindmeld_lfd.study import person_study
 from mindmeld_lfd.study.study_config import StudyConfig
+from mindmeld_lfd.study.study_folder import config_differences, short_value
 
 NOT_RECORDED = object()
 """A value of ``add_study_checked``'s ``defaults``: a study stored before the key was recorded did not say, so a
@@ -35,10 +36,10 @@ def add_study_checked(
         line
         for key in sorted((set(old) | set(record.config)) - set(ignore))
         if old.get(key) is not NOT_RECORDED and old.get(key) != record.config.get(key)
-        for line in _differences(key, old.get(key), record.config.get(key))
+        for line in config_differences(key, old.get(key), record.config.get(key))
     ]
     differs += [
-        f"{field} (stored {_short(getattr(stored, field))}, given {_short(getattr(record, field))})"
+        f"{field} (stored {short_value(getattr(stored, field))}, given {short_value(getattr(record, field))})"
         for field in ("kind", "seed")
         if getattr(stored, field) != getattr(record, field)
     ]
@@ -86,25 +87,6 @@ def item_set_record(item_set) -> dict | None:
         "sha256": hashlib.sha256(text.encode("utf-8")).hexdigest(),
         "replaced": sorted(name for name, value in item_set.items() if package.get(name) != value),
     }
-
-
-def _differences(key: str, stored, given) -> list[str]:
-    """How a setting differs, as the restart's refusal names it: ``key (stored X, given Y)``, or for two mappings
-    (the coach's summary, say) each differing entry as ``key.entry (...)``, so that a long value's difference is not
-    cut off."""
-    if isinstance(stored, dict) and isinstance(given, dict):
-        return [
-            line
-            for entry in sorted(set(stored) | set(given), key=str)
-            if stored.get(entry) != given.get(entry)
-            for line in _differences(f"{key}.{entry}", stored.get(entry), given.get(entry))
-        ]
-    return [f"{key} (stored {_short(stored)}, given {_short(given)})"]
-
-
-def _short(value) -> str:
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def people_study_config(config: StudyConfig, task_set, options, item_set=None) -> dict:
