@@ -251,12 +251,12 @@ def _simulate_study(args) -> int:
 
     from mindmeld_lfd.artifacts import RECIPROCAL_STUDY
     from mindmeld_lfd.study.reciprocal_study import (
+        COMPARED_INSTEAD,
         ReciprocalStudyConfig,
         check_design,
         check_teacher_factory,
         input_identity,
         study_options,
-        uncompared_paths,
     )
     from mindmeld_lfd.study.teachers import load_teacher_factory
 
@@ -281,8 +281,8 @@ def _simulate_study(args) -> int:
     stored = study_options(config, args.model, args.tasks, args.teacher_factory, inputs)
     from mindmeld_lfd.study.study_folder import check_config
 
-    ignore = ("coach", *uncompared_paths(args.out))  # before the model loads
-    check_config(args.out, stored, "reciprocal study", added={"inputs": inputs}, ignore=ignore)
+    added = {"inputs": inputs}  # before the model loads
+    check_config(args.out, stored, "reciprocal study", added, ignore=("coach",), instead=COMPARED_INSTEAD)
 
     from mindmeld_lfd.analysis.reciprocal import delta_epsilon, rounds_frame
     from mindmeld_lfd.analysis.reciprocal_report import spoken_dimensions
@@ -322,10 +322,10 @@ def _simulate_power(args) -> int:
     from mindmeld_lfd.errors import ConfigError
     from mindmeld_lfd.study.reciprocal_power import check_power_inputs, check_replication_seeds, power_config, run_power
     from mindmeld_lfd.study.reciprocal_study import (
+        COMPARED_INSTEAD,
         ReciprocalStudyConfig,
         check_design,
         input_identity,
-        uncompared_paths,
     )
     from mindmeld_lfd.study.study_folder import check_config
 
@@ -350,7 +350,7 @@ def _simulate_power(args) -> int:
     tasks = _check_model_and_tasks(args)
     inputs = input_identity(args.model, tasks)
     stored = power_config(config, args.model, args.tasks, inputs)
-    check_config(args.out, stored, "power simulation", added={"inputs": inputs}, ignore=uncompared_paths(args.out))
+    check_config(args.out, stored, "power simulation", added={"inputs": inputs}, instead=COMPARED_INSTEAD)
     model, coach = _model_and_coach(args)
     command = (
         f"mindmeld-lfd simulate reciprocal-power --model {args.model} --tasks {args.tasks} --out {args.out} "

@@ -39,10 +39,10 @@ from mindmeld_lfd.analysis.results import MIN_SUBJECTS  # not analysis.reciproca
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.provenance import software_versions, versions_line
 from mindmeld_lfd.study.reciprocal_study import (
+    COMPARED_INSTEAD,
     ReciprocalStudyConfig,
     input_identity,
     simulate_reciprocal_study,
-    uncompared_paths,
 )
 from mindmeld_lfd.teachers.population import SEED_LIMIT
 
@@ -298,8 +298,7 @@ def run_power(
     stored = power_config(config, model_dir, tasks_dir, inputs)
     directory.mkdir(parents=True, exist_ok=True)
     # a power folder begun before its inputs were recorded resumes as before
-    ignore = uncompared_paths(directory)
-    write_or_check_config(directory, stored, "power simulation", added={"inputs": inputs}, ignore=ignore)
+    write_or_check_config(directory, stored, "power simulation", added={"inputs": inputs}, instead=COMPARED_INSTEAD)
     path = directory / "replications.csv"
     done = None
     if path.is_file():

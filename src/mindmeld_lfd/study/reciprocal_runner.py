@@ -42,6 +42,7 @@ from mindmeld_lfd.store import (
 from mindmeld_lfd.store.rounds import ROUND_EVENT
 from mindmeld_lfd.study.calibration import trial_record
 from mindmeld_lfd.study.reciprocal_study import (
+    COMPARED_INSTEAD,
     STUDY,
     ReciprocalStudyConfig,
     assign_conditions,
@@ -51,7 +52,6 @@ from mindmeld_lfd.study.reciprocal_study import (
     run_participant,
     study_options,
     true_style,
-    uncompared_paths,
 )
 from mindmeld_lfd.study.study_folder import kept_error, write_or_check_config
 
@@ -216,8 +216,7 @@ def run_reciprocal_study(
     record = StudyRecord(STUDY, "reciprocal", json.loads(json.dumps(stored)), int(config.seed))
     directory.mkdir(parents=True, exist_ok=True)
     # a study begun before its inputs were recorded resumes as before (its folders compared as given)
-    ignore = uncompared_paths(directory)
-    write_or_check_config(directory, stored, "reciprocal study", added={"inputs": inputs}, ignore=ignore)
+    write_or_check_config(directory, stored, "reciprocal study", added={"inputs": inputs}, instead=COMPARED_INSTEAD)
     store = StudyStore.create(directory / STORE_FILE)
     try:
         store.add_study(record)

@@ -79,7 +79,11 @@ def check_design(participants, rounds, participants_name: str = "participants", 
 
 INPUT_PATHS = ("model", "tasks")
 """The config keys that hold the model and task folders as given: stored for the reader, not compared on a resume
-(a folder spelled another way is the same input; ``inputs``, :func:`input_identity`, is compared instead)."""
+(a folder spelled another way is the same input; ``inputs``, :func:`input_identity`, is compared instead:
+:data:`COMPARED_INSTEAD`)."""
+COMPARED_INSTEAD = {"inputs": INPUT_PATHS}
+"""``study_folder.check_config``'s ``instead`` for a Reciprocal study or power folder; one begun before ``inputs`` was
+recorded compares its folders as given, as it did."""
 
 
 def input_identity(model_dir, tasks) -> dict:
@@ -103,20 +107,6 @@ def input_identity(model_dir, tasks) -> dict:
         for values in (task.rollout.time, task.rollout.optimal_label):
             digest.update(np.ascontiguousarray(values, dtype=float).tobytes())
     return {"model": model, "tasks": digest.hexdigest()}
-
-
-def uncompared_paths(directory) -> tuple[str, ...]:
-    """The keys a resume into ``directory`` does not compare: :data:`INPUT_PATHS` when its ``config.json`` records
-    the ``inputs`` (compared instead), none for a folder begun before they were recorded (its folders are compared
-    as given, as they were) or without a config."""
-    import json
-    from pathlib import Path
-
-    try:
-        stored = json.loads((Path(directory) / "config.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return ()
-    return INPUT_PATHS if isinstance(stored, dict) and stored.get("inputs") is not None else ()
 
 
 def study_options(

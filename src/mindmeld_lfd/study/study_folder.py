@@ -16,7 +16,7 @@ SOFTWARE_FILE = "software.json"
 
 
 def write_or_check_config(
-    directory: Path, wanted: dict, what: str = "study", added: dict | None = None, ignore=()
+    directory: Path, wanted: dict, what: str = "study", added: dict | None = None, ignore=(), instead=None
 ) -> None:
     """Write ``wanted`` as ``directory/config.json``, or check that the one there equals it (:func:`check_config`).
 
@@ -24,18 +24,23 @@ def write_or_check_config(
     keys that differ, so two configs never share a store. ``what`` names the study in the message.
     ``added``: options introduced after a study may have begun, with the value a study written without
     them ran with (a stored config lacking such a key equals that value, so an upgrade does not block a resume).
-    ``ignore``: keys not compared (as in :func:`check_config`).
+    ``ignore``, ``instead``: keys not compared (as in :func:`check_config`).
     """
     path = Path(directory) / CONFIG_FILE
-    resumed = check_config(directory, wanted, what, added, ignore)
+    resumed = check_config(directory, wanted, what, added, ignore, instead)
     if not resumed:
         path.write_text(json.dumps(json.loads(json.dumps(wanted)), indent=2) + "\n", encoding="utf-8")
     record_software(directory, what, resumed=resumed)
 
 
-def check_config(directory, wanted: dict, what: str = "study", added: dict | None = None, ignore=()) -> bool:
+def check_config(
+    directory, wanted: dict, what: str = "study", added: dict | None = None, ignore=(), instead=None
+) -> bool:
     """Refuse (writing nothing) a ``directory/config.json`` that differs from ``wanted`` in a key not in ``ignore``;
-    return whether there is one (a folder without one passes). ``added`` as in :func:`write_or_check_config`."""
+    return whether there is one (a folder without one passes). ``added`` as in :func:`write_or_check_config`.
+    ``instead``: ``{key: keys}``, a key compared instead of ``keys`` where the stored config records it (the
+    Reciprocal study's ``inputs`` instead of its folders as given); a config written before it was recorded
+    compares ``keys`` as it did."""
     path = Path(directory) / CONFIG_FILE
     if not path.is_file():
         return False
@@ -45,8 +50,9 @@ def check_config(directory, wanted: dict, what: str = "study", added: dict | Non
         raise ConfigError(f"{path} is not valid JSON ({exc}); remove it or choose another --out folder") from None
     if not isinstance(stored, dict):
         raise ConfigError(f"{path} is not a {what}'s config (a JSON object); remove it or choose another --out folder")
+    skipped = set(ignore) | {k for key, keys in (instead or {}).items() if stored.get(key) is not None for k in keys}
     stored, wanted = {**(added or {}), **stored}, json.loads(json.dumps(wanted))
-    differ = sorted(k for k in (set(stored) | set(wanted)) - set(ignore) if stored.get(k) != wanted.get(k))
+    differ = sorted(k for k in (set(stored) | set(wanted)) - skipped if stored.get(k) != wanted.get(k))
     if differ:
         named = [line for key in differ for line in config_differences(key, stored.get(key), wanted.get(key))]
         raise ConfigError(
