@@ -115,6 +115,32 @@ def test_a_snapshot_does_not_see_later_writes(store, tmp_path):
     assert len(store.trials(STUDY)) == 2
 
 
+def test_a_snapshot_is_its_threads_alone_other_threads_read_the_database_as_it_is(store):
+    """The server's listing reads in a snapshot on one worker thread while the participants' sessions read and write
+    the same store on others: those must neither join the snapshot (a stale view, and one session used by two
+    threads at once: PostgreSQL's 'closed transaction' errors that closed sessions with 1011) nor wait for it."""
+    import threading
+
+    store.record_trial(STUDY, trial("p01", 0))
+    inside, release, seen = threading.Event(), threading.Event(), {}
+
+    def listing():
+        with store.snapshot():
+            seen["before"] = len(store.trials(STUDY))
+            inside.set()
+            release.wait(10)
+            seen["inside, after the other thread's write"] = len(store.trials(STUDY))
+
+    thread = threading.Thread(target=listing)
+    thread.start()
+    assert inside.wait(10)
+    store.record_trial(STUDY, trial("p01", 1))  # this thread writes while the other's snapshot is open
+    assert len(store.trials(STUDY)) == 2  # ... and reads what it wrote, not the other thread's snapshot
+    release.set()
+    thread.join(10)
+    assert seen == {"before": 1, "inside, after the other thread's write": 1}
+
+
 def test_a_participant_resumed_under_other_software_gets_one_software_event(store, monkeypatch):
     import json
 

@@ -172,6 +172,9 @@ def test_a_server_killed_mid_trial_and_restarted_loses_and_duplicates_nothing(
     assert not bots.is_alive() and kills == 2
     assert [r.complete for r in results] == [True, True]
     assert all(r.connections >= 3 for r in results)  # reconnected after each kill
+    # ... and closed only by the kills: the listing polled above never made a session fail (its snapshot once
+    # leaked into the sessions' threads, closing them with 1011 'server error' on PostgreSQL)
+    assert [code for r in results for code, _ in r.closes if code == 1011] == []
     assert backend != "sqlite" or _integrity(db) == "ok"
     with StudyStore.open(db) as store:
         trials = store.trials("mindmeld-calibration")

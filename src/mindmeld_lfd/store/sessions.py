@@ -36,8 +36,7 @@ class StoreSessions:
         self.revision = revision
         """The schema revision of the database (the code's head once opened)."""
         self._write_engine = engine.execution_options(**{WRITE_OPTION: True})
-        self._pinned: Session | None = None
-        self._local = threading.local()  # .unit: the WriteUnit this thread is inside, if any
+        self._local = threading.local()  # .unit: the WriteUnit this thread is inside; .pinned: its snapshot
 
     @property
     def url(self) -> str:
@@ -74,6 +73,10 @@ class StoreSessions:
     def _current_unit(self) -> WriteUnit | None:
         return getattr(self._local, "unit", None)
 
+    def _pinned(self) -> Session | None:
+        """The session of the :meth:`snapshot` this thread is inside, if any (other threads never see it)."""
+        return getattr(self._local, "pinned", None)
+
     @contextlib.contextmanager
     def _unit(self) -> Iterator[WriteUnit]:
         """One write transaction that every write and read of this store in this thread joins until the block ends
@@ -93,8 +96,9 @@ class StoreSessions:
         if unit is not None:
             yield unit.session
             return
-        if self._pinned is not None:
-            yield self._pinned
+        pinned = self._pinned()
+        if pinned is not None:
+            yield pinned
             return
         with Session(self.engine, expire_on_commit=False) as session, session.begin():
             yield session
@@ -103,9 +107,10 @@ class StoreSessions:
     def snapshot(self) -> Iterator[StoreSessions]:
         """Within the block every read sees the database as it was when the block began (used by export).
 
-        Meant for one thread: the store's other reads in that thread join the snapshot while it lasts.
+        The snapshot is the calling thread's: its other reads of this store join it while it lasts, and the other
+        threads' reads (a server's sessions beside an experimenter's listing) keep reading the database as it is.
         """
-        if self._pinned is not None:  # already inside a snapshot: keep it
+        if self._pinned() is not None:  # already inside a snapshot: keep it
             yield self
             return
         engine = self.engine
@@ -113,11 +118,11 @@ class StoreSessions:
             engine = engine.execution_options(isolation_level="REPEATABLE READ")
         with Session(engine, expire_on_commit=False) as session, session.begin():
             session.execute(select(Study.id).limit(1))  # the snapshot starts at the first read
-            self._pinned = session
+            self._local.pinned = session
             try:
                 yield self
             finally:
-                self._pinned = None
+                self._local.pinned = None
 
     def _study_row(self, session: Session, study: str) -> Study:
         row = session.scalar(select(Study).where(Study.name == study))
