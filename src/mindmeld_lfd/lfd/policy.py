@@ -27,6 +27,7 @@ import torch
 from mindmeld_lfd.errors import ConfigError, ModelError
 from mindmeld_lfd.lfd.data import Transitions
 from mindmeld_lfd.lfd.network import FrozenFeatures, PolicyNetwork, frozen_convolutions, images_hwc, images_tensor
+from mindmeld_lfd.seeding import seeded_build
 from mindmeld_lfd.sim.car import action_to_wheel, wheel_to_action
 from mindmeld_lfd.sim.rollout import ControlInput
 
@@ -224,8 +225,7 @@ class Policy:
         self.frozen_features_: FrozenFeatures | None = None
 
     def _fresh_network(self) -> PolicyNetwork:
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(self.config.seed)
+        with seeded_build(self.config.seed):
             # channels-last convolutions: with fused Adam 0.72x the CPU per Adam step of NCHW (bench_policy)
             return PolicyNetwork(self.config, self.image_shape).to(memory_format=torch.channels_last)
 

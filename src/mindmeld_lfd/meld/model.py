@@ -53,6 +53,7 @@ from mindmeld_lfd.meld.window_width import AUTO as WINDOW_AUTO
 from mindmeld_lfd.meld.window_width import choose_half_width
 from mindmeld_lfd.meld.windows import Windows, make_windows, sequence_windows
 from mindmeld_lfd.provenance import software_versions
+from mindmeld_lfd.seeding import seeded_build
 from mindmeld_lfd.tasks.dataset import CalibrationDataset, column_span
 
 __all__ = ["Embedding", "MindMeld", "MindMeldConfig", "TrainingHistory"]
@@ -215,11 +216,11 @@ class MindMeld:
 
         def start(coupling: str) -> Training:
             """A fresh run with ``coupling``, seeded as a fit with that explicit option would be."""
-            torch.manual_seed(cfg.seed)
             run_generator = torch.Generator().manual_seed(cfg.seed)
             option = scheduled.replace(style_coupling=coupling)
             shape = option.network_shape(self.k_, state_dim, half_width=self.half_width_)
-            network = MeldNetwork(shape, len(names), generator=run_generator)
+            with seeded_build(cfg.seed):
+                network = MeldNetwork(shape, len(names), generator=run_generator)
             return Training(network, inputs, train_rows, held_out, option, copy.deepcopy(rng), run_generator)
 
         self.selection_ = None

@@ -21,6 +21,7 @@ from mindmeld_lfd.meld.network import MeldNetwork
 from mindmeld_lfd.meld.selection import CouplingSelection
 from mindmeld_lfd.meld.training import TrainingHistory
 from mindmeld_lfd.meld.window_width import WindowChoice
+from mindmeld_lfd.seeding import seeded_build
 
 FORMAT_VERSION = 1
 
@@ -113,7 +114,8 @@ def load_model(cls, directory):
         shape = config.network_shape(model.k_, len(model.state_columns_), model.coupling_, model.half_width_)
     except MindMeldError as exc:
         raise ModelError(f"{config_path}: unreadable model config ({exc}); write the model again with train") from None
-    network = MeldNetwork(shape, len(model.participants_))
+    with seeded_build(0):  # its initial weights are replaced below, but their draws must not be another build's
+        network = MeldNetwork(shape, len(model.participants_))
     try:
         state = torch.load(weights_path, weights_only=True)
     except Exception as exc:  # torch raises many kinds for a corrupt, truncated or foreign file
