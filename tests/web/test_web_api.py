@@ -3,13 +3,18 @@
 import io
 import json
 import sqlite3
+import threading
 import zipfile
+from datetime import UTC, datetime
+from types import SimpleNamespace
 
 import pandas as pd
 import pytest
 from web_helpers import AUTH, EXPERIMENTER, create, run_over_socket, serve_in_process
 
+from mindmeld_lfd.store import TrialRecord
 from mindmeld_lfd.teachers import Population, Truth
+from mindmeld_lfd.web.channel import Channel
 
 
 def test_health_is_public_and_ok(make_client):
@@ -274,3 +279,55 @@ def test_every_page_names_an_icon_the_server_serves(make_client):
         assert '<link rel="icon" href="favicon.ico">' in html, page
     icon = client.get("/favicon.ico")  # also what a browser asks for by itself
     assert icon.status_code == 200 and icon.content[:4] == b"\x00\x00\x01\x00" and len(icon.content) > 100
+
+
+def test_the_listing_reads_status_and_trials_done_in_one_snapshot(make_client, monkeypatch):
+    """A trial recorded while the listing reads (after its participants, before its totals) is in neither."""
+    client = make_client()
+    create(client, 2)
+    state = client.app.state.study
+    seeds = state.store.population_seeds
+    now = datetime(2026, 1, 1, tzinfo=UTC)
+    trial = TrialRecord("p001", "calibration", "none", 0, "task_01", True, False, 0.5, 10, 1.0, now, now)
+
+    def write_meanwhile():  # another session's write, from its own thread, between the listing's reads
+        state.store.begin_participant(state.study, "p001")
+        state.store.record_trial(state.study, trial)
+
+    def seeds_then_a_write(study):
+        found = seeds(study)
+        writer = threading.Thread(target=write_meanwhile)
+        writer.start()
+        writer.join(timeout=30)
+        return found
+
+    monkeypatch.setattr(state.store, "population_seeds", seeds_then_a_write)
+    rows = {p["participant"]: p for p in client.get("/api/participants", headers=AUTH).json()["participants"]}
+    assert (rows["p001"]["status"], rows["p001"]["done"]) == ("pending", 0)  # as it was when the listing began
+    monkeypatch.setattr(state.store, "population_seeds", seeds)
+    rows = {p["participant"]: p for p in client.get("/api/participants", headers=AUTH).json()["participants"]}
+    assert (rows["p001"]["status"], rows["p001"]["done"], rows["p002"]["done"]) == ("in_progress", 1, 0)
+
+
+def test_the_listing_reads_a_sessions_task_and_tick_together(make_client, monkeypatch):
+    """While the protocol thread is between setting the task and the tick, the listing waits for both."""
+    client = make_client()
+    create(client, 1)
+    state = client.app.state.study
+    channel = Channel(lambda message: None)
+    channel.show("task_03", 5)
+    monkeypatch.setattr(state.hub, "live", lambda: {"p001": SimpleNamespace(channel=channel)})
+    listed = []
+    listing = threading.Thread(target=lambda: listed.append(client.get("/api/participants", headers=AUTH).json()))
+    with channel._cond:  # show(None, None) half done: the task is cleared, the tick not yet
+        channel.task = None
+        listing.start()
+        listing.join(timeout=0.5)
+        channel.tick = None
+    listing.join(timeout=30)
+    row = listed[0]["participants"][0]
+    assert (row["connected"], row["task"], row["tick"]) == (True, None, None)
+    channel.show("task_04", 7)
+    row = client.get("/api/participants", headers=AUTH).json()["participants"][0]
+    assert (row["task"], row["tick"]) == ("task_04", 7)
+    assert channel.shown() == ("task_04", 7)

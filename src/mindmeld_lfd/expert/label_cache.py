@@ -12,6 +12,10 @@ Layout of ``<cache_dir>/<key>/``:
   readers merge all files. When a folder holds more than ``COMPACT_ABOVE`` files, the first
   reader to take the folder's lock merges them into one and removes the merged ones.
 
+A file that cannot be read, or whose keys and options disagree (not ``(m, 5)`` keys with ``m`` options), is
+skipped: its labels are recomputed, not trusted (the disagreement is logged once, naming the file). One store
+may be saved to from several threads: each flush gets a file name of its own.
+
 No pickles. The key (:func:`cache_key`) hashes the scene, the config, the format version
 and :func:`code_version`, a hash of the source of every module that computes a label, so a
 change to the method's code moves labels to a new folder without anyone bumping a number.
@@ -23,12 +27,16 @@ import fcntl
 import functools
 import hashlib
 import json
+import logging
 import os
 import secrets
 import tempfile
+import threading
 from pathlib import Path
 
 import numpy as np
+
+logger = logging.getLogger(__name__)
 
 CACHE_FORMAT = 3
 """Layout version of the folder (the code version covers the method)."""
@@ -95,9 +103,18 @@ def atomic_savez(path: Path, **arrays) -> None:
 def _read_labels(path: Path):
     try:
         with np.load(path, allow_pickle=False) as data:
-            return data["keys"], data["options"]
+            keys, options = data["keys"], data["options"]
     except (OSError, KeyError, ValueError):  # vanished (compacted) or damaged: recomputed, not trusted
         return None
+    if keys.ndim != 2 or keys.shape[1] != 5 or options.ndim != 3 or len(options) != len(keys):
+        logger.warning(
+            "label cache file %s skipped (its labels are recomputed): keys %s and options %s do not agree",
+            path,
+            keys.shape,
+            options.shape,
+        )
+        return None
+    return keys, options
 
 
 class LabelStore:
@@ -108,6 +125,7 @@ class LabelStore:
         self.folder = folder
         self.writer = f"{os.getpid()}-{secrets.token_hex(4)}"
         self._flushes = 0
+        self._lock = threading.Lock()  # two threads' flushes never get the same number
 
     def load(self) -> dict[tuple, np.ndarray]:
         """Every label option stored in the folder, by quantized state key."""
@@ -124,13 +142,16 @@ class LabelStore:
         return merged
 
     def save(self, new: dict[tuple, np.ndarray]) -> None:
-        """Write ``new`` to a new file of this writer's."""
+        """Write ``new`` to a new file of this writer's (``new`` must not change meanwhile: pass a copy)."""
         if self.folder is None or not new:
             return
-        keys = np.array(list(new), dtype=np.int64).reshape(-1, 5)
-        options = np.stack(list(new.values()))
-        self._flushes += 1
-        atomic_savez(self.folder / f"labels-{self.writer}-{self._flushes:06d}.npz", keys=keys, options=options)
+        items = list(new.items())  # keys and options from one pass: always the same length
+        keys = np.array([key for key, _ in items], dtype=np.int64).reshape(-1, 5)
+        options = np.stack([value for _, value in items])
+        with self._lock:
+            self._flushes += 1
+            number = self._flushes
+        atomic_savez(self.folder / f"labels-{self.writer}-{number:06d}.npz", keys=keys, options=options)
 
     def _compact(self, files: list[Path]) -> list[Path]:
         """Merge ``files`` into one under the folder's lock; another process holding it: leave them."""
@@ -139,14 +160,20 @@ class LabelStore:
                 fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 return files
+            files = sorted(self.folder.glob("labels-*.npz"))  # another reader may have merged them meanwhile
+            if len(files) <= COMPACT_ABOVE:
+                return files
             merged_keys, merged_options = [], []
             for path in files:
                 data = _read_labels(path)
                 if data is not None:
                     merged_keys.append(data[0])
                     merged_options.append(data[1])
-            target = self.folder / f"labels-merged-{secrets.token_hex(4)}.npz"
-            atomic_savez(target, keys=np.concatenate(merged_keys), options=np.concatenate(merged_options))
-            for path in files:  # no writer rewrites a file, so what was merged can go
+            merged = []
+            if merged_keys:  # none readable (all damaged or gone): nothing to merge
+                target = self.folder / f"labels-merged-{secrets.token_hex(4)}.npz"
+                atomic_savez(target, keys=np.concatenate(merged_keys), options=np.concatenate(merged_options))
+                merged = [target]
+            for path in files:  # no writer rewrites a file, so what was merged (or skipped as damaged) can go
                 path.unlink(missing_ok=True)
-            return [target]
+            return merged

@@ -31,6 +31,7 @@ computation would. The cache (:mod:`mindmeld_lfd.expert.label_cache`) stores the
 from __future__ import annotations
 
 import json
+import threading
 import weakref
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -84,6 +85,12 @@ class LabelOracle:
 
     ``cache_dir=None`` uses :func:`default_cache_dir`; ``persist=False`` keeps everything in memory.
     The cost-to-go field is computed (or loaded) on first use and exposed as ``field_``.
+
+    Thread-safe: one oracle may serve several threads (the study app's sessions). A lock guards the first load
+    of the cache, the inserts of new labels and the taking of a flush's labels; the field has a lock of its own
+    for its first computation. New labels are solved outside the locks, so one thread's batch never stalls
+    another's cache hits; two threads asking the same new state both solve it and the first answer is kept
+    (the label is a function of the quantized state, so both answers are the same).
     """
 
     def __init__(
@@ -104,20 +111,25 @@ class LabelOracle:
         self._options: dict[tuple, np.ndarray] = {}
         self._unsaved: dict[tuple, np.ndarray] = {}
         self._loaded = False
+        self._lock = threading.RLock()  # the labels: the first load, the inserts, a flush's copy-and-clear
+        self._field_lock = threading.Lock()  # the field's first computation
         self.field_loaded_from_cache_ = False
         # what is computed but not yet written is written when the oracle goes away or the process exits
-        weakref.finalize(self, LabelStore.save, self._store, self._unsaved)
+        weakref.finalize(self, _flush, self._store, self._unsaved, self._lock)
 
     # ------------------------------------------------------------ the field
     @property
     def field_(self) -> CostToGoField:
         if self._field is None:
-            self._field = self._load_field() if self.persist else None
-            self.field_loaded_from_cache_ = self._field is not None
-            if self._field is None:
-                self._field = compute_field(self.scene, self.config.cost_to_go)
-                if self.persist:
-                    self._save_field(self._field)
+            with self._field_lock:  # two threads at first use: one computes (or loads), the other waits for it
+                if self._field is None:
+                    found = self._load_field() if self.persist else None
+                    self.field_loaded_from_cache_ = found is not None
+                    if found is None:
+                        found = compute_field(self.scene, self.config.cost_to_go)
+                        if self.persist:
+                            self._save_field(found)
+                    self._field = found
         return self._field
 
     def _load_field(self) -> CostToGoField | None:
@@ -190,19 +202,25 @@ class LabelOracle:
     def options(self, poses, speeds, wheels=None) -> np.ndarray:
         """``(n, MAX_OPTIONS, 2)`` the label options (local minima of the cost: command, cost) at each state."""
         poses, speeds, wheels = self._checked(poses, speeds, wheels)
-        self._ensure_loaded()
         keys = self._quantize(poses, speeds, wheels)
         rows = list(map(tuple, keys.tolist()))
-        missing = sorted({row for row in rows if row not in self._options})
+        with self._lock:
+            self._ensure_loaded()
+            missing = sorted({row for row in rows if row not in self._options})
         for start in range(0, len(missing), _CHUNK):
             chunk = np.array(missing[start : start + _CHUNK], dtype=np.int64)
-            found = self._solve(*self._states_of(chunk))
-            for row, value in zip(map(tuple, chunk.tolist()), found, strict=True):
-                self._options[row] = value
-                self._unsaved[row] = value
-        if len(self._unsaved) >= FLUSH_EVERY:
+            found = self._solve(*self._states_of(chunk))  # outside the lock: the slow part
+            with self._lock:
+                for row, value in zip(map(tuple, chunk.tolist()), found, strict=True):
+                    if row not in self._options:  # another thread may have solved it meanwhile: keep the first
+                        self._options[row] = value
+                        self._unsaved[row] = value
+        with self._lock:
+            result = np.stack([self._options[row] for row in rows]) if rows else np.empty((0, 3, 2))
+            full = len(self._unsaved) >= FLUSH_EVERY
+        if full:
             self.flush()
-        return np.stack([self._options[row] for row in rows]) if rows else np.empty((0, 3, 2))
+        return result
 
     def _solve(self, poses, speeds, wheels) -> np.ndarray:
         cfg = self.config
@@ -233,22 +251,33 @@ class LabelOracle:
         return float(self.labels(np.asarray(pose, dtype=float)[None, :], [speed], wheels, prior)[0])
 
     def _ensure_loaded(self) -> None:
-        if not self._loaded:
-            self._loaded = True
-            loaded = self._store.load()
-            loaded.update(self._options)
-            self._options = loaded
+        with self._lock:  # a second thread waits for the first's load instead of seeing the dict swapped
+            if not self._loaded:
+                loaded = self._store.load()
+                loaded.update(self._options)
+                self._options = loaded
+                self._loaded = True
 
     def flush(self) -> None:
         """Write the labels computed since the last flush to a new cache file of this writer's."""
-        self._store.save(self._unsaved)
-        self._unsaved.clear()
+        _flush(self._store, self._unsaved, self._lock)
 
     @property
     def cached_labels(self) -> int:
         """How many states' labels are held (loaded from the cache or computed)."""
-        self._ensure_loaded()
-        return len(self._options)
+        with self._lock:
+            self._ensure_loaded()
+            return len(self._options)
+
+
+def _flush(store: LabelStore, unsaved: dict[tuple, np.ndarray], lock: threading.RLock) -> None:
+    """Take ``unsaved``'s labels and clear it under ``lock``, then write them (outside it) to a new file.
+
+    A function of its own, not a method, so the oracle's finalizer can call it without keeping the oracle alive."""
+    with lock:
+        taken = dict(unsaved)
+        unsaved.clear()
+    store.save(taken)
 
 
 __all__ = ["LabelOracle", "OracleConfig", "cache_key", "default_cache_dir"]

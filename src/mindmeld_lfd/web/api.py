@@ -134,14 +134,15 @@ def new_link(
 def get_progress(state: AppState = Depends(require_experimenter)) -> StudyProgress:
     """Every participant's condition order, status, trials done, whether a bot (and its recorded population seed),
     and (when connected) the task and tick shown now."""
-    with state.store.snapshot():  # one read: the listing's participants and their seeds agree
+    with state.store.snapshot():  # one read: the listing's participants, seeds, statuses and trials done agree
         people = state.store.participants(state.study)
         seeds = state.store.population_seeds(state.study)
-    totals = state.protocol.totals()
+        totals = state.protocol.totals()
     live = state.hub.live()
     rows = []
     for row in people.itertuples():
         session = live.get(row.participant)
+        task, tick = session.channel.shown() if session else (None, None)
         rows.append(
             ParticipantProgress(
                 participant=row.participant,
@@ -153,8 +154,8 @@ def get_progress(state: AppState = Depends(require_experimenter)) -> StudyProgre
                 done=totals[row.participant][0],
                 total=totals[row.participant][1],
                 connected=session is not None,
-                task=session.channel.task if session else None,
-                tick=session.channel.tick if session else None,
+                task=task,
+                tick=tick,
             )
         )
     return StudyProgress(study=state.study, protocol=state.protocol.name, participants=rows)

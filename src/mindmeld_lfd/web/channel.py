@@ -120,6 +120,13 @@ class Channel:
                 self.closed = reason
             self._cond.notify_all()
 
+    # -- called from any thread
+    def shown(self) -> tuple[str | None, int | None]:
+        """The task and tick shown now, read together under the channel's lock (never one trial's task with
+        another's tick)."""
+        with self._cond:
+            return self.task, self.tick
+
     # -- called from the protocol thread
     def _check(self) -> None:
         if self.closed is not None:
