@@ -97,7 +97,7 @@ bench: $(BENCH_STAMP)
 	$(BIN)/python -m bench.all
 
 docs: $(STAMP)
-	$(BIN)/mindmeld-lfd scene render calibration_2 --out docs/scene.png
+	$(BIN)/mindmeld-lfd scene render calibration_2 --out docs/scene.png --overwrite
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

@@ -32,8 +32,8 @@ import numpy as np  # noqa: E402
 
 import mindmeld_lfd  # noqa: E402,F401  (registers the env)
 from bench._record import record  # noqa: E402
+from mindmeld_lfd.sim.batch import DriveToBallBatch  # noqa: E402
 from mindmeld_lfd.sim.camera import CameraConfig  # noqa: E402
-from mindmeld_lfd.sim.env import DriveToBallBatch  # noqa: E402
 from mindmeld_lfd.sim.scene import get_scene  # noqa: E402
 
 COMMAND = ".venv/bin/python -m bench.bench_sim"

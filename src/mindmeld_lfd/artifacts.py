@@ -88,7 +88,11 @@ LEFTOVERS = {
     MODEL: {CONFIG_FILE, WEIGHTS_FILE, COACH_FILE, f"{CONFIG_FILE}.partial", f"{WEIGHTS_FILE}.partial"},
 }
 """Kind -> every name its writer leaves in a folder: a folder holding only these names (its marker missing: the
-writer was interrupted, or is older than the marker) counts as that kind."""
+writer was interrupted, or is older than the marker) counts as that kind. They are also what ``--overwrite``
+removes before the command writes again (``mindmeld_lfd.cli.outputs.clear_output_folder``)."""
+SUBFOLDERS = {"figures", "rollouts"}
+"""The names of :data:`LEFTOVERS` that are folders (a report's figures, a task set's rollout tables); the others are
+files."""
 PROTOCOLS = {"reciprocal-power": POWER, "reciprocal-study": RECIPROCAL_STUDY, "mindmeld-study": MINDMELD_STUDY}
 """A simulated study's ``config.json`` ``protocol`` -> its kind."""
 

@@ -121,7 +121,7 @@ def run_demo(config: DemoConfig, out_dir="runs/demo", cache_dir=None) -> dict:
     from mindmeld_lfd.meld.model import MindMeldConfig
     from mindmeld_lfd.meld.report import evaluate_population, train_model, write_meld_report
     from mindmeld_lfd.provenance import software_versions
-    from mindmeld_lfd.style.measures import measure_dataset
+    from mindmeld_lfd.style.participants import measure_dataset
     from mindmeld_lfd.tasks.calibration import CalibrationConfig, build_task_set
     from mindmeld_lfd.tasks.dataset import from_frame, write_dataset
     from mindmeld_lfd.tasks.io import write_task_set

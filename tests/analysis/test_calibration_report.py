@@ -18,7 +18,7 @@ from mindmeld_lfd.analysis.study import from_store
 from mindmeld_lfd.cli import main
 from mindmeld_lfd.store import EventRecord, ParticipantRecord, StudyRecord, StudyStore, TickSeries, TrialRecord
 from mindmeld_lfd.study.calibration import PROTOCOL
-from mindmeld_lfd.style.measures import measure_dataset
+from mindmeld_lfd.style.participants import measure_dataset
 from mindmeld_lfd.tasks.dataset import from_frame, read_dataset
 
 STUDY = "mindmeld-calibration"

@@ -7,7 +7,7 @@ import pytest
 from mindmeld_lfd.errors import ConfigError, ModelError
 from mindmeld_lfd.reciprocal.boundaries import StyleBoundary, style_categories
 from mindmeld_lfd.reciprocal.figures import plot_semantic_space
-from mindmeld_lfd.style.measures import measure_dataset
+from mindmeld_lfd.style.participants import measure_dataset
 
 
 @pytest.fixture(scope="module")

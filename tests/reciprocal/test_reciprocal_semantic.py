@@ -8,7 +8,7 @@ from scipy.stats import spearmanr
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.meld import MindMeld, MindMeldConfig
 from mindmeld_lfd.meld.semantics import semantic_targets
-from mindmeld_lfd.style.measures import measure_dataset
+from mindmeld_lfd.style.participants import measure_dataset
 
 
 @pytest.fixture(scope="module")

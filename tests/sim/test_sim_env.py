@@ -9,9 +9,10 @@ from gymnasium.utils.env_checker import check_env
 
 import mindmeld_lfd  # noqa: F401  (registers the env)
 from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.sim.batch import DriveToBallBatch, RewardConfig
 from mindmeld_lfd.sim.camera import CameraConfig
 from mindmeld_lfd.sim.car import CarConfig
-from mindmeld_lfd.sim.env import DriveToBallBatch, DriveToBallEnv, RewardConfig
+from mindmeld_lfd.sim.env import DriveToBallEnv
 from mindmeld_lfd.sim.scene import get_scene
 
 
@@ -275,7 +276,7 @@ def test_a_scene_given_first_is_told_it_went_to_render_mode(first):
 def test_a_start_heading_of_pi_is_kept_as_calibration_3_records_it():
     """calibration_3 starts at heading pi; teachers.drive passes the scene's start, so wrapping pi to -pi changed
     the first recorded state of every drive there."""
-    from mindmeld_lfd.sim.env import _start_pose
+    from mindmeld_lfd.sim.batch import _start_pose
     from mindmeld_lfd.sim.scene import get_scene
 
     start = get_scene("calibration_3").start.as_array()

@@ -5,6 +5,7 @@ import pytest
 
 from mindmeld_lfd.errors import ConfigError, UnknownSceneError
 from mindmeld_lfd.sim.car import CarConfig
+from mindmeld_lfd.sim.procedural import generate_scene, grid_path_exists
 from mindmeld_lfd.sim.scene import (
     NAMED_SCENES,
     BoxObstacle,
@@ -12,9 +13,7 @@ from mindmeld_lfd.sim.scene import (
     Goal,
     Pose,
     Scene,
-    generate_scene,
     get_scene,
-    grid_path_exists,
 )
 
 CAR = CarConfig()  # body: 0.75 m behind the rear axle, 3.25 m ahead, 0.9 m to each side

@@ -7,15 +7,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mindmeld_lfd.errors import DatasetError
-from mindmeld_lfd.style.measures import (
-    StyleMeasureConfig,
-    TaskStyle,
-    aggregate_tasks,
-    measure_dataset,
-    measure_task,
-    measure_task_multi,
-    weighted_median,
-)
+from mindmeld_lfd.style.measures import StyleMeasureConfig, TaskStyle, measure_task, measure_task_multi
+from mindmeld_lfd.style.participants import aggregate_tasks, measure_dataset, weighted_median
 from mindmeld_lfd.tasks.dataset import from_frame
 
 DT = 0.1

@@ -7,7 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from mindmeld_lfd.style.measures import StyleMeasureConfig, measure_dataset, measure_task, measure_task_multi
+from mindmeld_lfd.style.measures import StyleMeasureConfig, measure_task, measure_task_multi
+from mindmeld_lfd.style.participants import measure_dataset
 from mindmeld_lfd.tasks.dataset import from_frame, write_dataset
 
 DT = 0.1

@@ -9,7 +9,7 @@ from scipy.stats import spearmanr
 
 from mindmeld_lfd.cli import main
 from mindmeld_lfd.errors import ConfigError
-from mindmeld_lfd.style.measures import measure_dataset
+from mindmeld_lfd.style.participants import measure_dataset
 from mindmeld_lfd.tasks.calibration import CalibrationConfig, build_task_set
 from mindmeld_lfd.tasks.dataset import from_frame, read_dataset
 from mindmeld_lfd.tasks.io import write_task_set

@@ -5,7 +5,8 @@ import pytest
 
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.sim.scene import Goal, Pose, Scene
-from mindmeld_lfd.style.measures import aggregate_tasks, measure_task
+from mindmeld_lfd.style.measures import measure_task
+from mindmeld_lfd.style.participants import aggregate_tasks
 from mindmeld_lfd.teachers import (
     Episode,
     Observation,

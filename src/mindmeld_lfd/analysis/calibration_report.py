@@ -8,7 +8,7 @@ for instead:
 * the study: participants by status, trials, the software, demographics and questionnaires when any were stored;
 * data quality per person: tasks recorded, ticks, tasks whose wheel never moved, the labels' MAE and bias against
   the optimal labels (wheel degrees);
-* each person's DTW style (:func:`mindmeld_lfd.style.measures.measure_dataset`, MIND MELD Sec. V-D): over/under
+* each person's DTW style (:func:`mindmeld_lfd.style.participants.measure_dataset`, MIND MELD Sec. V-D): over/under
   as a log gain (+ = over-correcting) and delay in seconds (+ = delayed, - = anticipatory), on the calibration
   tasks (practice tasks left out) -- the same numbers ``mindmeld-lfd style measure`` gives on the file
   ``mindmeld-lfd study dataset`` writes -- and a figure of the people in that plane.
@@ -57,7 +57,7 @@ def is_calibration_study(tables) -> bool:
 def person_styles(tables) -> pd.DataFrame:
     """Each person's DTW style on the stored calibration tasks: ``participant, over_under, gain, delay, tasks,
     note`` (over/under a log gain, delay in s; NaN where it cannot be measured, ``note`` says why)."""
-    from mindmeld_lfd.style.measures import measure_dataset
+    from mindmeld_lfd.style.participants import measure_dataset
     from mindmeld_lfd.tasks.dataset import from_frame
 
     frame = stored_calibration_frame(tables.ticks, tables.config)
@@ -194,14 +194,15 @@ def write_calibration_report(tables, out_dir, *, command: str = "mindmeld-lfd re
         for message in run.skipped:
             s.text(f"- {message}")
     title = f"MIND MELD calibration study report: {tables.name}"
-    (out / "report.md").write_text(to_markdown(title, run.sections), encoding="utf-8")
-    (out / "report.html").write_text(to_html(title, run.sections), encoding="utf-8")
+    (out / "report.md").write_text(to_markdown(title, run.sections, run.footer), encoding="utf-8")
+    (out / "report.html").write_text(to_html(title, run.sections, run.footer), encoding="utf-8")
     p = tables.participants
     summary = {
         "calibration_study": {
             "study": tables.name,
             "seed": tables.seed,
             "protocol": PROTOCOL,
+            "data": run.footer,  # whose data: the line under the title and under every figure
             "people_and_bots": participant_kinds.counts(tables),
             **software,
             "participants": {"total": int(len(p)), **{k: int((p["status"] == k).sum()) for k in PARTICIPANT_STATUSES}},

@@ -4,7 +4,7 @@ The store keeps each calibration trial's ticks with the teacher's label ``a_t``,
 optimal label ``o_t`` and, once MIND MELD has corrected them, ``a_t + d_hat_t``. From these:
 
 * the DTW measures (over/under, delay) per participant, by
-  :func:`mindmeld_lfd.style.measures.measure_dataset` on the ticks in the exchange format;
+  :func:`mindmeld_lfd.style.participants.measure_dataset` on the ticks in the exchange format;
 * H1: how much MIND MELD improves the labels, per participant
   ``improvement = 1 - MAE(a + d_hat, o) / MAE(a, o)`` over their calibration ticks (the
   definition of :mod:`mindmeld_lfd.meld.evaluate`), its mean per group (paper: 55 % for
@@ -28,7 +28,7 @@ def _labelled(ticks: pd.DataFrame) -> pd.DataFrame:
 
 def style_measures(ticks: pd.DataFrame) -> pd.DataFrame:
     """One row per participant with calibration ticks: ``participant, over_under, delay, tasks`` (DTW)."""
-    from mindmeld_lfd.style.measures import measure_dataset
+    from mindmeld_lfd.style.participants import measure_dataset
     from mindmeld_lfd.tasks.dataset import from_frame
 
     ticks = _labelled(ticks)

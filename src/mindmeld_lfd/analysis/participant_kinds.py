@@ -14,7 +14,8 @@ none: its participants are all synthetic by construction, and its reports give n
 A report whose analysed participants are all bots (a dry run of the study app with ``mindmeld-lfd bot``) has a
 warning box at its top saying that none of its results is evidence about people (:func:`warn_if_only_bots`); a
 simulated study's report has none, its teachers being synthetic by design. Every figure a report writes carries
-a footer line saying whose data it shows (:func:`figure_footer`): simulated teachers, people, bots, or both pooled.
+a footer line saying whose data it shows (:func:`figure_footer`): simulated teachers, people, bots, or both pooled;
+the same line is the first under the title of report.md and report.html, and ``data`` in summary.json.
 """
 
 from __future__ import annotations
@@ -133,9 +134,10 @@ NOT_PEOPLE = "not evidence about people"
 
 
 def figure_footer(tables) -> str:
-    """The line each figure of ``tables``' report carries under it (``figures.save_figure``'s ``footer``): whose
-    data it shows, the participants it analyses (after :func:`select_participants`), so that a figure copied out of
-    the report still says so. The counts are the study's analysed participants (a figure may show some of them: Fig.
+    """The line each figure of ``tables``' report carries under it (``figures.save_figure``'s ``footer``), and the
+    report's first line under its title (report.md, report.html) and its summary's ``data``: whose data it shows,
+    the participants it analyses (after :func:`select_participants`), so that a figure copied out of the report, or
+    the report read without its figures, still says so. The counts are the study's analysed participants (a figure may show some of them: Fig.
     4 the test group): "Data from a study of 12 simulated teachers (synthetic; mindmeld-lfd simulate)" for a
     simulated study; for a study app study "Data from a study of 12 people", "Data from a study of 10 people + 2
     bots, pooled (bots: mindmeld-lfd bot)" or "Data from bots only: a study of 4 bots (mindmeld-lfd bot): not

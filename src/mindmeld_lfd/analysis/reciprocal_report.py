@@ -306,8 +306,8 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
         for message in run.skipped:
             s.text(f"- {message}")
     title = f"Reciprocal MIND MELD study report: {tables.name}"
-    (out / "report.md").write_text(to_markdown(title, run.sections), encoding="utf-8")
-    (out / "report.html").write_text(to_html(title, run.sections), encoding="utf-8")
+    (out / "report.md").write_text(to_markdown(title, run.sections, run.footer), encoding="utf-8")
+    (out / "report.html").write_text(to_html(title, run.sections, run.footer), encoding="utf-8")
     by_dim = {
         d: {c: float(f.loc[f["condition"] == c, "delta_epsilon"].mean()) for c in stats.present(f)}
         for d, f in deltas.items()
@@ -327,6 +327,7 @@ def write_reciprocal_report(tables, out_dir, *, command: str = "mindmeld-lfd rep
         "reciprocal_study": {
             "study": tables.name,
             "seed": tables.seed,
+            "data": run.footer,  # whose data: the line under the title and under every figure
             "people_and_bots": participant_kinds.counts(tables),
             "not_complete": participant_status.not_complete(tables.participants),
             **software,

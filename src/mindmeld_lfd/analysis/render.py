@@ -93,8 +93,10 @@ def _md_cell(text: str) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 
 
-def to_markdown(title: str, sections: list[Section]) -> str:
-    lines = [f"# {title}", ""]
+def to_markdown(title: str, sections: list[Section], data: str | None = None) -> str:
+    """The report as Markdown: ``# title``, then ``data`` (whose data it is, ``participant_kinds.figure_footer``)
+    as the first line under it, then the sections."""
+    lines = [f"# {title}", ""] + ([data, ""] if data else [])
     for section in sections:
         lines += [f"## {section.title}", ""]
         for block in section.blocks:
@@ -122,12 +124,16 @@ th{background:#eee}.skip{background:#fff3cd;border-left:4px solid #e0a800;paddin
 figure{margin:1em 0}figcaption{font-style:italic;font-size:.9em}img{max-width:100%}"""
 
 
-def to_html(title: str, sections: list[Section]) -> str:
+def to_html(title: str, sections: list[Section], data: str | None = None) -> str:
+    """The report as one self-contained HTML page (figures embedded), ``data`` under the title as in
+    :func:`to_markdown`."""
     esc = html.escape
     parts = [
         f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{esc(title)}</title><style>{_STYLE}</style></head><body>"
     ]
     parts.append(f"<h1>{esc(title)}</h1>")
+    if data:
+        parts.append(f"<p class='data'>{esc(data)}</p>")
     for section in sections:
         parts.append(f"<h2>{esc(section.title)}</h2>")
         for block in section.blocks:

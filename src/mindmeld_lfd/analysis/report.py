@@ -352,12 +352,13 @@ def write_report(tables: StudyTables, out_dir, *, command: str = "mindmeld-lfd r
         for message in run.skipped:
             s.text(f"- {message}")
     title = f"MIND MELD study report: {tables.name}"
-    (out / "report.md").write_text(to_markdown(title, run.sections), encoding="utf-8")
-    (out / "report.html").write_text(to_html(title, run.sections), encoding="utf-8")
+    (out / "report.md").write_text(to_markdown(title, run.sections, run.footer), encoding="utf-8")
+    (out / "report.html").write_text(to_html(title, run.sections, run.footer), encoding="utf-8")
     summary = {
         "mindmeld_study": {
             "study": tables.name,
             "seed": tables.seed,
+            "data": run.footer,  # whose data: the line under the title and under every figure
             "people_and_bots": participant_kinds.counts(tables),
             "not_complete": not_complete(tables.participants),
             **software,

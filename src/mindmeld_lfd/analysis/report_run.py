@@ -25,7 +25,8 @@ class ReportRun:
     (:meth:`attempt`), a row of a result frame whose note says ``could not run:`` (:meth:`record`) and what
     a section adds by hand. The report's last section, ``could_not_run`` of the JSON and the command's count
     on stderr are all this list. ``footer``: the line every figure of the report carries under it, whose data it
-    shows (``participant_kinds.figure_footer``); a figure's ``draw`` passes it to its figure function."""
+    shows (``participant_kinds.figure_footer``); a figure's ``draw`` passes it to its figure function, and the
+    report writes it under its title (``render.to_markdown``'s ``data``) and as its summary's ``data``."""
 
     def __init__(self, out: Path, command: str, footer: str | None = None) -> None:
         self.out = out

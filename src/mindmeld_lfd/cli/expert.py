@@ -36,7 +36,8 @@ def _expert_check(args) -> int:
 
     from mindmeld_lfd.errors import ConfigError
     from mindmeld_lfd.expert.closed_loop import check_oracle
-    from mindmeld_lfd.sim.scene import NAMED_SCENES, generate_scene
+    from mindmeld_lfd.sim.procedural import generate_scene
+    from mindmeld_lfd.sim.scene import NAMED_SCENES
 
     if args.scenes < 0:
         raise ConfigError(f"--scenes must be >= 0, got {args.scenes}")

@@ -5,14 +5,18 @@ refused; one holding an artifact of the command's own kind is replaced only with
 resumes, like ``simulate mindmeld-study``, goes on into it: its own config check decides). An output file that is
 one of the command's inputs is refused, ``--overwrite`` or not; an existing output file is replaced only with
 ``--overwrite``. Each refusal is a :class:`~mindmeld_lfd.errors.ConfigError` (one line, exit status 2) raised
-before anything is written.
+before anything is written. What ``--overwrite`` replaces goes whole: :func:`clear_output_folder` removes every
+file and sub-folder the old artifact's writer left, once the command's other checks have passed, so that none of
+them stays behind the new one looking current.
 """
 
 from __future__ import annotations
 
+import os
+import shutil
 from pathlib import Path
 
-from mindmeld_lfd.artifacts import DESCRIPTIONS, describe, folder_kind
+from mindmeld_lfd.artifacts import DESCRIPTIONS, LEFTOVERS, SUBFOLDERS, describe, folder_kind
 from mindmeld_lfd.errors import ConfigError
 
 
@@ -41,6 +45,48 @@ def check_output_folder(out, kind: str, *, overwrite: bool = False, resume: bool
             "folder (nothing was written)"
         )
     return True
+
+
+def clear_output_folder(out, kind: str, *, option: str = "--out") -> list[Path]:
+    """``--overwrite``: remove from ``out``, when it holds ``kind``, every file and sub-folder that kind's writer
+    leaves (:data:`~mindmeld_lfd.artifacts.LEFTOVERS`: an old report's figures/ with a figure the new report does
+    not draw, a task set's rollouts/ with a task the new set lacks); every other name stays. Call it after every
+    other check of the command has passed, just before it writes, so that a refused command leaves the folder as
+    it was; never for a folder the command resumes. A name of the wrong type (a file where the writer keeps a
+    folder, a folder where it writes a file, a link) or a folder that may not be changed is refused before
+    anything is removed. Returns the paths removed."""
+    out = Path(out)
+    if not check_output_folder(out, kind, overwrite=True, option=option):
+        return []
+    what = DESCRIPTIONS[kind].split(" (")[0]
+    owned = [out / name for name in sorted(LEFTOVERS[kind]) if os.path.lexists(out / name)]
+    for path in owned:
+        folder = path.name in SUBFOLDERS
+        found = "a link" if path.is_symlink() else "a folder" if path.is_dir() else "a file" if path.is_file() else None
+        if found != ("a folder" if folder else "a file"):
+            raise ConfigError(
+                f"{path}: is {found or 'not a regular file'}, but {what} keeps {'a folder' if folder else 'a file'} "
+                "there; move it away or give another folder (nothing was removed or written)"
+            )
+    folders = [out, *(sub for path in owned if path.is_dir() for sub in (path, *path.rglob("*")) if sub.is_dir())]
+    for folder in folders:
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise ConfigError(
+                f"{option} {out}: {folder} may not be changed (no write permission), so {what} there cannot be "
+                "replaced; give another folder (nothing was removed or written)"
+            )
+    try:
+        for path in owned:
+            if path.is_dir():
+                shutil.rmtree(path)
+            else:
+                path.unlink()
+    except OSError as exc:
+        raise ConfigError(
+            f"{option} {out}: could not remove {exc.filename or path} ({exc.strerror or exc}) while replacing {what}; "
+            "what was removed is gone, rerun with --overwrite once it can be removed"
+        ) from exc
+    return owned
 
 
 def check_output_file(out, inputs=(), *, overwrite: bool = False, option: str = "--out") -> None:

@@ -45,7 +45,7 @@ def _report(args) -> int:
     from mindmeld_lfd.analysis.report_config import REPORT_CONFIG, report_config, write_report_config
     from mindmeld_lfd.analysis.study import from_store, open_study_store
     from mindmeld_lfd.artifacts import REPORT
-    from mindmeld_lfd.cli.outputs import check_output_folder
+    from mindmeld_lfd.cli.outputs import check_output_folder, clear_output_folder
     from mindmeld_lfd.errors import AnalysisError
 
     out = Path(args.out)
@@ -61,6 +61,8 @@ def _report(args) -> int:
     command = f"mindmeld-lfd report {source} --out {args.out}" + (f" --study {args.study}" if args.study else "")
     command += f" --questionnaires {args.questionnaires}" if args.questionnaires else ""
     command += f" --participants {args.participants}" if args.participants != "all" else ""
+    if args.overwrite:  # every check above passed: the old report goes whole, figures/ included
+        clear_output_folder(out, REPORT)
     summary = write_report(tables, out, command=command, item_set=item_set)
     config = report_config(study_dir=args.dir, store_url=url,
                            out=out, study=args.study, chosen=tables.name, kind=tables.kind,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from mindmeld_lfd.cli.outputs import add_overwrite_option, check_output_file
 from mindmeld_lfd.cli.parser import Parser, seed_argument
 
 
@@ -26,6 +27,7 @@ def add_commands(sub) -> None:
         default=12.0,
         help="top-down resolution, > 0 (default: 12); the top-down view is at most 5,000 px a side",
     )
+    add_overwrite_option(render, "a picture")
     render.set_defaults(handler=_scene_render)
 
 
@@ -62,7 +64,8 @@ def _scene_list(args) -> int:
 
 def _scene_render(args) -> int:
     from mindmeld_lfd.errors import ConfigError
-    from mindmeld_lfd.sim.scene import generate_scene, get_scene
+    from mindmeld_lfd.sim.procedural import generate_scene
+    from mindmeld_lfd.sim.scene import get_scene
 
     if args.name == "generated":
         seed = 0 if args.seed is None else args.seed
@@ -74,6 +77,7 @@ def _scene_render(args) -> int:
         scene = get_scene(args.name)
     if not str(args.out).lower().endswith(".png"):
         raise ConfigError(f"--out {args.out}: the picture is a PNG; give a file name ending in .png")
+    check_output_file(args.out, overwrite=args.overwrite)  # before the drive
     from mindmeld_lfd.sim.render import check_pixels_per_meter, save_png
 
     check_pixels_per_meter(scene, args.pixels_per_meter, name="--pixels-per-meter")  # before the drive

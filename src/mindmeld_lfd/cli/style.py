@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 
+from mindmeld_lfd.cli.outputs import add_overwrite_option
 from mindmeld_lfd.cli.parser import Parser
 
 
@@ -24,6 +25,8 @@ def add_commands(sub) -> None:
         "evaluate", help="measured vs true styles of a simulated population (Spearman rho, scatter figure)"
     )
     evaluate.add_argument("dir", help="folder written by 'mindmeld-lfd simulate calibration'")
+    evaluate.add_argument("--out", default=None, help="PNG to write (default: DIR/style_evaluation.png)")
+    add_overwrite_option(evaluate, "a figure")
     evaluate.set_defaults(handler=_style_evaluate)
 
 
@@ -40,7 +43,7 @@ def _style_measure(args) -> int:
     import json
 
     from mindmeld_lfd.cli.datasets import read_checked
-    from mindmeld_lfd.style.measures import measure_dataset
+    from mindmeld_lfd.style.participants import measure_dataset
 
     config = _style_config(args.label_limit)  # the option is checked before the data is read
     measured = measure_dataset(read_checked(args.data), config)
@@ -82,7 +85,7 @@ def _note_left_out(measured) -> None:
 
 
 def _note_unmeasured(measured) -> None:
-    """Say on stderr why a participant's measure is NaN (style/measures.py; at most ten lines)."""
+    """Say on stderr why a participant's measure is NaN (style/participants.py; at most ten lines)."""
     notes = measured.attrs.get("notes", {})
     for person, note in list(notes.items())[:10]:
         print(f"mindmeld-lfd: note: {person}: {note}", file=sys.stderr)
@@ -101,20 +104,25 @@ def _style_evaluate(args) -> int:
 
     import pandas as pd
 
-    from mindmeld_lfd.errors import DatasetError
+    from mindmeld_lfd.cli.outputs import check_output_file
+    from mindmeld_lfd.errors import ConfigError, DatasetError
     from mindmeld_lfd.style.evaluate import evaluate_styles, plot_style_evaluation
-    from mindmeld_lfd.style.measures import measure_dataset
+    from mindmeld_lfd.style.participants import measure_dataset
     from mindmeld_lfd.tasks.dataset import read_dataset
 
     folder = Path(args.dir)
     styles_path = folder / "styles.parquet"
     if not styles_path.exists():
         raise DatasetError(f"{styles_path}: no such file; give a folder written by 'mindmeld-lfd simulate calibration'")
+    out = Path(args.out) if args.out else folder / "style_evaluation.png"
+    if out.suffix.lower() != ".png":
+        raise ConfigError(f"--out {out}: the figure is a PNG; give a file name ending in .png")
+    check_output_file(out, overwrite=args.overwrite)  # before the styles are measured
     measured = measure_dataset(read_dataset(folder / "calibration.parquet"))
     _note_left_out(measured)
     evaluation = evaluate_styles(measured, pd.read_parquet(styles_path), str(styles_path))
     _note_unmeasured(measured)  # after the check, whose one-line refusal names them itself
-    figure = plot_style_evaluation(evaluation, folder / "style_evaluation.png")
+    figure = plot_style_evaluation(evaluation, out)
     left_out = [
         f"{len(names)} {why}: {', '.join(names[:10])}{' ...' if len(names) > 10 else ''}"
         for names, why in (

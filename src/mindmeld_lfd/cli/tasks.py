@@ -30,6 +30,7 @@ def add_commands(sub) -> None:
     render = tasks.add_parser("render", help="write a contact sheet (PNG) of every rollout and its labels")
     render.add_argument("dir", nargs="?", default="runs/tasks", help="task-set folder (default: runs/tasks)")
     render.add_argument("--out", default=None, help="PNG to write (default: DIR/contact_sheet.png)")
+    add_overwrite_option(render, "a contact sheet")
     render.set_defaults(handler=_tasks_render)
 
 
@@ -39,7 +40,7 @@ def _tasks_build(args) -> int:
     from tqdm import tqdm
 
     from mindmeld_lfd.artifacts import TASK_SET
-    from mindmeld_lfd.cli.outputs import check_output_folder
+    from mindmeld_lfd.cli.outputs import check_output_folder, clear_output_folder
     from mindmeld_lfd.tasks.calibration import CalibrationConfig, build_task_set
     from mindmeld_lfd.tasks.io import write_task_set
 
@@ -54,6 +55,8 @@ def _tasks_build(args) -> int:
             bar.update(1)
 
         task_set = build_task_set(config, cache_dir=args.cache_dir, progress=progress)
+    if args.overwrite:  # the set is built: the old one goes whole, rollouts of tasks this set lacks included
+        clear_output_folder(args.out, TASK_SET)
     index = write_task_set(task_set, args.out)
     outcomes = {o: sum(t.outcome == o for t in task_set.tasks) for o in ("goal", "collision", "timeout")}
     print(
@@ -97,6 +100,7 @@ def _tasks_show(args) -> int:
 def _tasks_render(args) -> int:
     from pathlib import Path
 
+    from mindmeld_lfd.cli.outputs import check_output_file
     from mindmeld_lfd.errors import ConfigError
     from mindmeld_lfd.tasks.io import load_task_set
     from mindmeld_lfd.tasks.render import render_contact_sheet
@@ -105,5 +109,6 @@ def _tasks_render(args) -> int:
     out = Path(args.out) if args.out else Path(args.dir) / "contact_sheet.png"
     if out.suffix.lower() != ".png":
         raise ConfigError(f"--out {out}: the contact sheet is a PNG; give a file name ending in .png")
+    check_output_file(out, overwrite=args.overwrite)  # before the rollouts are drawn
     print(f"wrote {render_contact_sheet(task_set, out)}")
     return 0

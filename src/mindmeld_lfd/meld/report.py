@@ -102,8 +102,9 @@ def write_meld_report(
     report: MeldReport, out_dir, styles: pd.DataFrame | None = None, footer: str | None = None
 ) -> dict[str, Path]:
     """Write ``embedding_space.png``, ``improvement.csv`` (per participant), with ``styles`` also
-    ``improvement_by_style.png``, and ``meld.md`` into ``out_dir``; ``footer``: the figures' line on whose data
-    they show (``figures.save_figure``)."""
+    ``improvement_by_style.png``, and ``meld.md`` into ``out_dir``; ``footer``: the line on whose data it all is
+    (``participant_kinds.simulated_footer``), under each figure (``figures.save_figure``) and under meld.md's
+    heading."""
     from mindmeld_lfd.meld.figures import plot_embedding_space, plot_improvement_by_style
 
     out = Path(out_dir)
@@ -125,7 +126,8 @@ def write_meld_report(
         by_style = paths["by_style"] = plot_improvement_by_style(
             table, styles, out / "improvement_by_style.png", footer=footer
         )
-    (out / "meld.md").write_text(report_markdown(report, figure.name, by_style and by_style.name), encoding="utf-8")
+    markdown = report_markdown(report, figure.name, by_style and by_style.name, data=footer)
+    (out / "meld.md").write_text(markdown, encoding="utf-8")
     return paths
 
 
@@ -134,12 +136,17 @@ def _correlation_lines(frame: pd.DataFrame, label: str) -> list[str]:
 
 
 def report_markdown(
-    report: MeldReport, figure_name: str | None = "embedding_space.png", by_style_name: str | None = None
+    report: MeldReport,
+    figure_name: str | None = "embedding_space.png",
+    by_style_name: str | None = None,
+    data: str | None = None,
 ) -> str:
-    """A Markdown section: improvement table, embedding correlations, amortized vs gradient, figures."""
+    """A Markdown section: improvement table, embedding correlations, amortized vs gradient, figures; ``data``:
+    whose data it is (the figures' footer), the first line under its heading."""
     lines = [
         "## MIND MELD label correction",
         "",
+        *([data, ""] if data else []),
         "| participants | n | MAE improvement | MSE improvement |",
         "|---|---|---|---|",
         f"| in-sample (learned embedding) | {len(report.in_sample.participants)} | "

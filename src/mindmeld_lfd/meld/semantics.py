@@ -78,9 +78,9 @@ def style_correlation(
 
 def semantic_targets(dataset, names: list[str]) -> np.ndarray:
     """``(len(names), 2)`` targets of the semantic loss: each person's DTW over/under and delay
-    (:func:`mindmeld_lfd.style.measures.measure_dataset`), standardized per column over these people; NaN where
+    (:func:`mindmeld_lfd.style.participants.measure_dataset`), standardized per column over these people; NaN where
     a person has no measure."""
-    from mindmeld_lfd.style.measures import measure_dataset
+    from mindmeld_lfd.style.participants import measure_dataset
 
     measured = measure_dataset(dataset).set_index("participant").reindex(names)
     values = measured[["over_under", "delay"]].to_numpy(float)

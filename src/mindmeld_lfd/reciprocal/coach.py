@@ -38,7 +38,7 @@ class Coach(CoachFile):
     ``membership="match"`` its tasks that the model was not trained on (a fit's practice tasks) are left out of
     everything, named in ``untrained_tasks_`` and :meth:`notes`.
     ``styles``: where the over/under and delay categories come from: None = the DTW
-    measures of ``calibration`` (:func:`mindmeld_lfd.style.measures.measure_dataset`),
+    measures of ``calibration`` (:func:`mindmeld_lfd.style.participants.measure_dataset`),
     or a frame of true styles of synthetic people. Learns ``perfect_embedding_``,
     ``predicted_correction_`` (mean ``|d_hat|`` at ``w*``, label units), ``axes_``
     (:class:`~mindmeld_lfd.reciprocal.boundaries.SemanticAxes`), ``calibration_epsilon_``
@@ -64,7 +64,7 @@ class Coach(CoachFile):
         embeddings = calibration_embeddings(model, calibration, membership)
         perfect = PerfectDemonstrator(self.starts, self.steps, seed=self.seed).fit(model, calibration)
         if styles is None:
-            from mindmeld_lfd.style.measures import measure_dataset
+            from mindmeld_lfd.style.participants import measure_dataset
 
             styles, self.labels_from_ = measure_dataset(calibration), "dtw"
         else:
@@ -162,7 +162,7 @@ class Coach(CoachFile):
         None for that dimension's epsilon, quartile and direction, ``note`` says why (the style measure's
         note; None when both are measured), and the message says that nothing can be told along it yet.
         """
-        from mindmeld_lfd.style.measures import measure_dataset
+        from mindmeld_lfd.style.participants import measure_dataset
 
         self._check_fitted()
         people = list(dataset.participants if participants is None else participants)

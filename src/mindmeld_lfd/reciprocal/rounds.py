@@ -128,7 +128,7 @@ def measure_round(
 
 
 def _dtw(dataset) -> tuple[float, float]:
-    from mindmeld_lfd.style.measures import measure_dataset
+    from mindmeld_lfd.style.participants import measure_dataset
 
     measured = measure_dataset(dataset)
     return float(measured["over_under"].iloc[0]), float(measured["delay"].iloc[0])

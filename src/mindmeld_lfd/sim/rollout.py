@@ -26,9 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from mindmeld_lfd.errors import ConfigError
+from mindmeld_lfd.sim.batch import DriveToBallBatch
 from mindmeld_lfd.sim.camera import CameraConfig
 from mindmeld_lfd.sim.car import CarConfig, CarState
-from mindmeld_lfd.sim.env import DriveToBallBatch
 from mindmeld_lfd.sim.scene import Scene
 
 OUTCOMES = ("goal", "collision", "timeout", "stopped")

@@ -19,8 +19,9 @@ import numpy as np
 from mindmeld_lfd.errors import PlanningError
 from mindmeld_lfd.sim.camera import CameraConfig
 from mindmeld_lfd.sim.car import WHEEL_LIMIT_DEG, CarConfig
+from mindmeld_lfd.sim.procedural import grid_shortest_path
 from mindmeld_lfd.sim.rollout import rollout
-from mindmeld_lfd.sim.scene import Scene, grid_shortest_path
+from mindmeld_lfd.sim.scene import Scene
 
 DEFAULT_CLEARANCES = (3.4, 3.0, 2.6, 2.2, 1.9)
 """Clearances (m, from the path to any obstacle) tried in turn: the widest that has a path wins."""

@@ -1,6 +1,6 @@
 """Measured against true styles of a simulated population: do the DTW measures rank people right?
 
-:func:`evaluate_styles` joins the measures (:func:`~mindmeld_lfd.style.measures.measure_dataset`)
+:func:`evaluate_styles` joins the measures (:func:`~mindmeld_lfd.style.participants.measure_dataset`)
 with the true styles (``styles.parquet``: ``participant``, ``log_gain``, ``tau``)
 and returns Spearman's rank correlations; :func:`plot_style_evaluation` draws
 the two scatter plots.

@@ -9,7 +9,7 @@ not used to train MIND MELD (Sec. V-E).
 
 The robot of each rollout is a scripted driver (:mod:`mindmeld_lfd.tasks.robot`):
 a pure-pursuit follower of the scene's grid shortest path
-(:func:`mindmeld_lfd.sim.scene.grid_shortest_path`) with one of five perturbations (:data:`BEHAVIOURS`): none (it reaches the ball),
+(:func:`mindmeld_lfd.sim.procedural.grid_shortest_path`) with one of five perturbations (:data:`BEHAVIOURS`): none (it reaches the ball),
 mirrored steering for a while (turns the wrong way), a steering gain too low
 (drifts wide), a reaction delay (turns late), or a switch of target to an
 obstacle (heads straight for it). Its perturbation parameters are drawn from the

@@ -17,7 +17,8 @@ import numpy as np
 
 from mindmeld_lfd.errors import PlanningError
 from mindmeld_lfd.sim.car import CarConfig, footprint_centers, initial_state, step, wrap_angle
-from mindmeld_lfd.sim.scene import Scene, grid_shortest_path
+from mindmeld_lfd.sim.procedural import grid_shortest_path
+from mindmeld_lfd.sim.scene import Scene
 from mindmeld_lfd.tasks.rollout import Rollout
 
 if TYPE_CHECKING:
