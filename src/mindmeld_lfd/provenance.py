@@ -3,13 +3,16 @@
 A fit at a high step size amplifies float rounding, so a library release can move a trained model or a
 benchmark figure (docs/meld_defaults.md, eighth session): every artifact keeps the versions it was made with
 (a model's ``config.json``, a simulated study's ``software.json``, each BENCHMARKS.md section, a crash report),
-and :func:`version_changes` says what differs when one is reused under other versions.
+and :func:`version_changes` says what differs when one is reused under other versions. :func:`file_sha256` is how
+an artifact records an input file by its content (a model's files, a teacher factory, a coach).
 """
 
 from __future__ import annotations
 
+import hashlib
 import platform
 from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
 
 NUMERICAL_PACKAGES = (
     "mindmeld-lfd",
@@ -26,6 +29,15 @@ NUMERICAL_PACKAGES = (
 """The distributions whose versions are recorded (this package and every library that computes a number)."""
 
 NOT_INSTALLED = "not installed"
+
+
+def file_sha256(path) -> str:
+    """SHA-256 (hex) of a file's bytes, read in 1 MiB blocks."""
+    digest = hashlib.sha256()
+    with Path(path).open("rb") as stream:
+        for block in iter(lambda: stream.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def software_versions() -> dict[str, str]:

@@ -103,23 +103,35 @@ def test_the_api_makes_the_first_person_before_writing(tmp_path):
     assert not out.exists()
 
 
-def test_a_factory_failing_mid_study_keeps_the_finished_people_and_resumes(tmp_path, styled_model, styled_coach):
+def test_a_factory_failing_mid_study_keeps_the_finished_people_and_resumes(
+    tmp_path, styled_model, styled_coach, monkeypatch
+):
     out, factory = tmp_path / "study", tmp_path / "people.py"
-    factory.write_text(GOOD_FACTORY.format(fail_at=1))
+    # the cause lies outside the file (an environment variable); an edited file is refused on the rerun
+    factory.write_text(GOOD_FACTORY.format(fail_at='int(__import__("os").environ.get("MM_FAIL_AT", "-1"))'))
+    monkeypatch.setenv("MM_FAIL_AT", "1")
     spec = f"{factory}:make"
     with pytest.raises(ConfigError) as caught:
         run_reciprocal_study(out, styled_model, styled_coach, TASKS[:2], SMALL, teacher_factory=spec)
     message = str(caught.value)
     assert f"--teacher-factory {spec} raised RuntimeError: no person 1 (making r002" in message
-    assert f"the people finished so far are kept in {out}: rerun with the same options to resume" in message
+    assert (
+        f"the people finished so far are kept in {out}: rerun with the same options to resume it (with the teacher "
+        "factory's file as it was: an edited one is refused" in message
+    )
     with StudyStore.open(out / STORE_FILE) as store:
         status = store.participants(STUDY).set_index("participant")["status"].to_dict()
         assert len(store.trials(STUDY)) == 2 * 2  # r001's rounds x tasks, nothing of r002
     assert status == {"r001": "complete", "r002": "pending", "r003": "pending"}
     assert json.loads((out / "config.json").read_text())["teacher_factory"] == spec
-    factory.write_text(GOOD_FACTORY.format(fail_at=None))  # fixed: the rerun does r002 and r003
+    original = factory.read_text()
+    factory.write_text(GOOD_FACTORY.format(fail_at=None))  # edited: its people would come from two versions
+    with pytest.raises(ConfigError, match="differs in: inputs.teacher_factory.people.py \\(stored '"):
+        run_reciprocal_study(out, styled_model, styled_coach, TASKS[:2], SMALL, teacher_factory=spec)
+    factory.write_text(original)
+    monkeypatch.delenv("MM_FAIL_AT")  # the cause fixed: the rerun does r002 and r003
     for name in [m for m in sys.modules if m.startswith("_mindmeld_teacher_factory_")]:
-        del sys.modules[name]  # as a new process would, read the fixed file
+        del sys.modules[name]  # as a new process would, read the file again
     summary = run_reciprocal_study(out, styled_model, styled_coach, TASKS[:2], SMALL, teacher_factory=spec)
     assert summary["participants"]["complete"] == 3 and summary["trials"]["calibration"] == 3 * 2 * 2
 

@@ -192,6 +192,32 @@ def test_a_study_begun_with_a_relative_factory_path_resumes_with_the_same_one(
     assert no_participants_run[-1].teacher_factory == "fac.py:make"  # the store's config is unchanged
 
 
+def test_a_factory_file_edited_since_the_study_began_is_refused_and_an_older_folder_resumes(
+    tmp_path, factory, task_set, no_participants_run
+):
+    import hashlib
+
+    out = tmp_path / "out"
+    config = tiny_config(teacher_factory=f"{factory}:make")
+    runner.run_study(out, config, progress=False, tasks=task_set)
+    recorded = hashlib.sha256(factory.read_bytes()).hexdigest()
+    stored = json.loads((out / "config.json").read_text())
+    assert stored["inputs"] == {"teacher_factory": {"fac.py": recorded}}
+    runner.run_study(out, config, progress=False)  # the same file: resumes
+    factory.write_text(FACTORIES + "\n# every teacher slower since\n")
+    edited = hashlib.sha256(factory.read_bytes()).hexdigest()
+    with pytest.raises(ConfigError) as refused:
+        runner.run_study(out, config, progress=False)
+    assert (
+        f"(differs in: inputs.teacher_factory.fac.py (stored {repr(recorded)[:37]}..., given {repr(edited)[:37]}...)); "
+        "rerun with the same options" in str(refused.value)
+    )
+    stored.pop("inputs")  # a folder begun before the factory's content was recorded compares its path, as it did
+    (out / "config.json").write_text(json.dumps(stored))
+    runner.run_study(out, config, progress=False)
+    assert len(no_participants_run) == 2 * 3
+
+
 def _calibration_job_folder(tmp_path, task_set):
     config = tiny_config()
     write_task_set(task_set, tmp_path / "tasks")

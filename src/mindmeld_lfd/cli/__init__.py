@@ -107,7 +107,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"mindmeld-lfd: error: {_one_line(exc)}", file=sys.stderr)
         return USAGE_ERROR
     except KeyboardInterrupt:
-        print("mindmeld-lfd: interrupted", file=sys.stderr)
+        # a command that resumes in its --out folder says so in its parser: set_defaults(resumes=True)
+        resume = getattr(args, "resumes", False)
+        how = f"; run the same command again to resume in {args.out} (finished work is kept)" if resume else ""
+        print(f"mindmeld-lfd: interrupted{how}", file=sys.stderr)
         return 130
     except BrokenPipeError:  # output piped into `head` and closed early: not an error of ours
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

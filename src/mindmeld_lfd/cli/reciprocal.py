@@ -90,11 +90,17 @@ def _study_options(study) -> None:
         out="study folder: study.db (the study store) and config.json; rerun to resume",
         seed="seed of people, assignment and noise (default 0)",
     )
-    study.add_argument("--participants", type=int, default=27, help="people, split evenly over conditions (27)")
+    study.add_argument(
+        "--participants",
+        type=int,
+        default=27,
+        help="people (default 27), split over the 3 conditions as evenly as possible: when the count is not a "
+        "multiple of 3, the 1 or 2 left over go to different conditions drawn by --seed (10: 4/3/3)",
+    )
     study.add_argument(
         "--teacher-factory", default=None, metavar="FILE.py:NAME", help="NAME(index, truth) -> teacher replaces ours"
     )
-    study.set_defaults(handler=_simulate_study)
+    study.set_defaults(handler=_simulate_study, resumes=True)  # interrupted: says how to resume in --out
 
 
 def _power_options(power) -> None:
@@ -104,7 +110,10 @@ def _power_options(power) -> None:
         seed="replication r uses seed + r (default 0)",
     )
     power.add_argument(
-        "--participants", default="27", help="comma-separated study sizes, people split over 3 conditions (27)"
+        "--participants",
+        default="27",
+        help="comma-separated study sizes (default 27), each split over the 3 conditions as evenly as possible "
+        "(as in reciprocal-study: 10 gives 4/3/3)",
     )
     power.add_argument("--replications", type=int, default=20, help="studies per size (default 20)")
     power.add_argument("--alpha", type=float, default=0.05, help="significance level (default 0.05)")
@@ -113,7 +122,7 @@ def _power_options(power) -> None:
         action="store_true",
         help="also measure every round's DTW style and add Friedman's test of its magnitude (slower)",
     )
-    power.set_defaults(handler=_simulate_power)
+    power.set_defaults(handler=_simulate_power, resumes=True)  # interrupted: says how to resume in --out
 
 
 def _add_study_options(parser, out: str, seed: str) -> None:
@@ -277,7 +286,7 @@ def _simulate_study(args) -> int:
     if args.teacher_factory:  # made once for the first participant, before the model is loaded or a file written
         check_teacher_factory(args.teacher_factory, config, tasks)
     # a folder holding another study is refused before the model is loaded (the coach's part is checked after)
-    inputs = input_identity(args.model, tasks)
+    inputs = input_identity(args.model, tasks, teacher_factory=args.teacher_factory)
     stored = study_options(config, args.model, args.tasks, args.teacher_factory, inputs)
     from mindmeld_lfd.study.study_folder import check_config
 
@@ -325,6 +334,7 @@ def _simulate_power(args) -> int:
         COMPARED_INSTEAD,
         ReciprocalStudyConfig,
         check_design,
+        coach_identity,
         input_identity,
     )
     from mindmeld_lfd.study.study_folder import check_config
@@ -348,7 +358,8 @@ def _simulate_power(args) -> int:
         measure_style=args.dtw,
     )
     tasks = _check_model_and_tasks(args)
-    inputs = input_identity(args.model, tasks)
+    # the coach by what it is built from (--calibration's data, else coach.json), before it is loaded or fitted
+    inputs = input_identity(args.model, tasks, coach=coach_identity(args.model, args.calibration))
     stored = power_config(config, args.model, args.tasks, inputs)
     check_config(args.out, stored, "power simulation", added={"inputs": inputs}, instead=COMPARED_INSTEAD)
     model, coach = _model_and_coach(args)
@@ -357,6 +368,7 @@ def _simulate_power(args) -> int:
         f"--replications {args.replications} --participants {','.join(map(str, sizes))} --rounds {args.rounds} "
         f"--dimensions {args.dimensions} --alpha {args.alpha} --seed {args.seed} --learner-step {args.learner_step} "
         f"--delay-step {args.delay_step} --learner-drift {args.learner_drift} --compliance {args.compliance}"
+        + (f" --calibration {args.calibration}" if args.calibration else "")
         + (" --dtw" if args.dtw else "")
     )
     table = run_power(
@@ -371,11 +383,12 @@ def _simulate_power(args) -> int:
         jobs=args.jobs,
         model_dir=args.model,
         tasks_dir=args.tasks,
+        calibration=args.calibration,
         command=command,
     )
-    print(
-        f"{args.replications} replications x {len(sizes)} sizes in {args.out} ({time.perf_counter() - started:.1f} s)"
-    )
+    held = table.groupby("participants")["replications"].max()  # every size the folder holds, this run's or not
+    sizes_held = ", ".join(f"{n} people x {r} replications" for n, r in held.items())
+    print(f"{args.out}: {sizes_held} ({time.perf_counter() - started:.1f} s)")
     for row in table.itertuples(index=False):
         print(
             f"  n={row.participants:<3} {row.dimension:<10} {row.test:<33} as paper {row.as_paper:5.0%} "

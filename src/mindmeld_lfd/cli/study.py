@@ -92,7 +92,7 @@ def _simulate_study_options(p: Parser) -> None:
         help="label-oracle cache (default: the oracle's own cache folder)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(handler=_simulate_study)
+    p.set_defaults(handler=_simulate_study, resumes=True)  # interrupted: says how to resume in --out
 
 
 def add_commands(sub) -> None:

@@ -6,11 +6,11 @@ Free of torch, so that the command line answers a wrong ``--model`` path before 
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 
 from mindmeld_lfd.artifacts import DESCRIPTIONS, MODEL, OTHER, folder_kind
 from mindmeld_lfd.errors import ModelError
+from mindmeld_lfd.provenance import file_sha256
 
 CONFIG_FILE = "config.json"
 WEIGHTS_FILE = "weights.pt"
@@ -38,12 +38,4 @@ def model_identity(directory) -> dict[str, str]:
     :data:`WEIGHTS_FILE`, byte for byte. A retrained model has other weights, so another identity; a copied
     folder keeps its identity."""
     directory = check_model_directory(directory)
-    return {name: _sha256(directory / name) for name in (CONFIG_FILE, WEIGHTS_FILE)}
-
-
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with path.open("rb") as stream:
-        for block in iter(lambda: stream.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
+    return {name: file_sha256(directory / name) for name in (CONFIG_FILE, WEIGHTS_FILE)}

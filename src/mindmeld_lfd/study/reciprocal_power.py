@@ -23,7 +23,8 @@ learning teachers), not for people.
 ``config.json`` (the people and teacher model; checked on a rerun), ``replications.csv`` (one row per
 replication, dimension and test, rewritten whole after each replication, so a cut-off run resumes where it
 stopped and more replications or sizes can be added later), ``power.csv`` and ``power.md`` (the table) and
-``power.png`` (:func:`~mindmeld_lfd.reciprocal.figures.plot_power`).
+``power.png`` (:func:`~mindmeld_lfd.reciprocal.figures.plot_power`): these three cover every replication of
+every size ``replications.csv`` holds, this run's and earlier runs' alike.
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ from mindmeld_lfd.provenance import software_versions, versions_line
 from mindmeld_lfd.study.reciprocal_study import (
     COMPARED_INSTEAD,
     ReciprocalStudyConfig,
+    coach_identity,
     input_identity,
     simulate_reciprocal_study,
 )
@@ -255,8 +257,9 @@ def power_table(frame: pd.DataFrame, alpha: float = 0.05) -> pd.DataFrame:
 
 def power_config(config: ReciprocalStudyConfig, model_dir="", tasks_dir="", inputs: dict | None = None) -> dict:
     """The power folder's ``config.json``: the people and teacher model, the model and tasks folders as given and
-    what identifies them (``inputs``: ``reciprocal_study.input_identity``; a rerun with another model at the same
-    path is refused by it), not the study sizes or the replication count, which a rerun may extend."""
+    what identifies them and the coach (``inputs``: ``reciprocal_study.input_identity``; a rerun with another model
+    at the same path, or another coach, is refused by it), not the study sizes or the replication count, which a
+    rerun may extend."""
     stored = {k: v for k, v in config.to_dict().items() if k != "participants"}
     return {
         "protocol": "reciprocal-power",
@@ -280,10 +283,14 @@ def run_power(
     jobs: int = 1,
     model_dir="",
     tasks_dir="",
+    calibration=None,
     command: str = "",
     progress: bool = True,
 ) -> pd.DataFrame:
-    """Run (or resume) the power simulation into ``directory`` (module docstring); returns :func:`power_table`."""
+    """Run (or resume) the power simulation into ``directory`` (module docstring); returns :func:`power_table` of
+    every size and replication the folder holds. ``calibration``: the data file the coach was fitted on
+    (``--calibration``; None: the coach is ``model_dir``'s ``coach.json``), recorded by its content
+    (``reciprocal_study.coach_identity``)."""
     from mindmeld_lfd.reciprocal.figures import plot_power
     from mindmeld_lfd.study.study_folder import write_or_check_config
 
@@ -294,7 +301,7 @@ def run_power(
     directory = Path(directory)
     if directory.exists() and not directory.is_dir():
         raise ConfigError(f"--out {directory} is a file; give a folder (it is created if missing)")
-    inputs = input_identity(model_dir, tasks)
+    inputs = input_identity(model_dir, tasks, coach=coach_identity(model_dir, calibration))
     stored = power_config(config, model_dir, tasks_dir, inputs)
     directory.mkdir(parents=True, exist_ok=True)
     # a power folder begun before its inputs were recorded resumes as before
@@ -314,8 +321,8 @@ def run_power(
     frame = simulate_power(
         model, coach, tasks, config, replications, sizes, jobs=jobs, done=done, on_replication=save, progress=progress
     )
-    frame = frame[frame["participants"].isin(sizes) & (frame["replication"] < replications)]
-    table = power_table(frame, alpha)
+    # every size and replication the folder holds (replications.csv), not only this run's, smallest size first
+    table = power_table(frame.sort_values("participants", kind="stable"), alpha)
     table.to_csv(directory / "power.csv", index=False)
     (directory / "power.md").write_text(power_markdown(table, alpha, command), encoding="utf-8")
     plot_power(table, directory / "power.png", alpha=alpha)
@@ -328,10 +335,17 @@ def _effect_text(effect: float) -> str:
 
 
 def power_markdown(table: pd.DataFrame, alpha: float, command: str = "") -> str:
-    """:func:`power_table` as a Markdown page (the command that made it on top)."""
+    """:func:`power_table` as a Markdown page (the command of the latest run on top, then the sizes it covers)."""
     lines = ["# Power of the Reciprocal study's design (simulated)", ""]
     if command:
         lines += [f"`{command}`", ""]
+    held = table.groupby("participants")["replications"].max()
+    lines += [
+        "Every study size `replications.csv` holds, from this run and earlier ones: "
+        + ", ".join(f"{n} people ({r} replication{'s' * (r != 1)})" for n, r in held.items())
+        + ".",
+        "",
+    ]
     lines += [f"Software of this run: {versions_line(software_versions())} (every run's in `software.json`).", ""]
     lines += [
         "Each replication is the whole simulated study with new synthetic learning teachers (seed + r): "

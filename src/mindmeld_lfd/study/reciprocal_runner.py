@@ -174,7 +174,7 @@ def run_reciprocal_study(
     ``teacher_factory``: a callable or its ``FILE.py:NAME``
     (:data:`~mindmeld_lfd.study.reciprocal_study.FACTORY_SIGNATURE`); given as ``FILE.py:NAME`` it is loaded in
     each process that runs people (``jobs > 1``) and is what the config stores when ``teacher_factory_spec`` is
-    not given. It is
+    not given (its file's content in the config's ``inputs``: an edited file is refused on a resume). It is
     called once, for the first participant, before anything is written (:func:`check_teacher_factory`)."""
     from tqdm.auto import tqdm
 
@@ -194,7 +194,7 @@ def run_reciprocal_study(
         raise ConfigError(f"--out {directory} is a file; give a folder (it is created if missing)")
     if teacher_factory_spec is None and isinstance(teacher_factory, str):
         teacher_factory_spec = teacher_factory
-    inputs = input_identity(model_dir, tasks)
+    inputs = input_identity(model_dir, tasks, teacher_factory=teacher_factory_spec)  # the factory file's content
     stored = study_config(config, coach, model_dir, tasks_dir, teacher_factory_spec, inputs)
     where = _not_plain_json(stored)
     if where is not None:

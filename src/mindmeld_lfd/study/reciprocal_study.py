@@ -4,7 +4,7 @@
 (:class:`~mindmeld_lfd.teachers.style_model.PopulationDistribution`) and a learner
 distribution (:class:`~mindmeld_lfd.teachers.learning.LearnerDistribution`), each from
 the study seed and their index alone, and assigned at random to Cooperative,
-Adversarial and None in equal numbers (between subjects, Sec. IV-B). Each runs
+Adversarial and None as evenly as possible (between subjects, Sec. IV-B; :func:`assign_conditions`). Each runs
 :func:`~mindmeld_lfd.reciprocal.rounds.run_rounds`. People are independent, so they
 fan out over processes (joblib) when ``jobs > 1``.
 """
@@ -86,12 +86,14 @@ COMPARED_INSTEAD = {"inputs": INPUT_PATHS}
 recorded compares its folders as given, as it did."""
 
 
-def input_identity(model_dir, tasks) -> dict:
+def input_identity(model_dir, tasks, *, teacher_factory: str | None = None, coach: dict | None = None) -> dict:
     """What identifies a Reciprocal study's or power simulation's inputs however their folders are spelled: the
     model's ``config.json`` and ``weights.pt`` (SHA-256, ``meld.model_files.model_identity``; None where
     ``model_dir`` is no model folder) and the calibration tasks' content (SHA-256 of each task's name, rollout
-    times and optimal labels, what the study's teachers label). Another model at the same path is another input;
-    the same one under another relative path is not."""
+    times and optimal labels, what the study's teachers label); with ``teacher_factory`` (``FILE.py:NAME``) its
+    file's (``study.teachers.factory_identity``), with ``coach`` what the coach is built from
+    (:func:`coach_identity`). Another model at the same path is another input; the same one under another
+    relative path is not."""
     import hashlib
 
     from mindmeld_lfd.errors import ModelError
@@ -106,7 +108,29 @@ def input_identity(model_dir, tasks) -> dict:
         digest.update(task.name.encode("utf-8"))
         for values in (task.rollout.time, task.rollout.optimal_label):
             digest.update(np.ascontiguousarray(values, dtype=float).tobytes())
-    return {"model": model, "tasks": digest.hexdigest()}
+    identity = {"model": model, "tasks": digest.hexdigest()}
+    if teacher_factory is not None:
+        from mindmeld_lfd.study.teachers import factory_identity
+
+        identity["teacher_factory"] = factory_identity(teacher_factory)
+    if coach is not None:
+        identity["coach"] = coach
+    return identity
+
+
+def coach_identity(model_dir, calibration=None) -> dict:
+    """What a simulated study's coach is built from: ``{"calibration": SHA-256}`` of the ``--calibration`` data
+    file it is fitted on, else ``{"coach.json": SHA-256}`` of the model folder's coach file (None where there is
+    none), so a resume with a coach fitted on other data or an edited ``coach.json`` is another input."""
+    from pathlib import Path
+
+    from mindmeld_lfd.provenance import file_sha256
+    from mindmeld_lfd.reciprocal.coach_files import COACH_FILE
+
+    if calibration is not None:  # a missing file: None here, refused by the dataset reader when the coach is fitted
+        return {"calibration": file_sha256(calibration) if Path(calibration).is_file() else None}
+    saved = Path(model_dir) / COACH_FILE
+    return {COACH_FILE: file_sha256(saved) if str(model_dir) and saved.is_file() else None}
 
 
 def study_options(
@@ -126,7 +150,9 @@ def study_options(
 
 
 def assign_conditions(participants: int, seed: int) -> list[str]:
-    """Balanced random assignment: each condition ``participants / 3`` times (the rest drawn), shuffled by ``seed``."""
+    """Random assignment as even as possible: each condition ``participants // 3`` times, and the 1 or 2 people
+    left over (a count that is not a multiple of 3) in as many different conditions drawn by ``seed`` (10 people:
+    4/3/3, which condition has 4 depends on the seed); the whole list shuffled by ``seed``."""
     rng = np.random.default_rng([check_seed(seed, "the study seed"), 31])
     base = [c for c in CONDITIONS for _ in range(participants // len(CONDITIONS))]
     base += list(rng.choice(CONDITIONS, size=participants - len(base), replace=False))

@@ -38,6 +38,7 @@ from mindmeld_lfd.study.mindmeld_study import (
 from mindmeld_lfd.study.study_config import STORE_FILE, StudyConfig
 from mindmeld_lfd.study.study_folder import CONFIG_FILE, kept_error, write_or_check_config
 from mindmeld_lfd.study.study_setup import correct_calibration_labels, ensure_study, fit_mindmeld
+from mindmeld_lfd.study.teachers import factory_identity
 
 TASKS_DIR = "tasks"
 MELD_DIR = "meld"
@@ -264,7 +265,12 @@ def run_study(
     used = task_set_provenance(task_set)
     directory.mkdir(parents=True, exist_ok=True)
     # a config.json written before the task set was recorded: DIR/tasks (checked above) is the set it ran on
-    write_or_check_config(directory, {**config.to_dict(), "task_set": used}, added={**ADDED_OPTIONS, "task_set": used})
+    # the factory's file by its content: one edited since the study began is refused; a folder begun before its
+    # content was recorded compares the path, as it did
+    factory = config.teacher_factory
+    inputs = {} if factory is None else {"inputs": {"teacher_factory": factory_identity(factory)}}
+    wanted = {**config.to_dict(), "task_set": used, **inputs}
+    write_or_check_config(directory, wanted, added={**ADDED_OPTIONS, "task_set": used, **inputs})
     if write_tasks:
         from mindmeld_lfd.tasks.io import write_task_set
 

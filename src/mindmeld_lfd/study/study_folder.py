@@ -40,7 +40,8 @@ def check_config(
     return whether there is one (a folder without one passes). ``added`` as in :func:`write_or_check_config`.
     ``instead``: ``{key: keys}``, a key compared instead of ``keys`` where the stored config records it (the
     Reciprocal study's ``inputs`` instead of its folders as given); a config written before it was recorded
-    compares ``keys`` as it did."""
+    compares ``keys`` as it did, and one that records it compares the entries it recorded (an input recorded since,
+    the teacher factory's file say, is not compared for a folder begun before)."""
     path = Path(directory) / CONFIG_FILE
     if not path.is_file():
         return False
@@ -52,6 +53,9 @@ def check_config(
         raise ConfigError(f"{path} is not a {what}'s config (a JSON object); remove it or choose another --out folder")
     skipped = set(ignore) | {k for key, keys in (instead or {}).items() if stored.get(key) is not None for k in keys}
     stored, wanted = {**(added or {}), **stored}, json.loads(json.dumps(wanted))
+    for key in instead or {}:
+        if isinstance(stored.get(key), dict) and isinstance(wanted.get(key), dict):
+            stored[key] = {**wanted[key], **stored[key]}  # what it did not record is not compared
     differ = sorted(k for k in (set(stored) | set(wanted)) - skipped if stored.get(k) != wanted.get(k))
     if differ:
         named = [line for key in differ for line in config_differences(key, stored.get(key), wanted.get(key))]
@@ -64,10 +68,12 @@ def check_config(
 
 def kept_error(error, directory, kept: str):
     """``error`` (a :class:`~mindmeld_lfd.errors.MindMeldError` seen mid-study) with what happens to the folder
-    said: ``kept`` (what of the study is kept) stays in ``directory``, resumable, or it is deleted to start over."""
+    said: ``kept`` (what of the study is kept) stays in ``directory``, resumable, or it is deleted to start over. A
+    teacher factory's file is recorded by its content, so the message says that an edited one is refused."""
     message = (
-        f"{error}; {kept} in {directory}: rerun with the same options to resume it (after fixing the cause, e.g. the "
-        f"teacher factory's file), or delete {directory} to start over"
+        f"{error}; {kept} in {directory}: rerun with the same options to resume it (with the teacher factory's file "
+        f"as it was: an edited one is refused, so that no study mixes people of two versions), or delete {directory} "
+        "to start over"
     )
     try:
         return type(error)(message)

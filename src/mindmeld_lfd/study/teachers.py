@@ -52,12 +52,8 @@ def true_style(group: str, n: int, seed: int, index: int) -> dict:
 
 def load_teacher_factory(spec: str) -> Callable[[str, int], Teacher]:
     """The function named by ``FILE.py:NAME`` (a clear ConfigError when the file or the name is not there)."""
-    path_text, sep, name = str(spec).rpartition(":")
-    if not sep or not path_text or not name:
-        raise ConfigError(f"--teacher-factory must be FILE.py:NAME, got {spec!r}")
-    path = Path(path_text).expanduser().resolve()
-    if not path.is_file():
-        raise ConfigError(f"--teacher-factory: {path_text} is not a file (FILE.py:NAME)")
+    path, name = _factory_file(spec)
+    path_text = str(spec).rpartition(":")[0]
     module_name = f"_mindmeld_teacher_factory_{abs(hash(str(path)))}"
     module = sys.modules.get(module_name)
     if module is None:
@@ -74,6 +70,27 @@ def load_teacher_factory(spec: str) -> Callable[[str, int], Teacher]:
     if not callable(factory):
         raise ConfigError(f"--teacher-factory: {path_text} has no function {name!r}")
     return factory
+
+
+def _factory_file(spec: str) -> tuple[Path, str]:
+    """``FILE.py:NAME`` as the file's absolute path and NAME (a ConfigError when it is not that or no file)."""
+    path_text, sep, name = str(spec).rpartition(":")
+    if not sep or not path_text or not name:
+        raise ConfigError(f"--teacher-factory must be FILE.py:NAME, got {spec!r}")
+    path = Path(path_text).expanduser().resolve()
+    if not path.is_file():
+        raise ConfigError(f"--teacher-factory: {path_text} is not a file (FILE.py:NAME)")
+    return path, name
+
+
+def factory_identity(spec: str) -> dict[str, str]:
+    """What identifies the teacher factory ``FILE.py:NAME`` however its path is spelled: ``{file name: SHA-256 of
+    FILE.py's content}`` (a folder's config ``inputs``: a file edited between a run and its resume is another
+    input)."""
+    from mindmeld_lfd.provenance import file_sha256
+
+    path, _ = _factory_file(spec)
+    return {path.name: file_sha256(path)}
 
 
 def make_teacher(
