@@ -86,7 +86,7 @@ def test_a_connection_waiting_for_its_turn_is_refused_when_its_link_is_replaced(
     async def scenario():
         hub = Hub(wait=5.0)
         first = await hub.acquire("p001")
-        assert isinstance(first, Turn) and hub.start(first, Busy)
+        assert isinstance(first, Turn) and hub.start(first, Busy) is None
         waiting = asyncio.create_task(hub.acquire("p001"))  # a second tab: waits for the busy session
         await asyncio.sleep(0.1)
         assert not waiting.done()
@@ -111,4 +111,30 @@ def test_a_link_replaced_while_its_connection_takes_its_turn_does_not_start(make
         assert json.loads(ws.receive_text())["type"] == "hello"
         after = ws.receive()  # without the check after the turn: the session starts and sends its first trial
     assert after["type"] == "websocket.close" and after["code"] == 4401 and "link was replaced" in after["reason"]
+    assert state.hub.live() == {} and len(state.store.trials(DEFAULT_STUDY)) == 0
+
+
+def test_a_link_replaced_between_the_turn_s_check_and_its_start_closes_with_the_revoked_code(make_client, monkeypatch):
+    """The new link comes while the connection is between its token check after taking its turn and the hub's
+    start (a slow lookup): the hub refuses to start the turn, and the socket says why as a revocation (4401), not as
+    a newer connection of the same link (4409)."""
+    client = make_client()
+    state = client.app.state.study
+    (link,) = create(client, 1)
+    lookup, calls, issued = state.registry.participant, [], []
+
+    def slow(token):  # the second lookup is the check after hub.acquire: it answers, then the new link comes
+        calls.append(token)
+        answer = lookup(token)
+        if len(calls) == 2:
+            response = client.post("/api/participants/p001/link", headers=AUTH)
+            issued.append(response.status_code)
+        return answer
+
+    monkeypatch.setattr(state.registry, "participant", slow)
+    with client.websocket_connect(f"/ws?token={link['token']}") as ws:
+        assert json.loads(ws.receive_text())["type"] == "hello"
+        close = _close_of(ws)
+    assert issued == [200] and len(calls) == 2
+    assert close["code"] == 4401 and "link was replaced" in close["reason"]
     assert state.hub.live() == {} and len(state.store.trials(DEFAULT_STUDY)) == 0

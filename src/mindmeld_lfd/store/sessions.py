@@ -11,12 +11,14 @@ import threading
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
-from sqlalchemy import Engine, select
+from sqlalchemy import Engine, select, text
 from sqlalchemy.orm import Session
 
 from mindmeld_lfd.errors import ParticipantBusyError, StoreError
 from mindmeld_lfd.store.engine import WRITE_OPTION
 from mindmeld_lfd.store.schema import Participant, Study
+
+_PG_STUDY_LOCK = 0x6D6D7374  # "mmst": PostgreSQL advisory lock (with the study's name hashed) of study_transaction
 
 
 @dataclass(eq=False)
@@ -89,6 +91,20 @@ class StoreSessions:
                 yield unit
             finally:
                 self._local.unit = None
+
+    @contextlib.contextmanager
+    def study_transaction(self, study: str) -> Iterator[None]:
+        """One write transaction (as :meth:`_unit`: this thread's reads and writes of the store join it and see its
+        own writes) in which no other thread's or server's ``study_transaction`` of the same ``study`` runs: SQLite
+        holds its write lock from the start, PostgreSQL takes a transaction-scoped advisory lock of the study first.
+        For a read-then-write over several store calls (a study's MIND MELD record and its derivations)."""
+        with self._unit() as unit:
+            if self.engine.dialect.name == "postgresql":
+                unit.session.execute(
+                    text("SELECT pg_advisory_xact_lock(:key, hashtext(:study))"),
+                    {"key": _PG_STUDY_LOCK, "study": study},
+                )
+            yield
 
     @contextlib.contextmanager
     def _read(self) -> Iterator[Session]:

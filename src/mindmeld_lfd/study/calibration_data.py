@@ -215,10 +215,15 @@ def record_mindmeld_derivations(
 ) -> int:
     """After MIND MELD is fitted or loaded: the learned embeddings of the ``calibration_group`` participants it was
     trained on (source ``training``), then the corrections of the calibration labels of those and of ``others``
-    whose embedding is recorded and whose trials lack them; return how many trials were filled."""
-    record_training_embeddings(store, study, model, calibration_group)
-    embeddings = study_embeddings(store, study, [*calibration_group, *others])
-    return record_calibration_corrections(store, study, task_set, model, embeddings)
+    whose embedding is recorded and whose trials lack them; return how many trials were filled.
+
+    All of it is read and written in one write transaction that no other server's derivations of the study run
+    beside (``StudyStore.study_transaction``): what is read as stored is what the writes find,
+    and a failure writes nothing."""
+    with store.study_transaction(study):
+        record_training_embeddings(store, study, model, calibration_group)
+        embeddings = study_embeddings(store, study, [*calibration_group, *others])
+        return record_calibration_corrections(store, study, task_set, model, embeddings)
 
 
 def study_embeddings(store: StudyStore, study: str, participants) -> dict[str, np.ndarray]:

@@ -17,6 +17,7 @@ from pathlib import Path
 from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.store import StudyRecord, StudyStore
 from mindmeld_lfd.study import calibration, person_study, reciprocal_person
+from mindmeld_lfd.study.meld_record import ModelRecord, record_model, recorded_model
 from mindmeld_lfd.tasks.calibration import CalibrationTaskSet
 from mindmeld_lfd.web.protocol_inputs import PROTOCOLS, ProtocolInputs, StudyOptions, load_inputs
 from mindmeld_lfd.web.study_records import (
@@ -35,8 +36,9 @@ OLD_PRACTICE_SECONDS = 60.0
 
 
 class NotReady(ConfigError):
-    """The study cannot run this participant yet (MIND MELD is fitted on a calibration group not yet run): the
-    one refusal whose text the participant's page shows (1013, try again later)."""
+    """The study cannot run this participant yet (MIND MELD is fitted on a calibration group not yet run, or the
+    study's recorded model is not this server's): the one refusal whose text the participant's page shows (1013,
+    try again later)."""
 
 
 class CalibrationProtocol:
@@ -147,11 +149,15 @@ class StudyProtocol:
 
     def _model(self):
         """MIND MELD: loaded from ``--meld-model``, or fitted once on the complete calibration-group people, or its
-        bots when it has no person (:meth:`_fit_group`; saved beside the store; a restarted server loads it)."""
+        bots when it has no person (:meth:`_fit_group`; saved beside the store; a restarted server loads it) -- the
+        study's one model, recorded in the store by whichever server first fitted or was given it
+        (:mod:`~mindmeld_lfd.study.meld_record`); a server without that model refuses (:class:`NotReady`). Kept
+        for the next participants only once its derivations are recorded: a failure is tried again with the next."""
         with self._lock:
             if self._meld is None:
-                self._meld, self._trained_on, self._bots = self._load_or_fit()
-                self._correct_calibration_group(self._meld, self._trained_on)
+                model, trained_on, bots = self._load_or_fit()
+                self._correct_calibration_group(model, trained_on)
+                self._meld, self._trained_on, self._bots = model, trained_on, bots
             if self._bots and not self._warned:
                 self._warn_of_bots()
             return self._meld
@@ -186,10 +192,16 @@ class StudyProtocol:
         if self._given is not None:  # --meld-model, loaded (and checked) before the server started
             # its training people are another study's: none of theirs is recorded here as this study's, even where
             # a pseudonym is the same (p001 there is not p001 here)
+            self._served(Path(self.options.meld_model), [], [], given=True)
             return self._given, [], []
         directory = self.ctx.directory / "meld"
         if (directory / "complete").is_file():
-            return MindMeld.load(directory), *self._fitted_before(directory)
+            trained_on, bots = self._fitted_before(directory)
+            self._served(directory, trained_on, bots)
+            return MindMeld.load(directory), trained_on, bots
+        recorded = recorded_model(self.store, self.study)
+        if recorded is not None:  # fitted by another server: this one fits no other
+            raise NotReady(self._not_the_model(recorded, directory, None))
         done, synthetic, humans, bots = self._fit_group()
         if len(done) < 2:
             which, who = f"the calibration group, which has {len(done)} complete participant(s)", "participants"
@@ -213,7 +225,42 @@ class StudyProtocol:
         (partial / "complete").write_text(json.dumps(marker) + "\n")
         shutil.rmtree(directory, ignore_errors=True)
         partial.rename(directory)
+        try:
+            self._served(directory, sorted(done), sorted(done) if synthetic else [])
+        except NotReady:  # another server's fit was recorded first: this one is discarded
+            shutil.rmtree(directory, ignore_errors=True)
+            raise
         return model, sorted(done), sorted(done) if synthetic else []
+
+    def _served(self, folder: Path, trained_on: list[str], bots: list[str], *, given: bool = False) -> None:
+        """Record the model saved in ``folder`` as the study's (:func:`~mindmeld_lfd.study.meld_record.record_model`:
+        the first record wins), or refuse it (:class:`NotReady`) when another model was recorded first."""
+        from mindmeld_lfd.meld.model_files import model_identity
+
+        identity = model_identity(folder)
+        recorded = record_model(self.store, self.study, identity, trained_on, bots, folder, given=given)
+        if recorded.identity != identity:
+            raise NotReady(self._not_the_model(recorded, folder, identity, given=given))
+
+    def _not_the_model(self, recorded: ModelRecord, folder: Path, identity: dict | None, *, given=False) -> str:
+        """One line: the study is served with the model of ``recorded``, not the one in ``folder`` (``identity``;
+        None: there is none), and what to do."""
+        if identity is None:
+            mine = f"has no MIND MELD model in {folder}"
+        else:
+            where = f"--meld-model {folder}" if given else str(folder)
+            mine = f"has another one ({where}, weights.pt SHA-256 {identity.get('weights.pt', '')[:12]}...)"
+        if recorded.given:
+            todo = f"start this server with --meld-model DIR holding that model ({recorded.folder} on {recorded.host})"
+        else:
+            todo = (
+                f"copy the fitting server's STUDY-files/meld ({recorded.host}:{recorded.folder}) to "
+                f"{self.ctx.directory / 'meld'}, or start this server with --meld-model DIR holding a copy of it"
+            )
+        return (
+            f"study {self.study!r} is served with the MIND MELD model recorded in the store ({recorded.describe()}); "
+            f"this server {mine} and fits no other: {todo}"
+        )
 
     def _fitted_before(self, directory: Path) -> tuple[list[str], list[str]]:
         """The participants the model saved in ``directory`` was fitted on (its ``complete`` marker) and the bots

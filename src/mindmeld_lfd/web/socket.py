@@ -34,7 +34,7 @@ from mindmeld_lfd.web.messages import (
     client_message,
 )
 from mindmeld_lfd.web.session import ParticipantSession
-from mindmeld_lfd.web.state import REPLACED, REVOKED, AppState, Turn
+from mindmeld_lfd.web.state import REVOKED, AppState, Turn
 
 router = APIRouter()
 log = logging.getLogger("mindmeld_lfd.web")
@@ -223,8 +223,9 @@ async def _run_session(websocket: WebSocket, state: AppState, turn: Turn, token:
         loop.call_soon_threadsafe(outbox.put_nowait, item)
 
     session = ParticipantSession(state, participant, send)
-    if not state.hub.start(turn, session):  # a newer connection came meanwhile
-        await websocket.close(REPLACED.code, REPLACED.reason)
+    refused = state.hub.start(turn, session)
+    if refused is not None:  # a newer connection came meanwhile, or the link was replaced
+        await websocket.close(refused.code, refused.reason[:120])
         return
     writer = asyncio.create_task(_writer(websocket, outbox))
     reader = asyncio.create_task(_reader(websocket, session, outbox, RateLimit(state.config.messages_per_second())))

@@ -179,16 +179,18 @@ class Hub:
         with self._lock:
             self._stop(turn, REVOKED)
 
-    def start(self, turn: Turn, session: ParticipantSession) -> bool:
-        """Start ``session`` on ``turn``; False (nothing started) if a newer connection has taken the turn."""
+    def start(self, turn: Turn, session: ParticipantSession) -> Close | None:
+        """Start ``session`` on ``turn`` (None), or say why nothing started: :data:`REVOKED` if the participant's link
+        was replaced since the turn was taken (its number is below their revocation), else :data:`REPLACED` (a newer
+        connection has taken the turn, or this one's socket closed)."""
         with self._lock:
             if self._latest.get(turn.participant) != turn.number or turn.given_up:
                 turn.given_up = True
-                return False
+                return REVOKED if turn.number < self._revoked.get(turn.participant, 0) else REPLACED
             turn.session = session
             self.sessions[turn.participant] = session
             session.start()
-        return True
+        return None
 
     def release(self, turn: Turn) -> None:
         """The turn's socket is closed: its session stops (its thread ends at the protocol's next step)."""
