@@ -84,15 +84,16 @@ EXPORT_TABLES = (
 LEFTOVERS = {
     REPORT: {REPORT_CONFIG, "report.md", "report.html", "summary.json", "figures"},
     EXPORT: {EXPORT_INFO} | {f"{t}.parquet{partial}" for t in EXPORT_TABLES for partial in ("", ".partial")},
-    TASK_SET: {TASKS_INDEX, "rollouts"},
+    TASK_SET: {TASKS_INDEX, "rollouts", "contact_sheet.png"},
     MODEL: {CONFIG_FILE, WEIGHTS_FILE, COACH_FILE, f"{CONFIG_FILE}.partial", f"{WEIGHTS_FILE}.partial"},
 }
-"""Kind -> every name its writer leaves in a folder: a folder holding only these names (its marker missing: the
-writer was interrupted, or is older than the marker) counts as that kind. They are also what ``--overwrite``
-removes before the command writes again (``mindmeld_lfd.cli.outputs.clear_output_folder``)."""
-SUBFOLDERS = {"figures", "rollouts"}
-"""The names of :data:`LEFTOVERS` that are folders (a report's figures, a task set's rollout tables); the others are
-files."""
+"""Kind -> every name its writer (or ``tasks render``'s default, beside a task set) leaves in a folder: a folder
+holding only these names, not only ``figures/`` (its marker missing: the writer was interrupted, or is older than the
+marker), counts as that kind. They are also what ``--overwrite`` removes before the command writes again
+(``mindmeld_lfd.cli.outputs.clear_output_folder``)."""
+SUBFOLDERS = {"figures": ".png", "rollouts": ".parquet"}
+"""The names of :data:`LEFTOVERS` that are folders (a report's figures, a task set's rollout tables) -> the suffix of
+the files the writer puts in them; the other names are files."""
 PROTOCOLS = {"reciprocal-power": POWER, "reciprocal-study": RECIPROCAL_STUDY, "mindmeld-study": MINDMELD_STUDY}
 """A simulated study's ``config.json`` ``protocol`` -> its kind."""
 
@@ -125,6 +126,8 @@ def folder_kind(folder) -> str | None:
         return STORE
     if TASKS_INDEX in names:
         return TASK_SET
+    if names == {"figures"}:  # a lab's paper/figures/ as often as a report cut off among its figures: not taken
+        return OTHER
     return next((kind for kind, written in LEFTOVERS.items() if names <= written), OTHER)
 
 

@@ -76,3 +76,22 @@ def test_an_unknown_file_beside_an_unmarked_report_still_refuses(study, tmp_path
     before = _digest(out)
     refused(["report", study, "--out", out, "--overwrite"], out, capsys, "holds other files (figures/, notes.txt,")
     assert _digest(out) == before and set(before) == {f"figures/{STALE}", "report.md", "notes.txt"}
+
+
+def test_overwrite_removes_only_the_reports_own_kind_of_file_inside_figures(study, old_report):
+    """figures/ is the report's, but a file of another type there (a lab's notes) is not its to remove."""
+    (old_report / "figures" / "our_notes.txt").write_text("kept")
+    assert _report(study, old_report, "--overwrite") == 0
+    assert not (old_report / "figures" / STALE).exists()
+    assert (old_report / "figures" / "our_notes.txt").read_text() == "kept"
+
+
+def test_a_folder_holding_only_a_figures_folder_is_not_taken_for_a_report(study, tmp_path, capsys):
+    """A lab's paper/ with its own plots in figures/ (no report file beside it) is other files: --overwrite refuses
+    it and nothing is removed (before, it counted as a report, and --overwrite deleted the plots)."""
+    out = tmp_path / "paper"
+    (out / "figures").mkdir(parents=True)
+    (out / "figures" / "our_plot.png").write_bytes(b"the lab's own plot")
+    before = _digest(out)
+    refused(["report", study, "--out", out, "--overwrite"], out, capsys, "holds other files (figures/")
+    assert _digest(out) == before

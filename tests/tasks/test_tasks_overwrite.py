@@ -18,10 +18,11 @@ def test_build_overwrite_removes_a_rollout_the_new_set_lacks(task_dir, cache_dir
     stale = folder / "rollouts" / "task_99.parquet"
     shutil.copy(folder / "rollouts" / "task_01.parquet", stale)
     (folder / "notes.txt").write_text("the lab's notes")
+    (folder / "contact_sheet.png").write_bytes(b"the old set's contact sheet")  # tasks render's default, beside it
     build = ["tasks", "build", "--out", str(folder), "--seed", "0", "--cache-dir", str(cache_dir), "--overwrite"]
     assert main(build) == 0
     assert not stale.exists() and len(list((folder / "rollouts").iterdir())) == len(task_set.tasks) == 16
-    assert (folder / "notes.txt").read_text() == "the lab's notes"
+    assert (folder / "notes.txt").read_text() == "the lab's notes" and not (folder / "contact_sheet.png").exists()
     assert [t.name for t in load_task_set(folder).tasks] == [t.name for t in task_set.tasks]
 
 

@@ -13,7 +13,6 @@ them stays behind the new one looking current.
 from __future__ import annotations
 
 import os
-import shutil
 from pathlib import Path
 
 from mindmeld_lfd.artifacts import DESCRIPTIONS, LEFTOVERS, SUBFOLDERS, describe, folder_kind
@@ -48,9 +47,11 @@ def check_output_folder(out, kind: str, *, overwrite: bool = False, resume: bool
 
 
 def clear_output_folder(out, kind: str, *, option: str = "--out") -> list[Path]:
-    """``--overwrite``: remove from ``out``, when it holds ``kind``, every file and sub-folder that kind's writer
-    leaves (:data:`~mindmeld_lfd.artifacts.LEFTOVERS`: an old report's figures/ with a figure the new report does
-    not draw, a task set's rollouts/ with a task the new set lacks); every other name stays. Call it after every
+    """``--overwrite``: remove from ``out``, when it holds ``kind``, every file that kind's writer leaves
+    (:data:`~mindmeld_lfd.artifacts.LEFTOVERS`) and, in its sub-folders, the files of the writer's type
+    (:data:`~mindmeld_lfd.artifacts.SUBFOLDERS`: an old report's ``figures/*.png`` with a figure the new report does
+    not draw, a task set's ``rollouts/*.parquet`` with a task the new set lacks); a sub-folder left empty goes too,
+    every other name stays. Call it after every
     other check of the command has passed, just before it writes, so that a refused command leaves the folder as
     it was; never for a folder the command resumes. A name of the wrong type (a file where the writer keeps a
     folder, a folder where it writes a file, a link) or a folder that may not be changed is refused before
@@ -68,25 +69,34 @@ def clear_output_folder(out, kind: str, *, option: str = "--out") -> list[Path]:
                 f"{path}: is {found or 'not a regular file'}, but {what} keeps {'a folder' if folder else 'a file'} "
                 "there; move it away or give another folder (nothing was removed or written)"
             )
-    folders = [out, *(sub for path in owned if path.is_dir() for sub in (path, *path.rglob("*")) if sub.is_dir())]
+    folders = [out, *(path for path in owned if path.is_dir())]
     for folder in folders:
         if not os.access(folder, os.W_OK | os.X_OK):
             raise ConfigError(
                 f"{option} {out}: {folder} may not be changed (no write permission), so {what} there cannot be "
                 "replaced; give another folder (nothing was removed or written)"
             )
+    removed = []
     try:
         for path in owned:
             if path.is_dir():
-                shutil.rmtree(path)
+                suffix = SUBFOLDERS[path.name]
+                written = [p for p in path.iterdir() if p.suffix == suffix and p.is_file() and not p.is_symlink()]
+                for file in written:
+                    file.unlink()
+                    removed.append(file)
+                if not any(path.iterdir()):
+                    path.rmdir()
+                    removed.append(path)
             else:
                 path.unlink()
+                removed.append(path)
     except OSError as exc:
         raise ConfigError(
             f"{option} {out}: could not remove {exc.filename or path} ({exc.strerror or exc}) while replacing {what}; "
             "what was removed is gone, rerun with --overwrite once it can be removed"
         ) from exc
-    return owned
+    return removed
 
 
 def check_output_file(out, inputs=(), *, overwrite: bool = False, option: str = "--out") -> None:
