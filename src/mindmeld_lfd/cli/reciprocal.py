@@ -329,7 +329,13 @@ def _simulate_power(args) -> int:
 
     from mindmeld_lfd.artifacts import POWER
     from mindmeld_lfd.errors import ConfigError
-    from mindmeld_lfd.study.reciprocal_power import check_power_inputs, check_replication_seeds, power_config, run_power
+    from mindmeld_lfd.study.reciprocal_power import (
+        check_power_inputs,
+        check_replication_seeds,
+        power_config,
+        run_power,
+        sizes_held,
+    )
     from mindmeld_lfd.study.reciprocal_study import (
         COMPARED_INSTEAD,
         ReciprocalStudyConfig,
@@ -386,9 +392,8 @@ def _simulate_power(args) -> int:
         calibration=args.calibration,
         command=command,
     )
-    held = table.groupby("participants")["replications"].max()  # every size the folder holds, this run's or not
-    sizes_held = ", ".join(f"{n} people x {r} replications" for n, r in held.items())
-    print(f"{args.out}: {sizes_held} ({time.perf_counter() - started:.1f} s)")
+    held = ", ".join(f"{n} people x {r} replications" for n, r in sizes_held(table).items())
+    print(f"{args.out}: {held} ({time.perf_counter() - started:.1f} s)")
     for row in table.itertuples(index=False):
         print(
             f"  n={row.participants:<3} {row.dimension:<10} {row.test:<33} as paper {row.as_paper:5.0%} "

@@ -9,7 +9,6 @@ reaches the database. Times are timezone-aware datetimes; the store keeps them i
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import math
 import numbers
@@ -20,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from mindmeld_lfd.errors import RecordError
+from mindmeld_lfd.provenance import file_sha256
 from mindmeld_lfd.sim.car import WHEEL_LIMIT_DEG, first_outside_wheel_range
 
 STUDY_KINDS = ("mindmeld", "reciprocal")
@@ -317,11 +317,7 @@ class PolicyRecord:
     @classmethod
     def from_file(cls, participant: str, condition: str, iteration: int, path: str | Path) -> PolicyRecord:
         """The record of a weights file already saved at ``path``, its hash computed from the file."""
-        digest = hashlib.sha256()
-        with open(path, "rb") as file:
-            for block in iter(lambda: file.read(1 << 20), b""):
-                digest.update(block)
-        return cls(participant, condition, iteration, str(path), digest.hexdigest())
+        return cls(participant, condition, iteration, str(path), file_sha256(path))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -334,15 +334,19 @@ def _effect_text(effect: float) -> str:
     return "\u2014" if not math.isfinite(effect) else f"{effect:+.3f}"
 
 
+def sizes_held(table: pd.DataFrame) -> dict[int, int]:
+    """Study size -> replications, for every size :func:`power_table`'s ``table`` covers (this run's or earlier)."""
+    return {int(n): int(r) for n, r in table.groupby("participants")["replications"].max().items()}
+
+
 def power_markdown(table: pd.DataFrame, alpha: float, command: str = "") -> str:
     """:func:`power_table` as a Markdown page (the command of the latest run on top, then the sizes it covers)."""
     lines = ["# Power of the Reciprocal study's design (simulated)", ""]
     if command:
         lines += [f"`{command}`", ""]
-    held = table.groupby("participants")["replications"].max()
     lines += [
         "Every study size `replications.csv` holds, from this run and earlier ones: "
-        + ", ".join(f"{n} people ({r} replication{'s' * (r != 1)})" for n, r in held.items())
+        + ", ".join(f"{n} people ({r} replication{'s' * (r != 1)})" for n, r in sizes_held(table).items())
         + ".",
         "",
     ]

@@ -103,7 +103,8 @@ class StyleMeasureConfig:
     """Sakoe-Chiba window in seconds (None: unconstrained DTW)."""
     min_signal: float | None = None
     """Rollouts whose optimal labels have an rms below this (in the labels' unit) are skipped; None:
-    ``min_signal_fraction`` of the median rms over the dataset's rollouts (:func:`measure_dataset`), or
+    ``min_signal_fraction`` of the median rms over the dataset's rollouts
+    (:func:`~mindmeld_lfd.style.participants.measure_dataset`), or
     only flat rollouts for :func:`measure_task` alone."""
     min_signal_fraction: float = 0.025
     """The relative threshold used when ``min_signal`` is None (2.5 %: 5 degrees of a 200-degree rms)."""
@@ -171,7 +172,8 @@ def _uninformative(note: str) -> TaskStyle:
     return TaskStyle(float("nan"), float("nan"), 0.0, 0.0, 0, note)
 
 
-def _rms(values: np.ndarray) -> float:
+def rms(values: np.ndarray) -> float:
+    """The root mean square of ``values``: a rollout's signal, which ``min_signal`` compares."""
     return float(np.sqrt(np.mean(values**2)))
 
 
@@ -223,7 +225,7 @@ def measure_task(labels, optimal_labels, dt: float, config: StyleMeasureConfig =
     if not (np.all(np.isfinite(person)) and np.all(np.isfinite(optimal))):
         raise ConfigError("labels and optimal labels must be finite (no NaN)")
     n = person.shape[0]
-    scale = _rms(optimal)
+    scale = rms(optimal)
     threshold = max(config.min_signal or 0.0, 1e-9)
     if n < _MIN_STEPS:
         return _uninformative(f"fewer than {_MIN_STEPS} steps")

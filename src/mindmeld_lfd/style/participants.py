@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 
 from mindmeld_lfd.errors import ConfigError, DatasetError
-from mindmeld_lfd.style.measures import StyleMeasureConfig, TaskStyle, _rms, measure_task_multi
+from mindmeld_lfd.style.measures import StyleMeasureConfig, TaskStyle, measure_task_multi, rms
 
 
 @dataclass(frozen=True)
@@ -108,7 +108,7 @@ def measure_dataset(dataset, config: StyleMeasureConfig = StyleMeasureConfig()) 
             f"compare labels with the optimal labels, so the dataset needs them"
         )
     if config.min_signal is None:
-        scales = [_rms(sequence.truth) for sequence in dataset.sequences() if sequence.truth is not None]
+        scales = [rms(sequence.truth) for sequence in dataset.sequences() if sequence.truth is not None]
         if scales:
             config = replace(config, min_signal=config.min_signal_fraction * float(np.median(scales)))
     by_person: dict[str, list[TaskStyle]] = {}
