@@ -185,3 +185,28 @@ def test_a_cache_file_whose_arrays_disagree_is_skipped_with_one_warning(tmp_path
     warnings = [record.getMessage() for record in caplog.records]
     assert len(warnings) == 1 and str(bad) in warnings[0] and "(3, 5)" in warnings[0] and "(2, 3, 2)" in warnings[0]
     np.testing.assert_array_equal(reader.labels(poses, 4.0), labels)
+
+
+def test_labels_whose_save_fails_are_written_by_the_next_flush(tmp_path, monkeypatch):
+    scene = get_scene("calibration_1")
+    oracle = LabelOracle(scene, cache_dir=tmp_path)
+    poses = _states(4, 3)
+    labels = oracle.labels(poses, 4.0)
+    save, calls = LabelStore.save, []
+
+    def full_disk_once(store, new):
+        calls.append(len(new))
+        if len(calls) == 1:
+            raise OSError(28, "No space left on device")
+        return save(store, new)
+
+    monkeypatch.setattr(LabelStore, "save", full_disk_once)
+    with pytest.raises(OSError, match="No space left"):
+        oracle.flush()
+    assert len(oracle._unsaved) == 3  # put back, not lost
+    oracle.flush()
+    assert calls == [3, 3] and oracle._unsaved == {}
+    reloaded = LabelOracle(scene, cache_dir=tmp_path)
+    monkeypatch.setattr(reloaded, "_solve", lambda *state: pytest.fail("a label was not in the cache"))
+    assert reloaded.cached_labels == 3
+    np.testing.assert_array_equal(reloaded.labels(poses, 4.0), labels)

@@ -171,6 +171,29 @@ def test_the_runner_records_the_factory_file_and_refuses_it_edited(tmp_path, sty
     )
 
 
+def _gains(index, truth):
+    """A library caller's factory: a callable, not a FILE.py:NAME."""
+    from mindmeld_lfd.teachers.learning import Learner, LearningTeacher
+    from mindmeld_lfd.teachers.style_model import TeacherStyle
+
+    return LearningTeacher(TeacherStyle(gain=0.7 + 0.3 * index), Learner(compliance=1.0), seed=index, truth=truth)
+
+
+def test_a_callable_factory_described_in_free_text_records_no_file_and_resumes(tmp_path, styled_model, styled_coach):
+    from mindmeld_lfd.study.reciprocal_runner import run_reciprocal_study
+
+    out = tmp_path / "study"
+    config = ReciprocalStudyConfig(participants=3, rounds=2, seed=1, measure_style=False)
+    options = dict(teacher_factory=_gains, teacher_factory_spec="gains 0.7 + 0.3 i: a notebook's", progress=False)
+    first = run_reciprocal_study(out, styled_model, styled_coach, TASKS[:1], config, **options)
+    stored = json.loads((out / "config.json").read_text())
+    assert stored["teacher_factory"] == "gains 0.7 + 0.3 i: a notebook's"
+    assert stored["inputs"]["teacher_factory"] is None  # no file to hash
+    assert first["participants"]["complete"] == 3
+    again = run_reciprocal_study(out, styled_model, styled_coach, TASKS[:1], config, **options)  # resumes
+    assert again["participants"]["complete"] == 3 and again["trials"] == first["trials"]
+
+
 # ---- 5. reciprocal-power's coach: --calibration's data or coach.json, by content ----
 
 

@@ -192,6 +192,27 @@ def test_a_study_begun_with_a_relative_factory_path_resumes_with_the_same_one(
     assert no_participants_run[-1].teacher_factory == "fac.py:make"  # the store's config is unchanged
 
 
+def test_one_parser_reads_a_factory_spec_for_the_path_the_file_and_its_identity(tmp_path, factory, monkeypatch):
+    import hashlib
+
+    from mindmeld_lfd.study.teachers import factory_identity, load_teacher_factory, parse_factory_spec
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert parse_factory_spec("fac.py:make") == (factory.resolve(), "make")
+    assert parse_factory_spec("~/people/fac.py:make") == ((tmp_path / "home" / "people" / "fac.py").resolve(), "make")
+    assert [parse_factory_spec(s) for s in ("fac.py", "fac.py:", ":make", "")] == [None] * 4
+    # the runner's absolute spelling and the loader are that parse
+    assert runner._absolute_factory("./fac.py:make") == f"{factory.resolve()}:make"
+    assert runner._absolute_factory("gains of 0.7") == "gains of 0.7"  # not FILE.py:NAME: as it is
+    assert load_teacher_factory("./fac.py:make").__name__ == "make"
+    # a spec that names no existing file has no file to hash: None, not an error
+    sha = hashlib.sha256(factory.read_bytes()).hexdigest()
+    assert factory_identity("fac.py:make") == {"fac.py": sha}
+    assert factory_identity("gains of 0.7 (a lab notebook)") is None
+    assert factory_identity("lab notebook: gains 0.7") is None and factory_identity("missing.py:make") is None
+
+
 def test_a_factory_file_edited_since_the_study_began_is_refused_and_an_older_folder_resumes(
     tmp_path, factory, task_set, no_participants_run
 ):

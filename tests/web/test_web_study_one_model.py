@@ -111,13 +111,20 @@ def test_the_second_site_fits_no_other_model_and_serves_a_copy_of_the_first_s(tw
     assert f"fitted on p001, p002 in {record['host']}:{meld.resolve()}" in line
     assert f"weights.pt SHA-256 {digest[:12]}..." in line and "the MIND MELD model recorded in the store (20" in line
     assert "copy the fitting server's STUDY-files/meld" in line and str(_meld(tmp_path, "b")) in line
-    assert "--meld-model DIR" in line
+    assert "--meld-model DIR" in line and "marker" not in line  # no folder at all: nothing about a marker
     assert not _meld(tmp_path, "b").exists() and len(_records(a.store)) == 1
     # the stored training embeddings are the recorded model's, for exactly those it was fitted on
     stored = _training(a.store)
     assert sorted(stored) == people
     for participant in people:
         np.testing.assert_allclose(stored[participant], model.embeddings_[participant], rtol=0, atol=1e-12)
+    # a copy without its complete marker: refused still, and told to copy the marker too
+    shutil.copytree(meld, _meld(tmp_path, "b"), ignore=shutil.ignore_patterns("complete"))
+    with pytest.raises(NotReady) as unmarked:
+        b.protocol.ctx.model()
+    no_marker = "(no `complete` marker: copy the whole folder, marker included) and fits no other"
+    assert f"has no MIND MELD model in {_meld(tmp_path, 'b')} {no_marker}" in str(unmarked.value)
+    shutil.rmtree(_meld(tmp_path, "b"))
     # given a copy of a's STUDY-files/meld, b serves the same model: the same embedding of the test participant
     shutil.copytree(meld, _meld(tmp_path, "b"))
     copy = b.protocol.ctx.model()
@@ -224,6 +231,29 @@ def test_derivations_that_fail_are_written_with_the_next_test_participant(two_si
     ticks = a.store.ticks(STUDY, participant=people, kind="calibration")
     practice = ticks["task"].isin([t.name for t in a.task_set.practice_tasks])
     assert ticks.loc[~practice, "corrected"].notna().all()
+
+
+def test_a_participant_reset_since_the_fit_is_skipped_and_the_rest_derived(two_sites, tmp_path, monkeypatch, caplog):
+    """p001 was reset after the model was fitted on p001 and p002: the restarted server still serves it, records
+    p002's training embedding and corrections, and warns once naming p001."""
+    a, _, people, _ = two_sites
+    model = a.protocol._load_or_fit()[0]  # fitted and saved; its derivations not written yet
+    a.store.reset_participant(STUDY, "p001", force=True)
+    a.store.close()
+    restarted = _server(a.config.db, tmp_path / "a", monkeypatch, a.task_set)
+    try:
+        with caplog.at_level("WARNING", logger="mindmeld_lfd.study.calibration_data"):
+            restarted.protocol.ctx.model()
+        stored = _training(restarted.store)
+        assert sorted(stored) == ["p002"]
+        np.testing.assert_allclose(stored["p002"], model.embeddings_["p002"], rtol=0, atol=1e-12)
+        ticks = restarted.store.ticks(STUDY, participant=people, kind="calibration")
+        practice = ticks["task"].isin([t.name for t in restarted.task_set.practice_tasks])
+        assert set(ticks["participant"]) == {"p002"} and ticks.loc[~practice, "corrected"].notna().all()
+        warned = [r.getMessage() for r in caplog.records if r.name == "mindmeld_lfd.study.calibration_data"]
+        assert len(warned) == 1 and "p001" in warned[0] and "p002" not in warned[0]
+    finally:
+        restarted.store.close()
 
 
 def test_derivations_meanwhile_of_another_site_do_not_fail_either(two_sites):

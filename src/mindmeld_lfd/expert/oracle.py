@@ -273,11 +273,18 @@ class LabelOracle:
 def _flush(store: LabelStore, unsaved: dict[tuple, np.ndarray], lock: threading.RLock) -> None:
     """Take ``unsaved``'s labels and clear it under ``lock``, then write them (outside it) to a new file.
 
-    A function of its own, not a method, so the oracle's finalizer can call it without keeping the oracle alive."""
+    A function of its own, not a method, so the oracle's finalizer can call it without keeping the oracle alive.
+    A save that raises (a full disk, a read-only folder) puts the taken labels back, for the next flush."""
     with lock:
         taken = dict(unsaved)
         unsaved.clear()
-    store.save(taken)
+    try:
+        store.save(taken)
+    except BaseException:
+        with lock:
+            for key, value in taken.items():
+                unsaved.setdefault(key, value)
+        raise
 
 
 __all__ = ["LabelOracle", "OracleConfig", "cache_key", "default_cache_dir"]

@@ -21,6 +21,8 @@ corrections of them written back (MIND MELD Alg. 1 lines 5-8, the labels H1 comp
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 import pandas as pd
 
@@ -28,6 +30,8 @@ from mindmeld_lfd.errors import ConfigError
 from mindmeld_lfd.store import EmbeddingRecord, StudyStore
 from mindmeld_lfd.tasks.calibration import CalibrationTaskSet
 from mindmeld_lfd.tasks.dataset import CalibrationDataset, from_frame
+
+log = logging.getLogger(__name__)
 
 
 def calibration_frame(store: StudyStore, study: str, task_set: CalibrationTaskSet, participants=None) -> pd.DataFrame:
@@ -197,13 +201,23 @@ calibration tasks (a test participant) or learned in training (a calibration par
 def record_training_embeddings(store: StudyStore, study: str, model, participants) -> int:
     """Store the embedding ``model`` learned for each of ``participants`` it was trained on (source
     ``training``) unless already stored; return how many were added. H2 then pools them with the test
-    participants' embeddings, as the paper pooled all 118."""
+    participants' embeddings, as the paper pooled all 118. A participant reset since (pending again) is
+    skipped with a warning: the store takes no embedding of one who has not begun."""
     stored = store.embeddings(study)
     have = set(stored.loc[stored["source"] == TRAINING_SOURCE, "participant"])
+    people = store.participants(study)
+    begun = set(people.loc[people["status"].isin(["in_progress", "complete"]), "participant"])
+    reset = [p for p in participants if p not in begun]
+    if reset:
+        log.warning(
+            "study %s: no training embedding recorded for %s, trained on but not begun (reset since)",
+            study,
+            ", ".join(reset),
+        )
     learned = model.embeddings_
     added = 0
     for participant in participants:
-        if participant in learned and participant not in have:
+        if participant in learned and participant in begun and participant not in have:
             vector = tuple(np.asarray(learned[participant], float))
             store.record_embedding(study, EmbeddingRecord(participant, TRAINING_SOURCE, vector))
             added += 1

@@ -38,7 +38,7 @@ from mindmeld_lfd.study.mindmeld_study import (
 from mindmeld_lfd.study.study_config import STORE_FILE, StudyConfig
 from mindmeld_lfd.study.study_folder import CONFIG_FILE, kept_error, write_or_check_config
 from mindmeld_lfd.study.study_setup import correct_calibration_labels, ensure_study, fit_mindmeld
-from mindmeld_lfd.study.teachers import factory_identity
+from mindmeld_lfd.study.teachers import factory_identity, parse_factory_spec
 
 TASKS_DIR = "tasks"
 MELD_DIR = "meld"
@@ -96,9 +96,10 @@ def _task_set(directory: Path, config: StudyConfig, tasks=None, cache_dir=None):
 
 
 def _absolute_factory(spec: str) -> str:
-    """``FILE.py:NAME`` with ``FILE.py`` made absolute (a resume from another working folder names the same file)."""
-    path_text, _, name = str(spec).rpartition(":")
-    return f"{Path(path_text).expanduser().resolve()}:{name}"
+    """``FILE.py:NAME`` with ``FILE.py`` made absolute (a resume from another working folder names the same file);
+    a ``spec`` not of that form as it is."""
+    parsed = parse_factory_spec(spec)
+    return str(spec) if parsed is None else f"{parsed[0]}:{parsed[1]}"
 
 
 def _with_stored_factory(directory: Path, config: StudyConfig) -> StudyConfig:

@@ -72,25 +72,35 @@ def load_teacher_factory(spec: str) -> Callable[[str, int], Teacher]:
     return factory
 
 
-def _factory_file(spec: str) -> tuple[Path, str]:
-    """``FILE.py:NAME`` as the file's absolute path and NAME (a ConfigError when it is not that or no file)."""
+def parse_factory_spec(spec: str) -> tuple[Path, str] | None:
+    """``FILE.py:NAME`` as FILE.py's absolute path (``~`` expanded) and NAME; None when ``spec`` is not of that
+    form. The file need not exist."""
     path_text, sep, name = str(spec).rpartition(":")
     if not sep or not path_text or not name:
+        return None
+    return Path(path_text).expanduser().resolve(), name
+
+
+def _factory_file(spec: str) -> tuple[Path, str]:
+    """``FILE.py:NAME`` as the file's absolute path and NAME (a ConfigError when it is not that or no file)."""
+    parsed = parse_factory_spec(spec)
+    if parsed is None:
         raise ConfigError(f"--teacher-factory must be FILE.py:NAME, got {spec!r}")
-    path = Path(path_text).expanduser().resolve()
-    if not path.is_file():
-        raise ConfigError(f"--teacher-factory: {path_text} is not a file (FILE.py:NAME)")
-    return path, name
+    if not parsed[0].is_file():
+        raise ConfigError(f"--teacher-factory: {str(spec).rpartition(':')[0]} is not a file (FILE.py:NAME)")
+    return parsed
 
 
-def factory_identity(spec: str) -> dict[str, str]:
+def factory_identity(spec: str) -> dict[str, str] | None:
     """What identifies the teacher factory ``FILE.py:NAME`` however its path is spelled: ``{file name: SHA-256 of
     FILE.py's content}`` (a folder's config ``inputs``: a file edited between a run and its resume is another
-    input)."""
+    input); None when ``spec`` names no existing file (a library caller's description of its callable)."""
     from mindmeld_lfd.provenance import file_sha256
 
-    path, _ = _factory_file(spec)
-    return {path.name: file_sha256(path)}
+    parsed = parse_factory_spec(spec)
+    if parsed is None or not parsed[0].is_file():
+        return None
+    return {parsed[0].name: file_sha256(parsed[0])}
 
 
 def make_teacher(

@@ -247,6 +247,8 @@ class StudyProtocol:
         None: there is none), and what to do."""
         if identity is None:
             mine = f"has no MIND MELD model in {folder}"
+            if folder.is_dir():  # a copy without the marker the fit writes last
+                mine += " (no `complete` marker: copy the whole folder, marker included)"
         else:
             where = f"--meld-model {folder}" if given else str(folder)
             mine = f"has another one ({where}, weights.pt SHA-256 {identity.get('weights.pt', '')[:12]}...)"
