@@ -289,9 +289,14 @@ def test_derivations_meanwhile_of_another_site_do_not_fail_either(two_sites):
 
 
 @pytest.mark.slow
-def test_the_second_site_s_test_participant_is_told_over_the_socket(tmp_path, monkeypatch, task_set, make_client):
-    """The refusal as the participant meets it: the page's notice has the whole line, the socket closes with 1013."""
+def test_the_second_site_s_test_participant_is_told_over_the_socket(
+    tmp_path, monkeypatch, task_set, make_client, caplog
+):
+    """The refusal as the participant meets it: the page's notice says only that the model is not here (no other
+    server's host or folders, no one else's pseudonyms) and the socket closes with 1013 and that line; the whole
+    line, what to do, goes to the experimenter's log."""
     from mindmeld_lfd.web.bot import BotClient, BotResult, bot_teachers, scene_oracles
+    from mindmeld_lfd.web.protocols import MODEL_ELSEWHERE
 
     database = f"sqlite:///{tmp_path / 'study.db'}"
     a = _server(database, tmp_path / "a", monkeypatch, task_set)
@@ -309,7 +314,10 @@ def test_the_second_site_s_test_participant_is_told_over_the_socket(tmp_path, mo
     (teacher,) = bot_teachers(1, 5, task_set, oracle=scene_oracles())
     result = BotResult(link["participant"])
     bot, notices = BotClient(teacher, result), []
-    with client.websocket_connect(f"/ws?token={link['token']}") as ws:
+    with (
+        caplog.at_level("WARNING", logger="mindmeld_lfd.web"),
+        client.websocket_connect(f"/ws?token={link['token']}") as ws,
+    ):
         bot.connected()
         for _ in range(50_000):
             message = ws.receive()
@@ -321,8 +329,10 @@ def test_the_second_site_s_test_participant_is_told_over_the_socket(tmp_path, mo
             for reply in bot.on_message(data):
                 ws.send_text(reply)
     assert message["type"] == "websocket.close" and message["code"] == 1013
-    (line,) = notices
-    assert line.startswith(message["reason"]) and "is served with the MIND MELD model recorded in the store" in line
+    assert notices == [MODEL_ELSEWHERE] and message["reason"] == MODEL_ELSEWHERE
+    (line,) = [
+        r.getMessage() for r in caplog.records if "is served with the MIND MELD model recorded" in r.getMessage()
+    ]
     assert "has no MIND MELD model" in line and "copy the fitting server's STUDY-files/meld" in line
     assert f"weights.pt SHA-256 {_sha256(_meld(tmp_path, 'a') / 'weights.pt')[:12]}..." in line
     assert not _meld(tmp_path, "b").exists()

@@ -38,7 +38,16 @@ OLD_PRACTICE_SECONDS = 60.0
 class NotReady(ConfigError):
     """The study cannot run this participant yet (MIND MELD is fitted on a calibration group not yet run, or the
     study's recorded model is not this server's): the one refusal whose text the participant's page shows (1013,
-    try again later)."""
+    try again later). ``page``: what the page shows instead of the message, where the message names what the
+    participant should not read (another server's host and folders); the log keeps the message."""
+
+    def __init__(self, message: str, page: str | None = None):
+        super().__init__(message)
+        self.page = message if page is None else page
+
+
+MODEL_ELSEWHERE = "this server does not have the study's MIND MELD model yet; the experimenter's log says what to do"
+"""What a participant's page shows when the study's model is another server's (:meth:`StudyProtocol._not_the_model`)."""
 
 
 class CalibrationProtocol:
@@ -201,7 +210,7 @@ class StudyProtocol:
             return MindMeld.load(directory), trained_on, bots
         recorded = recorded_model(self.store, self.study)
         if recorded is not None:  # fitted by another server: this one fits no other
-            raise NotReady(self._not_the_model(recorded, directory, None))
+            raise NotReady(self._not_the_model(recorded, directory, None), MODEL_ELSEWHERE)
         done, synthetic, humans, bots = self._fit_group()
         if len(done) < 2:
             which, who = f"the calibration group, which has {len(done)} complete participant(s)", "participants"
@@ -240,7 +249,7 @@ class StudyProtocol:
         identity = model_identity(folder)
         recorded = record_model(self.store, self.study, identity, trained_on, bots, folder, given=given)
         if recorded.identity != identity:
-            raise NotReady(self._not_the_model(recorded, folder, identity, given=given))
+            raise NotReady(self._not_the_model(recorded, folder, identity, given=given), MODEL_ELSEWHERE)
 
     def _not_the_model(self, recorded: ModelRecord, folder: Path, identity: dict | None, *, given=False) -> str:
         """One line: the study is served with the model of ``recorded``, not the one in ``folder`` (``identity``;

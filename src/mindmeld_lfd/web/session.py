@@ -185,8 +185,8 @@ class ParticipantSession:
             self._close(1013, BUSY)
         elif isinstance(error, NotReady):  # the study cannot go on yet (MIND MELD has no calibration group)
             log.warning("%s: %s", who, error)
-            self.channel.send(NoticeMessage(step="waiting", text=str(error)))
-            self._close(1013, str(error))
+            self.channel.send(NoticeMessage(step="waiting", text=error.page))
+            self._close(1013, error.page)
         elif isinstance(error, ParticipantBusyError):
             # the participant's record is not as this session left it: another process (a second server on the
             # same database) runs or ran them; nothing of this session is marked complete
