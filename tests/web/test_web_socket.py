@@ -319,3 +319,23 @@ def test_a_client_that_goes_away_is_no_error_and_an_error_of_ours_still_is(live_
     assert got[:4] == ["hello", "notice", "notice", "notice"] and got[-1] == "close"
     assert len(errors.records) == 1 and "Exception in ASGI application" in errors.records[0].getMessage()
     assert errors.records[0].exc_info[0] is ValueError
+
+
+def test_a_sessions_thread_sending_after_the_server_loop_closed_drops_the_message_quietly():
+    """A session thread still training when the server shuts down sends into a closed loop: dropped, not raised (it
+    used to end the thread in a 'session failed' traceback); into a running loop the message arrives."""
+    from mindmeld_lfd.web.socket import _sender
+
+    loop = asyncio.new_event_loop()
+    try:
+        outbox = asyncio.Queue()
+        send = _sender(loop, outbox)
+        thread = threading.Thread(target=send, args=("a notice",))
+        thread.start()
+        thread.join(10)
+        loop.run_until_complete(asyncio.sleep(0))  # runs the put the thread scheduled
+        assert outbox.get_nowait() == "a notice"
+    finally:
+        loop.close()
+    send("after the shutdown")  # no RuntimeError('Event loop is closed')
+    assert outbox.empty()

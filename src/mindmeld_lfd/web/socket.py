@@ -214,14 +214,25 @@ async def _watch_link(state: AppState, turn: Turn, token: str) -> None:
             return
 
 
+def _sender(loop: asyncio.AbstractEventLoop, outbox: asyncio.Queue):
+    """``send(item)`` for a session's thread: puts ``item`` in the event loop's ``outbox``. Once the loop is closed
+    (the server shut down while the thread went on, training a policy, say) there is no one to send to: the item is
+    dropped, where the thread used to end in a "session failed" traceback."""
+
+    def send(item: BaseModel | Close) -> None:
+        try:
+            loop.call_soon_threadsafe(outbox.put_nowait, item)
+        except RuntimeError:
+            if not loop.is_closed():
+                raise
+
+    return send
+
+
 async def _run_session(websocket: WebSocket, state: AppState, turn: Turn, token: str) -> None:
     participant = turn.participant
     outbox: asyncio.Queue[BaseModel | Close] = asyncio.Queue()
-    loop = asyncio.get_running_loop()
-
-    def send(item: BaseModel | Close) -> None:
-        loop.call_soon_threadsafe(outbox.put_nowait, item)
-
+    send = _sender(asyncio.get_running_loop(), outbox)
     session = ParticipantSession(state, participant, send)
     refused = state.hub.start(turn, session)
     if refused is not None:  # a newer connection came meanwhile, or the link was replaced
