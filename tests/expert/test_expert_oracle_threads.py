@@ -57,6 +57,9 @@ def _run_threads(target, count: int) -> list[str]:
 def test_threads_sharing_one_oracle_get_one_threads_labels_and_a_cache_that_reloads(
     tmp_path, monkeypatch, fast_switching
 ):
+    """End to end: threads sharing one oracle get one thread's labels and leave a cache that reloads them. It does
+    not catch the race by itself (it passed with the locks removed, three runs of three); the tests below pin each
+    locked step with a forced pause inside it."""
     scene = get_scene("calibration_1")
     poses = _states(7, STATES)
     alone = LabelOracle(scene, persist=False).labels(poses, 4.0)
